@@ -1,0 +1,144 @@
+//! Georeference: where a grid lies on Earth.
+//!
+//! The grid is laid on the local tangent plane (east-north-up) at `origin`,
+//! the north-west corner of cell (0, 0), with square cells of
+//! `cell_size_m`. Cell (x, y) spans east [x, x+1] * size and north
+//! [-(y+1), -y] * size. Conversions go through WGS84 Earth-centred
+//! coordinates exactly (no flat-Earth approximation), so a point maps to
+//! the geodetic position below it on the tangent plane: round trips are
+//! exact to well under a millimetre at city scale.
+
+use super::Cell;
+
+const WGS84_A: f64 = 6_378_137.0;
+const WGS84_F: f64 = 1.0 / 298.257_223_563;
+
+/// A geodetic position in degrees.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LatLon {
+    /// Latitude, degrees north.
+    pub lat: f64,
+    /// Longitude, degrees east.
+    pub lon: f64,
+}
+
+/// The grid's placement: origin (north-west corner of cell (0, 0)) and cell size.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GeoRef {
+    /// North-west corner of cell (0, 0).
+    pub origin: LatLon,
+    /// Side of a square cell, metres.
+    pub cell_size_m: f64,
+}
+
+impl Default for GeoRef {
+    /// The default for maps without georeference (`.npy` files): 10 m cells
+    /// with the origin at 0 N, 0 E. Override with `--origin` and `--cell-size`.
+    fn default() -> Self {
+        GeoRef { origin: LatLon { lat: 0.0, lon: 0.0 }, cell_size_m: 10.0 }
+    }
+}
+
+fn e2() -> f64 {
+    WGS84_F * (2.0 - WGS84_F)
+}
+
+fn to_ecef(p: LatLon, h: f64) -> [f64; 3] {
+    let (lat, lon) = (p.lat.to_radians(), p.lon.to_radians());
+    let n = WGS84_A / (1.0 - e2() * lat.sin().powi(2)).sqrt();
+    [
+        (n + h) * lat.cos() * lon.cos(),
+        (n + h) * lat.cos() * lon.sin(),
+        (n * (1.0 - e2()) + h) * lat.sin(),
+    ]
+}
+
+fn from_ecef(p: [f64; 3]) -> LatLon {
+    let [x, y, z] = p;
+    let lon = y.atan2(x);
+    let r = (x * x + y * y).sqrt();
+    // Iterate latitude (converges to < 1e-12 rad in a few steps near the surface).
+    let mut lat = z.atan2(r * (1.0 - e2()));
+    for _ in 0..6 {
+        let n = WGS84_A / (1.0 - e2() * lat.sin().powi(2)).sqrt();
+        let h = r / lat.cos() - n;
+        lat = z.atan2(r * (1.0 - e2() * n / (n + h)));
+    }
+    LatLon { lat: lat.to_degrees(), lon: lon.to_degrees() }
+}
+
+impl GeoRef {
+    /// Geodetic position of a point given in metres east and north of the origin.
+    pub fn enu_to_latlon(&self, east: f64, north: f64) -> LatLon {
+        let (lat0, lon0) = (self.origin.lat.to_radians(), self.origin.lon.to_radians());
+        let o = to_ecef(self.origin, 0.0);
+        let (sl, cl, so, co) = (lat0.sin(), lat0.cos(), lon0.sin(), lon0.cos());
+        // ENU basis vectors in ECEF.
+        let dx = -so * east - sl * co * north;
+        let dy = co * east - sl * so * north;
+        let dz = cl * north;
+        from_ecef([o[0] + dx, o[1] + dy, o[2] + dz])
+    }
+
+    /// Metres east and north of the origin of a geodetic position (on the ellipsoid).
+    pub fn latlon_to_enu(&self, p: LatLon) -> (f64, f64) {
+        let (lat0, lon0) = (self.origin.lat.to_radians(), self.origin.lon.to_radians());
+        let o = to_ecef(self.origin, 0.0);
+        let q = to_ecef(p, 0.0);
+        let d = [q[0] - o[0], q[1] - o[1], q[2] - o[2]];
+        let (sl, cl, so, co) = (lat0.sin(), lat0.cos(), lon0.sin(), lon0.cos());
+        let east = -so * d[0] + co * d[1];
+        let north = -sl * co * d[0] - sl * so * d[1] + cl * d[2];
+        (east, north)
+    }
+
+    /// Continuous grid coordinates (x to the east, y to the south, in cells)
+    /// of a geodetic position: cell (x, y) covers [x, x+1] x [y, y+1].
+    pub fn latlon_to_grid(&self, p: LatLon) -> (f64, f64) {
+        let (e, n) = self.latlon_to_enu(p);
+        (e / self.cell_size_m, -n / self.cell_size_m)
+    }
+
+    /// Geodetic position of continuous grid coordinates.
+    pub fn grid_to_latlon(&self, gx: f64, gy: f64) -> LatLon {
+        self.enu_to_latlon(gx * self.cell_size_m, -gy * self.cell_size_m)
+    }
+
+    /// Geodetic position of the centre of `cell`.
+    pub fn cell_center(&self, cell: Cell) -> LatLon {
+        self.grid_to_latlon(cell.x as f64 + 0.5, cell.y as f64 + 0.5)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_kilometre_north_and_east_matches_known_values() {
+        // At 45 N the meridian radius of curvature is M = 6367381.8 m and the
+        // prime-vertical radius N = 6388838.3 m: 1 km north is 1000/M rad,
+        // 1 km east is 1000/(N cos 45) rad (to first order; the tangent
+        // plane's curvature adds < 1 mm at 1 km).
+        let g = GeoRef { origin: LatLon { lat: 45.0, lon: 7.0 }, cell_size_m: 10.0 };
+        let p = g.enu_to_latlon(0.0, 1000.0);
+        let expect_dlat = (1000.0f64 / 6_367_381.8).to_degrees();
+        assert!((p.lat - 45.0 - expect_dlat).abs() * 111_000.0 < 0.01, "{p:?}");
+        let p = g.enu_to_latlon(1000.0, 0.0);
+        let expect_dlon = (1000.0f64 / (6_388_838.3 * 45f64.to_radians().cos())).to_degrees();
+        assert!((p.lon - 7.0 - expect_dlon).abs() * 78_700.0 < 0.01, "{p:?}");
+    }
+
+    #[test]
+    fn round_trip_is_exact_at_city_scale() {
+        let g = GeoRef { origin: LatLon { lat: 52.52, lon: 13.405 }, cell_size_m: 20.0 };
+        for &(e, n) in &[(0.0, 0.0), (3000.0, -2500.0), (-100.0, 50.0)] {
+            let (e2, n2) = g.latlon_to_enu(g.enu_to_latlon(e, n));
+            assert!((e - e2).abs() < 0.005 && (n - n2).abs() < 0.005, "{e},{n} -> {e2},{n2}");
+        }
+        let c = g.cell_center(Cell::new(0, 0));
+        let (x, y) = g.latlon_to_grid(c);
+        assert!((x - 0.5).abs() < 1e-6 && (y - 0.5).abs() < 1e-6);
+        assert!(c.lat < 52.52 && c.lon > 13.405, "cell (0,0) lies south-east of the origin");
+    }
+}

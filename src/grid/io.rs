@@ -1,0 +1,184 @@
+//! Loading and saving map files: our georeferenced JSON format (documented
+//! in `maps/README.md`) and NumPy `.npy` arrays.
+
+use super::{check_risk, npy, GeoRef, Geofence, GridError, LatLon, RiskGrid, RiskMap, MAX_SIDE};
+use serde_json::{json, Value};
+use std::path::Path;
+
+/// Keys a map file may have. Anything else is rejected, so that a typo such
+/// as `geofense` cannot silently drop a fence.
+const KNOWN_KEYS: &[&str] =
+    &["width", "height", "cell_size_m", "origin", "flight_alt_m", "risk", "geofence", "name", "description", "generator"];
+
+/// Default flight altitude for maps that do not give one (`.npy`), metres.
+pub const DEFAULT_FLIGHT_ALT_M: f64 = 30.0;
+
+/// Overrides applied when loading.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// Replaces the map's origin (the north-west corner of cell (0, 0)).
+    pub origin: Option<LatLon>,
+    /// Replaces the map's cell size, metres.
+    pub cell_size_m: Option<f64>,
+}
+
+/// Loads a `.json` or `.npy` map, validates it and applies its geofence.
+pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
+    let file = path.display().to_string();
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let bytes = std::fs::read(path).map_err(|source| GridError::Io { path: path.into(), source })?;
+    let mut map = match ext.as_deref() {
+        Some("npy") => {
+            let a = npy::parse(&bytes, &file)?;
+            if a.rows == 0 || a.cols == 0 || a.rows > MAX_SIDE || a.cols > MAX_SIDE {
+                return Err(GridError::BadSize { file, width: a.cols, height: a.rows });
+            }
+            let grid = RiskGrid::new(a.cols, a.rows, a.data, &file)?;
+            RiskMap::new(grid, GeoRef::default(), DEFAULT_FLIGHT_ALT_M, &file)
+        }
+        Some("json") | Some("geojson") => parse_json(&bytes, &file, path)?,
+        _ => return Err(GridError::UnknownFormat { file }),
+    };
+    if let Some(o) = opts.origin {
+        map.georef.origin = o;
+    }
+    if let Some(c) = opts.cell_size_m {
+        if !(c.is_finite() && c > 0.0) {
+            return Err(GridError::Field { file, field: "--cell-size".into(), reason: format!("is {c}; it must be a positive number of metres") });
+        }
+        map.georef.cell_size_m = c;
+    }
+    if let Some(f) = map.geofence.take() {
+        map.apply_geofence(f);
+    }
+    Ok(map)
+}
+
+fn json_error(e: serde_json::Error, text: &str, file: &str) -> GridError {
+    let mut message = e.to_string();
+    if let Some(pos) = message.find(" at line ") {
+        message.truncate(pos);
+    }
+    let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+    let tail = line.get(e.column().saturating_sub(1)..).unwrap_or("");
+    if ["NaN", "Infinity", "-Infinity", "nan", "inf"].iter().any(|t| tail.starts_with(t)) {
+        message.push_str(" (JSON has no NaN or Infinity; a risk must be a number in [0, 1])");
+    }
+    GridError::Json { file: file.into(), line: e.line(), column: e.column(), message }
+}
+
+fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridError> {
+    let text = std::str::from_utf8(bytes).map_err(|e| GridError::Field {
+        file: file.into(),
+        field: "(file)".into(),
+        reason: format!("is not UTF-8 text: {e}"),
+    })?;
+    let v: Value = serde_json::from_str(text).map_err(|e| json_error(e, text, file))?;
+    let field = |name: &str, reason: String| GridError::Field { file: file.into(), field: name.into(), reason };
+    let obj = v.as_object().ok_or_else(|| field("(top level)", "must be a JSON object".into()))?;
+    for k in obj.keys() {
+        if !KNOWN_KEYS.contains(&k.as_str()) {
+            return Err(field(k, format!("is not a map field (known fields: {})", KNOWN_KEYS.join(", "))));
+        }
+    }
+    let size = |name: &str| -> Result<usize, GridError> {
+        let x = obj.get(name).ok_or_else(|| field(name, "is missing".into()))?;
+        x.as_u64().map(|n| n as usize).ok_or_else(|| field(name, format!("must be a positive integer, found {x}")))
+    };
+    let (width, height) = (size("width")?, size("height")?);
+    if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
+        return Err(GridError::BadSize { file: file.into(), width, height });
+    }
+    let num = |name: &str, v: Option<&Value>| -> Result<f64, GridError> {
+        let x = v.ok_or_else(|| field(name, "is missing".into()))?;
+        x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| field(name, format!("must be a number, found {x}")))
+    };
+    let cell_size_m = num("cell_size_m", obj.get("cell_size_m"))?;
+    if cell_size_m <= 0.0 {
+        return Err(field("cell_size_m", format!("is {cell_size_m}; it must be a positive number of metres")));
+    }
+    let origin = obj.get("origin").ok_or_else(|| field("origin", "is missing (give {\"lat\": .., \"lon\": ..})".into()))?;
+    let lat = num("origin.lat", origin.get("lat"))?;
+    let lon = num("origin.lon", origin.get("lon"))?;
+    if !(-90.0..=90.0).contains(&lat) {
+        return Err(field("origin.lat", format!("is {lat}; latitude must be in [-90, 90]")));
+    }
+    if !(-180.0..=180.0).contains(&lon) {
+        return Err(field("origin.lon", format!("is {lon}; longitude must be in [-180, 180]")));
+    }
+    let flight_alt_m = num("flight_alt_m", obj.get("flight_alt_m"))?;
+    let rows = obj.get("risk").ok_or_else(|| field("risk", "is missing".into()))?;
+    let rows = rows.as_array().ok_or_else(|| field("risk", "must be an array of rows".into()))?;
+    if rows.len() != height {
+        return Err(field("risk", format!("has {} rows, expected {height} (the map's height)", rows.len())));
+    }
+    let mut risk = Vec::with_capacity(width * height);
+    for (y, row) in rows.iter().enumerate() {
+        let row = row.as_array().ok_or_else(|| field("risk", format!("row {y} is not an array")))?;
+        if row.len() != width {
+            return Err(GridError::NotRectangular { file: file.into(), row: y, expected: width, found: row.len() });
+        }
+        for (x, r) in row.iter().enumerate() {
+            let r = r.as_f64().ok_or_else(|| GridError::BadRisk {
+                file: file.into(),
+                row: y,
+                column: x,
+                value: r.to_string(),
+                reason: "risk must be a number in [0, 1]",
+            })?;
+            check_risk(r, file, y, x)?;
+            risk.push(r);
+        }
+    }
+    let grid = RiskGrid::new(width, height, risk, file)?;
+    let georef = GeoRef { origin: LatLon { lat, lon }, cell_size_m };
+    let mut map = RiskMap::new(grid, georef, flight_alt_m, file);
+    map.geofence = match obj.get("geofence") {
+        None | Some(Value::Null) => None,
+        Some(Value::String(rel)) => {
+            let fpath = path.parent().unwrap_or(Path::new(".")).join(rel);
+            let ftext = std::fs::read_to_string(&fpath).map_err(|source| GridError::Io { path: fpath.clone(), source })?;
+            let fname = fpath.display().to_string();
+            let fv: Value = serde_json::from_str(&ftext).map_err(|e| json_error(e, &ftext, &fname))?;
+            Some(Geofence::from_json(&fv, &fname)?)
+        }
+        Some(g) => Some(Geofence::from_json(g, file)?),
+    };
+    Ok(map)
+}
+
+/// Writes a map as our JSON format, one risk row per line. `generator`
+/// records how the map was made (kept as metadata).
+pub fn save_map_json(map: &RiskMap, path: &Path, name: &str, generator: Option<Value>) -> Result<(), GridError> {
+    let g = &map.grid;
+    let mut s = String::new();
+    s.push_str("{\n");
+    s.push_str(&format!("  \"name\": {},\n", json!(name)));
+    if let Some(gen) = generator {
+        s.push_str(&format!("  \"generator\": {gen},\n"));
+    }
+    s.push_str(&format!("  \"width\": {},\n  \"height\": {},\n", g.width(), g.height()));
+    s.push_str(&format!("  \"cell_size_m\": {},\n", json!(map.georef.cell_size_m)));
+    s.push_str(&format!("  \"origin\": {{\"lat\": {}, \"lon\": {}}},\n", json!(map.georef.origin.lat), json!(map.georef.origin.lon)));
+    s.push_str(&format!("  \"flight_alt_m\": {},\n", json!(map.flight_alt_m)));
+    if let Some(f) = &map.geofence {
+        s.push_str(&format!("  \"geofence\": {},\n", f.to_json()));
+    }
+    s.push_str("  \"risk\": [\n");
+    for y in 0..g.height() {
+        let row: Vec<String> = (0..g.width()).map(|x| fmt_risk(map.unfenced_risk(y * g.width() + x))).collect();
+        s.push_str(&format!("    [{}]{}\n", row.join(", "), if y + 1 < g.height() { "," } else { "" }));
+    }
+    s.push_str("  ]\n}\n");
+    std::fs::write(path, s).map_err(|source| GridError::Io { path: path.into(), source })
+}
+
+fn fmt_risk(r: f64) -> String {
+    if r == 0.0 {
+        "0".into()
+    } else if r == 1.0 {
+        "1".into()
+    } else {
+        json!(r).to_string()
+    }
+}

@@ -1,0 +1,324 @@
+//! Risk grids: the map the planner searches, its georeference and geofence.
+//!
+//! Coordinates follow the paper's tokenisation: `x` is the column (grows
+//! east), `y` the row (grows south), `(0, 0)` is the north-west cell and the
+//! flattened index is `y * width + x`. A cell's risk is in `[0, 1]`; risk 1
+//! means blocked. Moving into a cell with risk `r` multiplies the route's
+//! safety by `1 - r`; the start cell's own risk is not counted.
+
+mod error;
+pub mod geofence;
+pub mod georef;
+mod io;
+pub mod npy;
+
+pub use error::GridError;
+pub use geofence::Geofence;
+pub use georef::{GeoRef, LatLon};
+pub use io::{load_map, save_map_json, LoadOptions};
+
+/// Largest accepted side length (cells).
+pub const MAX_SIDE: usize = 4096;
+
+/// A grid cell by column and row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Cell {
+    /// Column, grows east.
+    pub x: u32,
+    /// Row, grows south.
+    pub y: u32,
+}
+
+impl Cell {
+    /// The cell at column `x`, row `y`.
+    pub fn new(x: u32, y: u32) -> Self {
+        Cell { x, y }
+    }
+}
+
+impl std::fmt::Display for Cell {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{}", self.x, self.y)
+    }
+}
+
+/// A rectangular risk grid, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiskGrid {
+    width: usize,
+    height: usize,
+    risk: Vec<f64>,
+    /// `-ln(1 - r)` per cell, cached: every search needs it.
+    cost: Vec<f64>,
+}
+
+impl RiskGrid {
+    /// Builds a grid from row-major risks, checking sizes and values.
+    /// `source` names where the data came from, for error messages.
+    pub fn new(width: usize, height: usize, risk: Vec<f64>, source: &str) -> Result<Self, GridError> {
+        if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
+            return Err(GridError::BadSize { file: source.into(), width, height });
+        }
+        if risk.len() != width * height {
+            return Err(GridError::Field {
+                file: source.into(),
+                field: "risk".into(),
+                reason: format!("has {} values, expected width * height = {}", risk.len(), width * height),
+            });
+        }
+        for (i, &r) in risk.iter().enumerate() {
+            check_risk(r, source, i / width, i % width)?;
+        }
+        let cost = risk.iter().map(|&r| step_cost(r)).collect();
+        Ok(RiskGrid { width, height, risk, cost })
+    }
+
+    /// Width in cells.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in cells.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.risk.len()
+    }
+
+    /// True when the grid has no cells (never, for a validated grid).
+    pub fn is_empty(&self) -> bool {
+        self.risk.is_empty()
+    }
+
+    /// Row-major risks.
+    pub fn risks(&self) -> &[f64] {
+        &self.risk
+    }
+
+    /// Risk of the cell at flattened index `i`.
+    #[inline]
+    pub fn risk(&self, i: usize) -> f64 {
+        self.risk[i]
+    }
+
+    /// True when the cell at index `i` is blocked (risk 1).
+    #[inline]
+    pub fn is_blocked(&self, i: usize) -> bool {
+        self.risk[i] >= 1.0
+    }
+
+    /// Flattened index of `cell` (which must be inside the grid).
+    #[inline]
+    pub fn index(&self, cell: Cell) -> usize {
+        cell.y as usize * self.width + cell.x as usize
+    }
+
+    /// The cell at flattened index `i`.
+    #[inline]
+    pub fn cell(&self, i: usize) -> Cell {
+        Cell::new((i % self.width) as u32, (i / self.width) as u32)
+    }
+
+    /// True when `cell` lies inside the grid.
+    pub fn contains(&self, cell: Cell) -> bool {
+        (cell.x as usize) < self.width && (cell.y as usize) < self.height
+    }
+
+    /// Marks cells blocked (risk 1) where `mask` is true.
+    pub fn block_where(&mut self, mask: &[bool]) {
+        for ((r, c), &m) in self.risk.iter_mut().zip(self.cost.iter_mut()).zip(mask) {
+            if m {
+                *r = 1.0;
+                *c = f64::INFINITY;
+            }
+        }
+    }
+
+    /// The 4-connected neighbours of index `i` in the order north, east,
+    /// south, west (blocked ones included; callers filter).
+    #[inline]
+    pub fn neighbors(&self, i: usize) -> Neighbors {
+        let (w, h) = (self.width, self.height);
+        let (x, y) = (i % w, i / w);
+        let mut n = Neighbors { cells: [0; 4], len: 0 };
+        if y > 0 {
+            n.push(i - w);
+        }
+        if x + 1 < w {
+            n.push(i + 1);
+        }
+        if y + 1 < h {
+            n.push(i + w);
+        }
+        if x > 0 {
+            n.push(i - 1);
+        }
+        n
+    }
+
+    /// Per-cell step costs in log space: `-ln(1 - r)`, infinite for
+    /// blocked cells. A route is feasible when the sum over the cells it
+    /// enters is at most `-ln(threshold)`.
+    #[inline]
+    pub fn costs(&self) -> &[f64] {
+        &self.cost
+    }
+
+    /// Validates a start or goal cell: inside the grid and not blocked.
+    pub fn check_endpoint(&self, what: &'static str, cell: Cell, source: &str) -> Result<usize, GridError> {
+        if !self.contains(cell) {
+            return Err(GridError::CellOutside {
+                file: source.into(),
+                what,
+                cell,
+                width: self.width,
+                height: self.height,
+            });
+        }
+        let i = self.index(cell);
+        if self.is_blocked(i) {
+            return Err(GridError::CellBlocked { file: source.into(), what, cell });
+        }
+        Ok(i)
+    }
+}
+
+/// `-ln(1 - r)`: the log-space cost of entering a cell of risk `r`.
+#[inline]
+pub fn step_cost(r: f64) -> f64 {
+    if r >= 1.0 {
+        f64::INFINITY
+    } else {
+        -(-r).ln_1p()
+    }
+}
+
+/// Checks one risk value, naming its place on failure.
+pub(crate) fn check_risk(r: f64, source: &str, row: usize, column: usize) -> Result<(), GridError> {
+    if r.is_nan() {
+        return Err(GridError::BadRisk { file: source.into(), row, column, value: "NaN".into(), reason: "risk must be a number" });
+    }
+    if !(0.0..=1.0).contains(&r) {
+        return Err(GridError::BadRisk {
+            file: source.into(),
+            row,
+            column,
+            value: format!("{r}"),
+            reason: "risk must be in [0, 1] (1 = blocked)",
+        });
+    }
+    Ok(())
+}
+
+/// Up to four neighbour indices, without allocation.
+#[derive(Debug, Clone, Copy)]
+pub struct Neighbors {
+    cells: [usize; 4],
+    len: u8,
+}
+
+impl Neighbors {
+    #[inline]
+    fn push(&mut self, i: usize) {
+        self.cells[self.len as usize] = i;
+        self.len += 1;
+    }
+
+    /// The neighbours as a slice.
+    #[inline]
+    pub fn as_slice(&self) -> &[usize] {
+        &self.cells[..self.len as usize]
+    }
+}
+
+/// A risk grid with its georeference, flight altitude and geofence: what a
+/// map file holds.
+#[derive(Debug, Clone)]
+pub struct RiskMap {
+    /// The grid searched, with geofenced cells already blocked.
+    pub grid: RiskGrid,
+    /// Where the grid lies on Earth.
+    pub georef: GeoRef,
+    /// Flight altitude above home, metres.
+    pub flight_alt_m: f64,
+    /// The geofence the grid was rasterised against, if any.
+    pub geofence: Option<Geofence>,
+    /// Cells blocked by the geofence (true) rather than by their own risk.
+    pub fenced: Vec<bool>,
+    /// The own risk of each fenced cell, by index (sorted).
+    fenced_risk: Vec<(usize, f64)>,
+    /// The file the map came from (for messages).
+    pub source: String,
+}
+
+impl RiskMap {
+    /// A map without geofence, georeferenced by `georef`.
+    pub fn new(grid: RiskGrid, georef: GeoRef, flight_alt_m: f64, source: &str) -> Self {
+        let n = grid.len();
+        RiskMap {
+            grid,
+            georef,
+            flight_alt_m,
+            geofence: None,
+            fenced: vec![false; n],
+            fenced_risk: Vec::new(),
+            source: source.into(),
+        }
+    }
+
+    /// Applies a geofence: cells not entirely inside the inclusion polygon or
+    /// touching an exclusion polygon become blocked.
+    pub fn apply_geofence(&mut self, fence: Geofence) {
+        let mask = fence.rasterize(&self.georef, self.grid.width(), self.grid.height());
+        for (i, &m) in mask.iter().enumerate() {
+            if m && !self.grid.is_blocked(i) {
+                self.fenced[i] = true;
+                self.fenced_risk.push((i, self.grid.risk(i)));
+            }
+        }
+        self.grid.block_where(&mask);
+        self.geofence = Some(fence);
+    }
+
+    /// The cell's own risk, before any geofence blocked it.
+    pub fn unfenced_risk(&self, i: usize) -> f64 {
+        match self.fenced_risk.binary_search_by_key(&i, |&(k, _)| k) {
+            Ok(k) => self.fenced_risk[k].1,
+            Err(_) => self.grid.risk(i),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_and_neighbors_follow_the_paper_tokenisation() {
+        let g = RiskGrid::new(16, 16, vec![0.0; 256], "t").unwrap();
+        assert_eq!(g.index(Cell::new(1, 1)), 17);
+        assert_eq!(g.cell(17), Cell::new(1, 1));
+        assert_eq!(g.neighbors(0).as_slice(), &[1, 16]);
+        assert_eq!(g.neighbors(17).as_slice(), &[1, 18, 33, 16]);
+    }
+
+    #[test]
+    fn rejects_bad_values_with_their_place() {
+        let e = RiskGrid::new(2, 2, vec![0.0, 0.0, 1.5, 0.0], "m.json").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("m.json") && msg.contains("row 1") && msg.contains("column 0"), "{msg}");
+        let e = RiskGrid::new(2, 1, vec![f64::NAN, 0.0], "m.json").unwrap_err();
+        assert!(e.to_string().contains("NaN"));
+        assert!(RiskGrid::new(4097, 1, vec![0.0; 4097], "m").is_err());
+    }
+
+    #[test]
+    fn step_cost_is_log_of_survival() {
+        assert_eq!(step_cost(0.0), 0.0);
+        assert!(step_cost(1.0).is_infinite());
+        assert!((step_cost(0.1) - (-(0.9f64).ln())).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,94 @@
+//! Heuristics for ASD A*: estimates of the remaining route length.
+//!
+//! A heuristic is prepared once per query (start, goal) and then asked for
+//! estimates of whole batches of labels, so that a learned model can score
+//! all successors of an expansion in one call. Cell-only heuristics ignore
+//! the label's `g` and safety; label-aware ones use them. Each heuristic
+//! states whether it is admissible and consistent: the search relies on
+//! that for its optimality guarantee and its dominance test.
+
+mod exact;
+mod manhattan;
+
+pub use exact::{DistanceTable, ExactDistance};
+pub use manhattan::Manhattan;
+
+use crate::grid::RiskGrid;
+
+/// One search label as a heuristic sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabelRef {
+    /// Flattened cell index.
+    pub cell: usize,
+    /// Moves from the start.
+    pub g: u32,
+    /// Accumulated `-ln(safety)` so far.
+    pub risk: f64,
+}
+
+impl LabelRef {
+    /// The label's accumulated safety, `exp(-risk)`.
+    pub fn safety(&self) -> f64 {
+        (-self.risk).exp()
+    }
+}
+
+/// What a heuristic guarantees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Properties {
+    /// Never overestimates the remaining length: A* returns optimal routes.
+    pub admissible: bool,
+    /// h(u) <= 1 + h(v) for neighbours: labels at a cell pop in order of g.
+    pub consistent: bool,
+}
+
+/// Errors from preparing or evaluating a heuristic.
+#[derive(Debug, thiserror::Error)]
+pub enum HeuristicError {
+    /// The name given is not a known heuristic.
+    #[error("unknown heuristic `{name}` (available: {available})")]
+    Unknown {
+        /// What was asked for.
+        name: String,
+        /// The names there are.
+        available: String,
+    },
+    /// The heuristic failed while evaluating (e.g. a model error).
+    #[error("heuristic `{name}` failed: {reason}")]
+    Failed {
+        /// Heuristic name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A heuristic for ASD A*.
+pub trait Heuristic {
+    /// The name used on the command line and in reports.
+    fn name(&self) -> &str;
+    /// Its guarantees.
+    fn properties(&self) -> Properties;
+    /// Called once per query before any estimate.
+    fn prepare(&mut self, grid: &RiskGrid, start: usize, goal: usize) -> Result<(), HeuristicError>;
+    /// Appends one estimate per label to `out` (`f64::INFINITY`: the goal
+    /// cannot be reached from there).
+    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError>;
+    /// The exact distance table, for heuristics that compute one: lets the
+    /// search settle a query in set-up when the shortest route is feasible.
+    fn distance_table(&self) -> Option<&DistanceTable> {
+        None
+    }
+}
+
+/// Names accepted by [`by_name`].
+pub const NAMES: &[&str] = &["exact", "manhattan"];
+
+/// Builds a heuristic from its command-line name.
+pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
+    match name {
+        "exact" => Ok(Box::new(ExactDistance::default())),
+        "manhattan" => Ok(Box::new(Manhattan::default())),
+        _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
+    }
+}

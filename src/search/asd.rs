@@ -1,0 +1,221 @@
+//! Exact ASD A*.
+//!
+//! Labels are (cell, g, risk) with risk = accumulated `-ln(1 - r)` in f64;
+//! a label is feasible while risk <= budget = `-ln(threshold)`, which is
+//! the product form `prod(1 - r) >= threshold` in log space. The open list
+//! orders by f = g + h, then larger g, then lower risk, then creation
+//! order, so runs are deterministic.
+//!
+//! Dominance: a label is dropped when an expanded label at the same cell
+//! has no larger g and no larger risk. With a consistent heuristic labels
+//! at one cell are expanded in order of g, so the least risk expanded so
+//! far decides it in O(1); otherwise each cell keeps its Pareto set.
+//!
+//! Set-up (the WC-A* recipe): the risk bound is a backward Dijkstra on
+//! `-ln(1 - r)`; if the heuristic brings an exact distance table and its
+//! least-risk shortest route is feasible, that route is optimal and the
+//! search ends before it starts. A feasible least-risk route bounds the
+//! optimal length from above, pruning labels whose f exceeds it when the
+//! heuristic is admissible.
+
+use super::{route_risk, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
+use crate::grid::RiskGrid;
+use crate::heuristic::{Heuristic, LabelRef};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+/// Slack on pruning tests that compare sums made in another order (the
+/// risk bound is summed backwards): pruning slightly less is always safe;
+/// acceptance uses the exact forward sum with no slack.
+const PRUNE_SLACK: f64 = 1e-9;
+
+#[derive(Clone, Copy)]
+struct Label {
+    cell: u32,
+    g: u32,
+    risk: f64,
+    parent: u32,
+}
+
+#[derive(PartialEq)]
+struct Entry {
+    f: f64,
+    g: u32,
+    risk: f64,
+    id: u32,
+}
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    // BinaryHeap is a max-heap: "greater" pops first.
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.f.total_cmp(&self.f)
+            .then(self.g.cmp(&o.g))
+            .then(o.risk.total_cmp(&self.risk))
+            .then(o.id.cmp(&self.id))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// Expanded labels per cell, for the dominance test.
+enum Frontier {
+    /// Consistent heuristic: least risk expanded at each cell.
+    LeastRisk(Vec<f64>),
+    /// Otherwise: the Pareto set (g, risk) of expanded labels at each cell.
+    Pareto(Vec<Vec<(u32, f64)>>),
+}
+
+impl Frontier {
+    fn dominated(&self, cell: usize, g: u32, risk: f64) -> bool {
+        match self {
+            Frontier::LeastRisk(best) => risk >= best[cell],
+            Frontier::Pareto(sets) => sets[cell].iter().any(|&(g2, r2)| g2 <= g && r2 <= risk),
+        }
+    }
+
+    fn insert(&mut self, cell: usize, g: u32, risk: f64) {
+        match self {
+            Frontier::LeastRisk(best) => best[cell] = risk,
+            Frontier::Pareto(sets) => {
+                let set = &mut sets[cell];
+                set.retain(|&(g2, r2)| !(g <= g2 && risk <= r2));
+                set.push((g, risk));
+            }
+        }
+    }
+}
+
+pub(super) fn search(
+    grid: &RiskGrid,
+    start: usize,
+    goal: usize,
+    h: &mut dyn Heuristic,
+    opts: &SearchOptions,
+) -> Result<SearchResult, SearchError> {
+    let t0 = Instant::now();
+    let budget = opts.budget();
+    let cost = grid.costs();
+    let mut stats = SearchStats::default();
+    let mut expansions = if opts.record_expansions { vec![0u32; grid.len()] } else { Vec::new() };
+    let props = h.properties();
+
+    let th = Instant::now();
+    h.prepare(grid, start, goal)?;
+    stats.heuristic_time += th.elapsed();
+
+    let finish = |route: Option<Vec<usize>>, mut stats: SearchStats, expansions: Vec<u32>| {
+        stats.total_time = t0.elapsed();
+        let route = route.map(|cells| Route { safety: (-route_risk(grid, &cells)).exp(), cells });
+        Ok(SearchResult { route, stats, expansions })
+    };
+
+    // Set-up shortcut: the least-risk shortest route, if feasible, is optimal.
+    if opts.shortcut {
+        if let Some(table) = h.distance_table() {
+            match table.route_from(start) {
+                None => return finish(None, stats, expansions),
+                Some(route) if route_risk(grid, &route) <= budget => return finish(Some(route), stats, expansions),
+                Some(_) => {}
+            }
+        }
+    }
+
+    let mut bound = RiskTable::default();
+    let mut upper = f64::INFINITY;
+    if opts.risk_bound {
+        bound.compute(grid, goal);
+        if bound.min_risk[start] > budget + PRUNE_SLACK {
+            return finish(None, stats, expansions);
+        }
+        if props.admissible {
+            if let Some(route) = bound.route_from(start) {
+                if route_risk(grid, &route) <= budget {
+                    upper = route.len() as f64 - 1.0;
+                }
+            }
+        }
+    }
+
+    let mut frontier = if props.consistent {
+        Frontier::LeastRisk(vec![f64::INFINITY; grid.len()])
+    } else {
+        Frontier::Pareto(vec![Vec::new(); grid.len()])
+    };
+    let mut labels: Vec<Label> = Vec::with_capacity(64);
+    let mut open: BinaryHeap<Entry> = BinaryHeap::with_capacity(64);
+    let mut batch: Vec<LabelRef> = Vec::with_capacity(4);
+    let mut hs: Vec<f64> = Vec::with_capacity(4);
+
+    batch.push(LabelRef { cell: start, g: 0, risk: 0.0 });
+    let th = Instant::now();
+    h.estimate(&batch, &mut hs)?;
+    stats.heuristic_time += th.elapsed();
+    if hs[0].is_finite() {
+        labels.push(Label { cell: start as u32, g: 0, risk: 0.0, parent: u32::MAX });
+        open.push(Entry { f: hs[0], g: 0, risk: 0.0, id: 0 });
+        stats.nodes_generated += 1;
+    }
+
+    while let Some(e) = open.pop() {
+        let l = labels[e.id as usize];
+        let c = l.cell as usize;
+        if c == goal {
+            let mut route = Vec::with_capacity(l.g as usize + 1);
+            let mut id = e.id;
+            while id != u32::MAX {
+                route.push(labels[id as usize].cell as usize);
+                id = labels[id as usize].parent;
+            }
+            route.reverse();
+            return finish(Some(route), stats, expansions);
+        }
+        if frontier.dominated(c, l.g, l.risk) {
+            continue;
+        }
+        frontier.insert(c, l.g, l.risk);
+        stats.nodes_explored += 1;
+        if opts.record_expansions {
+            expansions[c] += 1;
+        }
+        let g = l.g + 1;
+        batch.clear();
+        for &n in grid.neighbors(c).as_slice() {
+            let risk = l.risk + cost[n];
+            if !(risk <= budget) {
+                continue; // infeasible already (or blocked: infinite cost)
+            }
+            if opts.risk_bound && risk + bound.min_risk[n] > budget + PRUNE_SLACK {
+                continue;
+            }
+            if frontier.dominated(n, g, risk) {
+                continue;
+            }
+            batch.push(LabelRef { cell: n, g, risk });
+        }
+        if batch.is_empty() {
+            continue;
+        }
+        hs.clear();
+        let th = Instant::now();
+        h.estimate(&batch, &mut hs)?;
+        stats.heuristic_time += th.elapsed();
+        for (b, &hv) in batch.iter().zip(&hs) {
+            let f = g as f64 + hv;
+            if !f.is_finite() || f > upper + 1e-9 {
+                continue;
+            }
+            let id = labels.len() as u32;
+            labels.push(Label { cell: b.cell as u32, g, risk: b.risk, parent: e.id });
+            open.push(Entry { f, g, risk: b.risk, id });
+            stats.nodes_generated += 1;
+        }
+    }
+    finish(None, stats, expansions)
+}

@@ -1,0 +1,156 @@
+//! Constrained shortest-path search over labels (cell, g, safety).
+//!
+//! Two algorithms share one interface:
+//! - [`Algorithm::Asd`], exact ASD A* (the default): safety accumulated as
+//!   `-ln(1 - r)` in f64, per-cell Pareto dominance, pruning by a lower
+//!   bound on the remaining risk, deterministic tie-breaking. With an
+//!   admissible heuristic it returns an optimal route or proves none
+//!   exists.
+//! - [`Algorithm::AsdPaper`], a reproduction of the authors' public code,
+//!   kept as the baseline for the paper's table, never the default.
+//!
+//! Statistics follow the paper: `nodes_explored` counts labels expanded,
+//! not the final goal pop.
+
+mod asd;
+mod bound;
+mod paper;
+
+pub use bound::RiskTable;
+
+use crate::grid::RiskGrid;
+use crate::heuristic::{Heuristic, HeuristicError};
+use std::time::Duration;
+
+/// Which search runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Algorithm {
+    /// Exact ASD A*.
+    Asd,
+    /// The authors' ASD A* (3-decimal safety, strict threshold, FIFO ties).
+    AsdPaper,
+}
+
+impl Algorithm {
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Asd => "asd",
+            Algorithm::AsdPaper => "asd-paper",
+        }
+    }
+
+    /// Parses a command-line name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "asd" => Some(Algorithm::Asd),
+            "asd-paper" => Some(Algorithm::AsdPaper),
+            _ => None,
+        }
+    }
+}
+
+/// Search settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchOptions {
+    /// Minimum accumulated safety, in (0, 1].
+    pub threshold: f64,
+    /// Prune labels that cannot reach the goal within the risk budget
+    /// (backward Dijkstra on `-ln(1 - r)`). Exact search only.
+    pub risk_bound: bool,
+    /// Settle the query in set-up when the heuristic's least-risk shortest
+    /// route is already feasible (it is then optimal). Exact search only.
+    pub shortcut: bool,
+    /// Count expansions per cell (for pictures).
+    pub record_expansions: bool,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        SearchOptions { threshold: 0.9, risk_bound: true, shortcut: true, record_expansions: false }
+    }
+}
+
+impl SearchOptions {
+    /// The risk budget `-ln(threshold)`.
+    pub fn budget(&self) -> f64 {
+        -self.threshold.ln()
+    }
+}
+
+/// A route found by a search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    /// Flattened cell indices from start to goal inclusive.
+    pub cells: Vec<usize>,
+    /// Product of (1 - r) over the cells entered, as the search computed it.
+    pub safety: f64,
+}
+
+impl Route {
+    /// Number of moves.
+    pub fn length(&self) -> usize {
+        self.cells.len() - 1
+    }
+}
+
+/// Counters and timings of one search.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SearchStats {
+    /// Labels expanded (the final goal pop is not counted).
+    pub nodes_explored: u64,
+    /// Labels created, the start label included.
+    pub nodes_generated: u64,
+    /// Wall time of the whole query: set-up, heuristic and search.
+    pub total_time: Duration,
+    /// Time spent preparing and evaluating the heuristic (part of `total_time`).
+    pub heuristic_time: Duration,
+}
+
+/// The outcome of one query.
+#[derive(Debug, Clone)]
+pub struct SearchResult {
+    /// The route, or `None` when the search found no feasible route.
+    pub route: Option<Route>,
+    /// Counters and timings.
+    pub stats: SearchStats,
+    /// Expansions per cell, when asked for.
+    pub expansions: Vec<u32>,
+}
+
+/// Errors from a search.
+#[derive(Debug, thiserror::Error)]
+pub enum SearchError {
+    /// The threshold is not in (0, 1].
+    #[error("safety threshold {0} is not in (0, 1]")]
+    BadThreshold(f64),
+    /// The heuristic failed.
+    #[error(transparent)]
+    Heuristic(#[from] HeuristicError),
+}
+
+/// Solves one query from `start` to `goal` (flattened indices of
+/// non-blocked cells).
+pub fn solve(
+    grid: &RiskGrid,
+    start: usize,
+    goal: usize,
+    heuristic: &mut dyn Heuristic,
+    algorithm: Algorithm,
+    opts: &SearchOptions,
+) -> Result<SearchResult, SearchError> {
+    if !(opts.threshold > 0.0 && opts.threshold <= 1.0) {
+        return Err(SearchError::BadThreshold(opts.threshold));
+    }
+    match algorithm {
+        Algorithm::Asd => asd::search(grid, start, goal, heuristic, opts),
+        Algorithm::AsdPaper => paper::search(grid, start, goal, heuristic, opts),
+    }
+}
+
+/// Sum of `-ln(1 - r)` over the cells a route enters, in route order. This
+/// is the quantity every exact component compares with the budget, summed
+/// in the same order, so they agree to the last bit.
+pub fn route_risk(grid: &RiskGrid, cells: &[usize]) -> f64 {
+    cells.iter().skip(1).map(|&c| grid.costs()[c]).sum()
+}

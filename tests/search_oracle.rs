@@ -1,0 +1,139 @@
+//! Property tests: every exact search mode returns the oracle's optimal
+//! length on seeded random maps up to 12 x 12 under several recipes, and
+//! every route it returns passes the independent checker.
+
+use crate::util::oracle::optimal_length;
+use proptest::prelude::*;
+use riskplan::check::check_route;
+use riskplan::grid::RiskGrid;
+use riskplan::heuristic::{by_name, Heuristic};
+use riskplan::search::{solve, Algorithm, SearchOptions};
+
+/// How the cells of a test map are drawn.
+#[derive(Debug, Clone, Copy)]
+enum Recipe {
+    /// The paper's thirds: safe, low risk U(0, low_max), blocked.
+    Thirds(f64),
+    /// Few blocked cells, risk U(0, 0.1) elsewhere: the constraint binds often.
+    Continuous,
+    /// A few discrete risk levels, so many labels tie.
+    Levels,
+}
+
+fn make_grid(w: usize, h: usize, recipe: Recipe, draws: &[(u8, f64)]) -> RiskGrid {
+    let risk = draws[..w * h]
+        .iter()
+        .map(|&(k, u)| match recipe {
+            Recipe::Thirds(m) => [0.0, u * m, 1.0][k as usize % 3],
+            Recipe::Continuous => {
+                if k % 10 == 0 {
+                    1.0
+                } else {
+                    u * 0.1
+                }
+            }
+            Recipe::Levels => [0.0, 0.0, 0.02, 0.03, 0.05, 1.0][k as usize % 6],
+        })
+        .collect();
+    RiskGrid::new(w, h, risk, "proptest").unwrap()
+}
+
+fn recipe() -> impl Strategy<Value = Recipe> {
+    prop_oneof![
+        Just(Recipe::Thirds(0.01)),
+        Just(Recipe::Thirds(0.05)),
+        Just(Recipe::Thirds(0.1)),
+        Just(Recipe::Continuous),
+        Just(Recipe::Levels),
+    ]
+}
+
+/// The first free cell at or after `i` (wrapping), if any.
+fn free_from(g: &RiskGrid, i: usize, not: Option<usize>) -> Option<usize> {
+    (0..g.len()).map(|k| (i + k) % g.len()).find(|&c| !g.is_blocked(c) && Some(c) != not)
+}
+
+fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
+    let d = SearchOptions::default();
+    vec![
+        ("exact", d),
+        ("exact", SearchOptions { shortcut: false, ..d }),
+        ("exact", SearchOptions { risk_bound: false, shortcut: false, ..d }),
+        ("manhattan", d),
+        ("manhattan", SearchOptions { risk_bound: false, ..d }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
+
+    #[test]
+    fn exact_modes_match_the_oracle(
+        w in 1usize..=12,
+        h in 1usize..=12,
+        recipe in recipe(),
+        threshold in prop_oneof![Just(0.9), Just(0.8), Just(0.95)],
+        draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
+        si in 0usize..144,
+        gi in 0usize..144,
+    ) {
+        let grid = make_grid(w, h, recipe, &draws);
+        let start = free_from(&grid, si % grid.len(), None);
+        prop_assume!(start.is_some());
+        let start = start.unwrap();
+        let goal = free_from(&grid, gi % grid.len(), Some(start));
+        prop_assume!(goal.is_some());
+        let goal = goal.unwrap();
+        let expected = optimal_length(&grid, start, goal, threshold);
+        for (name, opts) in exact_modes() {
+            let opts = SearchOptions { threshold, ..opts };
+            let mut heur: Box<dyn Heuristic> = by_name(name).unwrap();
+            let res = solve(&grid, start, goal, heur.as_mut(), Algorithm::Asd, &opts).unwrap();
+            match (&res.route, expected) {
+                (None, None) => {}
+                (Some(route), Some(len)) => {
+                    prop_assert_eq!(route.length(), len, "{} {:?}", name, opts);
+                    let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+                    let v = check_route(&grid, &cells, grid.cell(start), grid.cell(goal), threshold);
+                    prop_assert!(v.ok(), "{} {:?}: {:?}", name, opts, v.violations);
+                }
+                (got, want) => prop_assert!(false, "{} {:?}: got {:?}, oracle says {:?}", name, opts, got, want),
+            }
+        }
+    }
+
+    #[test]
+    fn paper_search_is_exact_when_rounding_cannot_matter(
+        w in 2usize..=12,
+        h in 2usize..=12,
+        draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
+    ) {
+        // Only risks 0 and 1: safety stays exactly 1, so rounding and the
+        // strict threshold change nothing and the paper's search is exact.
+        let risk: Vec<f64> = draws[..w * h].iter().map(|&(k, _)| if k % 3 == 0 { 1.0 } else { 0.0 }).collect();
+        let grid = RiskGrid::new(w, h, risk, "p").unwrap();
+        let start = free_from(&grid, 0, None);
+        prop_assume!(start.is_some());
+        let goal = free_from(&grid, grid.len() - 1, start);
+        prop_assume!(goal.is_some());
+        let (start, goal) = (start.unwrap(), goal.unwrap());
+        let mut heur = by_name("manhattan").unwrap();
+        let res = solve(&grid, start, goal, heur.as_mut(), Algorithm::AsdPaper, &SearchOptions::default()).unwrap();
+        prop_assert_eq!(res.route.map(|r| r.length()), optimal_length(&grid, start, goal, 0.9));
+    }
+}
+
+#[test]
+fn the_papers_two_by_two_example() {
+    // Fig. 2: risk (0, 0) = 0.1, (0, 1) = (1, 1) = 0.05, from (1, 0) to (0, 1).
+    // Via (0, 0): safety 0.9 * 0.95 = 0.855 < 0.9, invalid. Via (1, 1): 0.95 * 0.95 = 0.9025.
+    let grid = RiskGrid::new(2, 2, vec![0.1, 0.0, 0.05, 0.05], "fig2").unwrap();
+    let (start, goal) = (grid.index(riskplan::grid::Cell::new(1, 0)), grid.index(riskplan::grid::Cell::new(0, 1)));
+    for alg in [Algorithm::Asd, Algorithm::AsdPaper] {
+        let mut h = by_name("manhattan").unwrap();
+        let res = solve(&grid, start, goal, h.as_mut(), alg, &SearchOptions::default()).unwrap();
+        let route = res.route.expect("feasible");
+        assert_eq!(route.cells, vec![1, 3, 2], "{alg:?}");
+        assert!((route.safety - 0.9025).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,5 @@
+//! Integration tests: one binary, shared helpers in `util`.
+
+mod util;
+
+mod search_oracle;
