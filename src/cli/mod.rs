@@ -1,1 +1,49 @@
-//! Placeholder.
+//! The command line: flags parsed by clap, validated into typed inputs,
+//! then handed to the library. `main` maps the outcome to an exit code.
+
+mod args;
+mod eval;
+mod genmaps;
+mod plan;
+
+pub use args::{Cli, Command};
+
+use crate::grid::GridError;
+use crate::heuristic::HeuristicError;
+
+/// Exit code: a route was found / the job is done.
+pub const EXIT_OK: u8 = 0;
+/// Exit code: any other failure.
+pub const EXIT_FAILURE: u8 = 1;
+/// Exit code: invalid input (bad file, field, flag, cell).
+pub const EXIT_INVALID: u8 = 2;
+/// Exit code: no feasible route exists.
+pub const EXIT_INFEASIBLE: u8 = 3;
+
+/// Invalid input that is not about a map file (a flag's value).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Runs a parsed command line, returning the exit code.
+pub fn run(cli: Cli) -> anyhow::Result<u8> {
+    match cli.command {
+        Command::Plan(a) => plan::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::GenMaps(a) => genmaps::run(a),
+        Command::Render(a) => plan::render(a),
+    }
+}
+
+/// The exit code for an error: 2 when the input was at fault.
+pub fn exit_code(err: &anyhow::Error) -> u8 {
+    for cause in err.chain() {
+        if cause.is::<GridError>() || cause.is::<InputError>() {
+            return EXIT_INVALID;
+        }
+        if let Some(HeuristicError::Unknown { .. }) = cause.downcast_ref::<HeuristicError>() {
+            return EXIT_INVALID;
+        }
+    }
+    EXIT_FAILURE
+}

@@ -1,1 +1,193 @@
-//! Placeholder.
+//! `riskplan eval`: the paper's Table I on any set of maps.
+//!
+//! Tasks (distinct free start and goal, optionally at least a Manhattan
+//! distance apart) are sampled round-robin over the maps from a seed. Each
+//! task is first solved exactly (exact ASD A*) for its optimal length, and
+//! by plain BFS for its unconstrained shortest length; then every
+//! heuristic solves it, and every route is verified by the independent
+//! checker. Per heuristic: tasks solved, mean labels expanded, mean search
+//! and heuristic time, SPL (Anderson et al. 2018) and the share solved
+//! optimally over the feasible tasks, and the same on the tasks where the
+//! constraint binds (optimal length > unconstrained shortest length).
+
+mod report;
+
+pub use report::{format_table, HeuristicSummary, Report, SubsetSummary};
+
+use crate::check::check_route;
+use crate::grid::RiskMap;
+use crate::heuristic::{by_name, DistanceTable, ExactDistance, Heuristic, HeuristicError};
+use crate::rng::Rng;
+use crate::search::{solve, Algorithm, SearchError, SearchOptions};
+
+/// Errors from an evaluation.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// No maps were given.
+    #[error("no maps to evaluate on")]
+    NoMaps,
+    /// A map cannot host a task.
+    #[error("{file}: cannot sample a task: {reason}")]
+    NoTask {
+        /// The map file.
+        file: String,
+        /// Why.
+        reason: String,
+    },
+    /// A heuristic is unknown or failed.
+    #[error(transparent)]
+    Heuristic(#[from] HeuristicError),
+    /// A search failed.
+    #[error(transparent)]
+    Search(#[from] SearchError),
+}
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalConfig {
+    /// Number of tasks.
+    pub tasks: usize,
+    /// Seed for task sampling.
+    pub seed: u64,
+    /// Heuristic names.
+    pub heuristics: Vec<String>,
+    /// The search every heuristic runs in.
+    pub algorithm: Algorithm,
+    /// Search options (threshold, bounds).
+    pub options: SearchOptions,
+    /// Minimum Manhattan distance between start and goal.
+    pub min_manhattan: u32,
+}
+
+/// One sampled task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Task {
+    /// Index into the maps.
+    pub map: usize,
+    /// Start cell index.
+    pub start: usize,
+    /// Goal cell index.
+    pub goal: usize,
+}
+
+/// Samples `n` tasks round-robin over `maps`.
+pub fn sample_tasks(maps: &[RiskMap], n: usize, seed: u64, min_manhattan: u32) -> Result<Vec<Task>, EvalError> {
+    if maps.is_empty() {
+        return Err(EvalError::NoMaps);
+    }
+    let free: Vec<Vec<usize>> =
+        maps.iter().map(|m| (0..m.grid.len()).filter(|&i| !m.grid.is_blocked(i)).collect()).collect();
+    let mut rng = Rng::new(seed);
+    let mut tasks = Vec::with_capacity(n);
+    for k in 0..n {
+        let mi = k % maps.len();
+        let (g, cells) = (&maps[mi].grid, &free[mi]);
+        let no_task = |reason: String| EvalError::NoTask { file: maps[mi].source.clone(), reason };
+        if cells.len() < 2 {
+            return Err(no_task("it has fewer than two free cells".into()));
+        }
+        let mut found = None;
+        for _ in 0..10_000 {
+            let s = cells[rng.below(cells.len() as u64) as usize];
+            let t = cells[rng.below(cells.len() as u64) as usize];
+            let (a, b) = (g.cell(s), g.cell(t));
+            if s != t && a.x.abs_diff(b.x) + a.y.abs_diff(b.y) >= min_manhattan {
+                found = Some((s, t));
+                break;
+            }
+        }
+        let (start, goal) = found.ok_or_else(|| no_task(format!("no two free cells at Manhattan distance >= {min_manhattan}")))?;
+        tasks.push(Task { map: mi, start, goal });
+    }
+    Ok(tasks)
+}
+
+/// Reference values of one task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Reference {
+    /// Optimal feasible length, if any.
+    pub optimal: Option<usize>,
+    /// Shortest length ignoring risk, if reachable.
+    pub unconstrained: Option<usize>,
+}
+
+impl Reference {
+    /// True when the safety constraint makes the optimal route longer.
+    pub fn binding(&self) -> bool {
+        matches!((self.optimal, self.unconstrained), (Some(o), Some(u)) if o > u)
+    }
+}
+
+/// The outcome of one heuristic on one task.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Run {
+    /// Length of the verified route, if one was returned and passed the checker.
+    pub length: Option<usize>,
+    /// A route was returned but failed the independent check.
+    pub rejected: bool,
+    /// Labels expanded.
+    pub nodes_explored: u64,
+    /// Whole query, milliseconds.
+    pub search_ms: f64,
+    /// Heuristic part, milliseconds.
+    pub heuristic_ms: f64,
+}
+
+/// Solves `task` exactly: its reference values.
+pub fn reference(maps: &[RiskMap], task: &Task, threshold: f64) -> Result<Reference, EvalError> {
+    let grid = &maps[task.map].grid;
+    let mut exact = ExactDistance::default();
+    let opts = SearchOptions { threshold, ..SearchOptions::default() };
+    let res = solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
+    let mut table = DistanceTable::default();
+    table.compute(grid, task.goal);
+    let d = table.dist[task.start];
+    let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
+    Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained })
+}
+
+/// Runs one heuristic on one task and verifies what it returns.
+pub fn run_one(
+    maps: &[RiskMap],
+    task: &Task,
+    h: &mut dyn Heuristic,
+    algorithm: Algorithm,
+    opts: &SearchOptions,
+) -> Result<Run, EvalError> {
+    let grid = &maps[task.map].grid;
+    let res = solve(grid, task.start, task.goal, h, algorithm, opts)?;
+    let mut run = Run {
+        length: None,
+        rejected: false,
+        nodes_explored: res.stats.nodes_explored,
+        search_ms: res.stats.total_time.as_secs_f64() * 1e3,
+        heuristic_ms: res.stats.heuristic_time.as_secs_f64() * 1e3,
+    };
+    if let Some(route) = res.route {
+        let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+        let verdict = check_route(grid, &cells, grid.cell(task.start), grid.cell(task.goal), opts.threshold);
+        if verdict.ok() {
+            run.length = Some(route.length());
+        } else {
+            run.rejected = true;
+        }
+    }
+    Ok(run)
+}
+
+/// Runs the whole evaluation; `tick` is called once per task.
+pub fn evaluate(maps: &[RiskMap], cfg: &EvalConfig, mut tick: impl FnMut()) -> Result<Report, EvalError> {
+    let tasks = sample_tasks(maps, cfg.tasks, cfg.seed, cfg.min_manhattan)?;
+    let mut heuristics: Vec<Box<dyn Heuristic>> =
+        cfg.heuristics.iter().map(|n| by_name(n)).collect::<Result<_, _>>()?;
+    let mut refs = Vec::with_capacity(tasks.len());
+    let mut runs: Vec<Vec<Run>> = vec![Vec::with_capacity(tasks.len()); heuristics.len()];
+    for task in &tasks {
+        refs.push(reference(maps, task, cfg.options.threshold)?);
+        for (k, h) in heuristics.iter_mut().enumerate() {
+            runs[k].push(run_one(maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?);
+        }
+        tick();
+    }
+    Ok(Report::build(cfg, &refs, &runs))
+}

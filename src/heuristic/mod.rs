@@ -7,7 +7,7 @@
 //! states whether it is admissible and consistent: the search relies on
 //! that for its optimality guarantee and its dominance test.
 
-mod exact;
+pub mod exact;
 mod manhattan;
 
 pub use exact::{DistanceTable, ExactDistance};

@@ -1,0 +1,256 @@
+//! Command-line flags and their parsers.
+
+use crate::grid::{Cell, LatLon, LoadOptions};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Risk-constrained route planning for drones (ASD A*, Xiang & Chen).
+///
+/// A map is a grid of cells with risk in [0, 1] (1 = blocked). A route is
+/// feasible when the product of (1 - risk) over the cells it enters is at
+/// least the threshold (0.9). `plan` finds the shortest feasible route;
+/// `eval` compares heuristics as in the paper's Table I; `gen-maps` makes
+/// seeded random and city maps; `render` draws a map.
+///
+/// Exit codes: 0 done, 1 failure, 2 invalid input, 3 no feasible route.
+#[derive(Debug, Parser)]
+#[command(name = "riskplan", version, about, long_about, after_help = "Examples:\n  riskplan plan --map maps/city/demo.json --from 0,15 --to 15,0 --png route.png\n  riskplan eval --maps 'maps/random16/*.json' --tasks 1000 --seed 1 --heuristic manhattan,exact\n  riskplan gen-maps --kind random --size 16 --count 30 --seed 16 --out maps/random16")]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Find the shortest route that meets the safety threshold.
+    ///
+    /// Prints the route (or, with --json, one JSON object) and exits 0 when a
+    /// route exists, 3 when none is feasible, 2 for invalid input. Every
+    /// route is verified by an independent checker before it is printed.
+    Plan(PlanArgs),
+    /// Compare heuristics over sampled tasks (the paper's Table I).
+    Eval(EvalArgs),
+    /// Generate seeded random or city risk maps.
+    GenMaps(GenMapsArgs),
+    /// Draw a map as PNG.
+    Render(RenderArgs),
+}
+
+/// Search algorithm names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SearchName {
+    /// Exact ASD A* (optimal, or proves no route exists).
+    Asd,
+    /// The authors' code: 3-decimal safety, strict threshold, FIFO ties (reproduction baseline only).
+    AsdPaper,
+}
+
+/// How a map file is read.
+#[derive(Debug, Clone, Args)]
+pub struct MapArgs {
+    /// Map file: our georeferenced .json or a 2-D float .npy array.
+    #[arg(long, value_name = "FILE")]
+    pub map: PathBuf,
+    /// Replace the map's origin (north-west corner of cell 0,0), e.g. 32.7157,-117.1611.
+    #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
+    pub origin: Option<LatLon>,
+    /// Replace the map's cell size in metres (default for .npy: 10).
+    #[arg(long, value_name = "M")]
+    pub cell_size: Option<f64>,
+}
+
+impl MapArgs {
+    /// The load overrides.
+    pub fn load_options(&self) -> LoadOptions {
+        LoadOptions { origin: self.origin, cell_size_m: self.cell_size }
+    }
+}
+
+/// Search settings shared by plan and eval.
+#[derive(Debug, Clone, Args)]
+pub struct SearchArgs {
+    /// Search algorithm.
+    #[arg(long, value_enum, default_value = "asd")]
+    pub search: SearchName,
+    /// Minimum accumulated safety, in (0, 1].
+    #[arg(long, default_value_t = 0.9)]
+    pub threshold: f64,
+    /// Turn off pruning by the least remaining risk (exact search).
+    #[arg(long)]
+    pub no_risk_bound: bool,
+    /// Always search, even when the least-risk shortest route settles the query in set-up.
+    #[arg(long)]
+    pub no_shortcut: bool,
+}
+
+/// `riskplan plan`.
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    pub map: MapArgs,
+    /// Start cell as column,row (x grows east, y grows south, 0,0 is north-west).
+    #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
+    pub from: Cell,
+    /// Goal cell as column,row.
+    #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
+    pub to: Cell,
+    /// Heuristic: exact (backward BFS distance, default) or manhattan.
+    #[arg(long, default_value = "exact")]
+    pub heuristic: String,
+    #[command(flatten)]
+    pub search: SearchArgs,
+    /// Print one JSON object: status, path, length, safety, nodes_explored,
+    /// nodes_generated, search_ms, heuristic_ms, heuristic, search.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw the map, the route and the labels expanded per cell to this PNG.
+    #[arg(long, value_name = "FILE")]
+    pub png: Option<PathBuf>,
+}
+
+/// `riskplan eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Map files (.json or .npy); quoted globs such as 'maps/random16/*.json' are expanded.
+    #[arg(long, value_name = "FILE", num_args = 1.., required = true)]
+    pub maps: Vec<String>,
+    /// Number of tasks, sampled round-robin over the maps.
+    #[arg(long, default_value_t = 1000)]
+    pub tasks: usize,
+    /// Seed for task sampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Comma-separated heuristics to compare.
+    #[arg(long, default_value = "manhattan,exact", value_delimiter = ',')]
+    pub heuristic: Vec<String>,
+    #[command(flatten)]
+    pub search: SearchArgs,
+    /// Only tasks whose start and goal are at least this Manhattan distance apart.
+    #[arg(long, default_value_t = 0)]
+    pub min_manhattan: u32,
+    /// Print the report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Replace every map's origin.
+    #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
+    pub origin: Option<LatLon>,
+    /// Replace every map's cell size, metres.
+    #[arg(long, value_name = "M")]
+    pub cell_size: Option<f64>,
+}
+
+/// Map kinds for gen-maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MapKind {
+    /// The paper's recipe: shares of safe, low-risk and blocked cells, shuffled.
+    Random,
+    /// Buildings and their wind wakes (Röckle-type model), block-averaged.
+    City,
+}
+
+/// Output formats for gen-maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FormatName {
+    /// Georeferenced JSON.
+    Json,
+    /// NumPy float64 array.
+    Npy,
+}
+
+/// `riskplan gen-maps`.
+#[derive(Debug, Args)]
+pub struct GenMapsArgs {
+    /// Map kind.
+    #[arg(long, value_enum, default_value = "random")]
+    pub kind: MapKind,
+    /// Side length in cells.
+    #[arg(long, default_value_t = 16)]
+    pub size: usize,
+    /// Number of maps.
+    #[arg(long, default_value_t = 1)]
+    pub count: usize,
+    /// Seed; map i uses a seed derived from (seed, i).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// File name stem (default: KIND-SIZE); with --count > 1 a 3-digit index is appended.
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "json")]
+    pub format: FormatName,
+    /// Share of safe cells, r = 0 (random).
+    #[arg(long, default_value_t = 1.0 / 3.0)]
+    pub safe_share: f64,
+    /// Share of blocked cells, r = 1 (random); the rest are low-risk.
+    #[arg(long, default_value_t = 1.0 / 3.0)]
+    pub high_share: f64,
+    /// Low-risk cells draw r from U(0, LOW_MAX) (random). The paper says 0.1,
+    /// but at threshold 0.9 that makes most tasks infeasible; the authors' code used 0.01.
+    #[arg(long, default_value_t = 0.01)]
+    pub low_max: f64,
+    /// Origin (north-west corner) written into JSON maps.
+    #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true, default_value = "32.7157,-117.1611")]
+    pub origin: LatLon,
+    /// Cell size in metres (default: 10 random, 20 city).
+    #[arg(long, value_name = "M")]
+    pub cell_size: Option<f64>,
+    /// Flight altitude above home, metres (city: the wake is evaluated there).
+    #[arg(long, default_value_t = 30.0)]
+    pub alt: f64,
+    /// City: fine simulation grid side (a multiple of --size).
+    #[arg(long, default_value_t = 128)]
+    pub fine: usize,
+    /// City: wind speed at 10 m, m/s.
+    #[arg(long, default_value_t = 8.0)]
+    pub wind_speed: f64,
+    /// City: direction the wind blows from, degrees (0 north, 90 east); default drawn per map.
+    #[arg(long)]
+    pub wind_dir: Option<f64>,
+    /// City: critical turbulent kinetic energy k_crit in r = 1 - exp(-k / k_crit), m^2/s^2.
+    #[arg(long, default_value_t = 300.0)]
+    pub k_crit: f64,
+    /// City: plain block means, as the paper (a coarse cell partly covered by a building is not blocked).
+    #[arg(long)]
+    pub pure_mean: bool,
+    /// Attach this geofence (GeoJSON FeatureCollection or our form) to every JSON map.
+    #[arg(long, value_name = "FILE")]
+    pub geofence: Option<PathBuf>,
+}
+
+/// `riskplan render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub map: MapArgs,
+    /// Output PNG.
+    #[arg(long, value_name = "FILE")]
+    pub png: PathBuf,
+}
+
+fn parse_pair(s: &str) -> Option<(&str, &str)> {
+    let (a, b) = s.split_once(',')?;
+    Some((a.trim(), b.trim()))
+}
+
+/// Parses `X,Y` as a cell.
+pub fn parse_cell(s: &str) -> Result<Cell, String> {
+    let err = || format!("`{s}` is not a cell: write column,row as two non-negative integers, e.g. 3,12");
+    let (a, b) = parse_pair(s).ok_or_else(err)?;
+    Ok(Cell::new(a.parse().map_err(|_| err())?, b.parse().map_err(|_| err())?))
+}
+
+/// Parses `LAT,LON` in degrees.
+pub fn parse_latlon(s: &str) -> Result<LatLon, String> {
+    let err = || format!("`{s}` is not a position: write latitude,longitude in degrees, e.g. 32.7157,-117.1611");
+    let (a, b) = parse_pair(s).ok_or_else(err)?;
+    let (lat, lon): (f64, f64) = (a.parse().map_err(|_| err())?, b.parse().map_err(|_| err())?);
+    if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
+        return Err(format!("`{s}`: latitude must be in [-90, 90] and longitude in [-180, 180]"));
+    }
+    Ok(LatLon { lat, lon })
+}

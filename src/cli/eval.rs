@@ -1,0 +1,61 @@
+//! `riskplan eval`.
+
+use super::args::EvalArgs;
+use super::plan::search_settings;
+use super::{InputError, EXIT_OK};
+use crate::eval::{evaluate, format_table, EvalConfig};
+use crate::grid::{load_map, LoadOptions, RiskMap};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+/// Expands the `--maps` arguments: plain paths and quoted globs, sorted per pattern.
+fn expand(patterns: &[String]) -> Result<Vec<PathBuf>, InputError> {
+    let mut out = Vec::new();
+    for p in patterns {
+        if p.contains(['*', '?', '[']) {
+            let paths = glob::glob(p).map_err(|e| InputError(format!("--maps `{p}` is not a valid glob: {e}")))?;
+            let mut found: Vec<PathBuf> = paths.filter_map(Result::ok).collect();
+            if found.is_empty() {
+                return Err(InputError(format!("--maps `{p}` matches no file")));
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(PathBuf::from(p));
+        }
+    }
+    Ok(out)
+}
+
+pub(super) fn run(a: EvalArgs) -> anyhow::Result<u8> {
+    let (algorithm, options) = search_settings(&a.search, false)?;
+    if a.tasks == 0 {
+        return Err(InputError("--tasks must be at least 1".into()).into());
+    }
+    let paths = expand(&a.maps)?;
+    let opts = LoadOptions { origin: a.origin, cell_size_m: a.cell_size };
+    let maps: Vec<RiskMap> = paths.iter().map(|p| load_map(p, &opts)).collect::<Result<_, _>>()?;
+    let cfg = EvalConfig {
+        tasks: a.tasks,
+        seed: a.seed,
+        heuristics: a.heuristic.clone(),
+        algorithm,
+        options,
+        min_manhattan: a.min_manhattan,
+    };
+    let bar = ProgressBar::new(a.tasks as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} tasks, {elapsed} elapsed, eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("eval {} maps", maps.len()));
+    let report = evaluate(&maps, &cfg, || bar.inc(1))?;
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", format_table(&report));
+    }
+    Ok(EXIT_OK)
+}

@@ -1,0 +1,97 @@
+//! `riskplan gen-maps`.
+
+use super::args::{FormatName, GenMapsArgs, MapKind};
+use super::{InputError, EXIT_OK};
+use crate::grid::{GeoRef, Geofence, GridError, RiskMap};
+use crate::mapgen::{city_map, map_seed, random_map, write_map, CityParams, Format, RandomParams};
+use serde_json::json;
+
+fn check(a: &GenMapsArgs) -> Result<(), InputError> {
+    let bad = |m: String| Err(InputError(m));
+    if a.size == 0 || a.size > crate::grid::MAX_SIDE {
+        return bad(format!("--size {} must be 1 to 4096", a.size));
+    }
+    if a.count == 0 {
+        return bad("--count must be at least 1".into());
+    }
+    if !(0.0..=1.0).contains(&a.safe_share) || !(0.0..=1.0).contains(&a.high_share) || a.safe_share + a.high_share > 1.0 {
+        return bad(format!(
+            "--safe-share {} and --high-share {} must be in [0, 1] and sum to at most 1",
+            a.safe_share, a.high_share
+        ));
+    }
+    if !(a.low_max > 0.0 && a.low_max < 1.0) {
+        return bad(format!("--low-max {} must be in (0, 1)", a.low_max));
+    }
+    if a.kind == MapKind::City && (a.fine < a.size || a.fine % a.size != 0) {
+        return bad(format!("--fine {} must be a multiple of --size {}", a.fine, a.size));
+    }
+    if a.cell_size.is_some_and(|c| !(c > 0.0)) {
+        return bad("--cell-size must be a positive number of metres".into());
+    }
+    Ok(())
+}
+
+pub(super) fn run(a: GenMapsArgs) -> anyhow::Result<u8> {
+    check(&a)?;
+    let fence = match &a.geofence {
+        None => None,
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|source| GridError::Io { path: p.clone(), source })?;
+            let name = p.display().to_string();
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| GridError::Json {
+                file: name.clone(),
+                line: e.line(),
+                column: e.column(),
+                message: e.to_string(),
+            })?;
+            Some(Geofence::from_json(&v, &name)?)
+        }
+    };
+    let kind = match a.kind {
+        MapKind::Random => "random",
+        MapKind::City => "city",
+    };
+    let stem = a.name.clone().unwrap_or_else(|| format!("{kind}-{}", a.size));
+    let format = match a.format {
+        FormatName::Json => Format::Json,
+        FormatName::Npy => Format::Npy,
+    };
+    for i in 0..a.count {
+        let seed = map_seed(a.seed, i as u64);
+        let (grid, cell_size, generator) = match a.kind {
+            MapKind::Random => {
+                let p = RandomParams { size: a.size, safe_share: a.safe_share, high_share: a.high_share, low_max: a.low_max };
+                let gen = json!({"kind": "random", "set_seed": a.seed, "index": i, "map_seed": seed,
+                    "safe_share": p.safe_share, "high_share": p.high_share, "low_max": p.low_max});
+                (random_map(&p, seed), a.cell_size.unwrap_or(10.0), gen)
+            }
+            MapKind::City => {
+                let p = CityParams {
+                    size: a.size,
+                    fine: a.fine,
+                    cell_size_m: a.cell_size.unwrap_or(20.0),
+                    wind_speed: a.wind_speed,
+                    wind_dir_deg: a.wind_dir,
+                    flight_alt_m: a.alt,
+                    k_crit: a.k_crit,
+                    pure_mean: a.pure_mean,
+                    ..CityParams::default()
+                };
+                let m = city_map(&p, seed);
+                let gen = json!({"kind": "city", "set_seed": a.seed, "index": i, "map_seed": seed,
+                    "fine": p.fine, "wind_speed_mps": p.wind_speed, "wind_from_deg": m.wind_dir_deg,
+                    "k_crit": p.k_crit, "buildings": m.buildings, "pure_mean": p.pure_mean});
+                (m.grid, p.cell_size_m, gen)
+            }
+        };
+        let mut map = RiskMap::new(grid, GeoRef { origin: a.origin, cell_size_m: cell_size }, a.alt, "generated");
+        if let Some(f) = &fence {
+            map.apply_geofence(f.clone());
+        }
+        let name = if a.count == 1 { stem.clone() } else { format!("{stem}-{i:03}") };
+        let path = write_map(&map, &a.out, &name, format, generator)?;
+        println!("{}", path.display());
+    }
+    Ok(EXIT_OK)
+}
