@@ -43,6 +43,8 @@ pub struct HeuristicSummary {
     pub rejected_routes: usize,
     /// Feasible tasks reported as having no route.
     pub false_infeasible: usize,
+    /// The same statistics over the tasks that have a feasible route.
+    pub feasible: SubsetSummary,
     /// The same statistics where the constraint binds.
     pub binding: SubsetSummary,
 }
@@ -118,6 +120,7 @@ impl Report {
                         .zip(runs)
                         .filter(|(f, r)| f.optimal.is_some() && r.length.is_none() && !r.rejected)
                         .count(),
+                    feasible: subset(refs, runs, |r| r.optimal.is_some()),
                     binding: subset(refs, runs, Reference::binding),
                 }
             })
@@ -164,24 +167,30 @@ pub fn format_table(r: &Report) -> String {
             h.rejected_routes
         ));
     }
-    let bt = r.results.first().map_or(0, |h| h.binding.tasks);
-    s.push_str(&format!("\nTasks where the constraint binds ({bt})\n"));
-    s.push_str(&format!(
-        "{:<11} {:<10} {:>15} {:>11} {:>13} {:>8} {:>8}\n",
-        "heuristic", "search", "nodes explored", "search ms", "heuristic ms", "SPL", "optimal"
-    ));
-    for h in &r.results {
-        let b = &h.binding;
+    let sections: [(&str, fn(&HeuristicSummary) -> &SubsetSummary); 2] = [
+        ("Tasks with a feasible route", |h| &h.feasible),
+        ("Tasks where the constraint binds", |h| &h.binding),
+    ];
+    for (title, pick) in sections {
+        let n = r.results.first().map_or(0, |h| pick(h).tasks);
+        s.push_str(&format!("\n{title} ({n})\n"));
         s.push_str(&format!(
-            "{:<11} {:<10} {:>15.2} {:>11.4} {:>13.4} {:>7.2}% {:>7.1}%\n",
-            h.heuristic,
-            h.search,
-            b.nodes_explored_mean,
-            b.search_ms_mean,
-            b.heuristic_ms_mean,
-            100.0 * b.spl,
-            100.0 * b.optimal_fraction
+            "{:<11} {:<10} {:>15} {:>11} {:>13} {:>8} {:>8}\n",
+            "heuristic", "search", "nodes explored", "search ms", "heuristic ms", "SPL", "optimal"
         ));
+        for h in &r.results {
+            let b = pick(h);
+            s.push_str(&format!(
+                "{:<11} {:<10} {:>15.2} {:>11.4} {:>13.4} {:>7.2}% {:>7.1}%\n",
+                h.heuristic,
+                h.search,
+                b.nodes_explored_mean,
+                b.search_ms_mean,
+                b.heuristic_ms_mean,
+                100.0 * b.spl,
+                100.0 * b.optimal_fraction
+            ));
+        }
     }
     s
 }
