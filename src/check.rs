@@ -109,7 +109,7 @@ pub fn check_route(grid: &RiskGrid, route: &[Cell], start: Cell, goal: Cell, thr
         product *= 1.0 - r;
         log_sum += -(-r).ln_1p();
     }
-    if !(log_sum <= -threshold.ln()) {
+    if log_sum > -threshold.ln() {
         violations.push(Violation::Unsafe { safety: product, threshold });
     }
     Verdict { violations, safety: product, length: route.len() - 1 }

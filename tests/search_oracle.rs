@@ -103,13 +103,16 @@ proptest! {
     }
 
     #[test]
-    fn paper_search_is_exact_when_rounding_cannot_matter(
+    fn paper_search_finds_valid_routes_when_rounding_cannot_matter(
         w in 2usize..=12,
         h in 2usize..=12,
         draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
     ) {
         // Only risks 0 and 1: safety stays exactly 1, so rounding and the
-        // strict threshold change nothing and the paper's search is exact.
+        // strict threshold change nothing. The authors' dominance test still
+        // refuses a label with equal safety and lower f (a cell's first label
+        // wins), so routes may be longer than optimal, never shorter, and
+        // always valid; a route exists exactly when the oracle finds one.
         let risk: Vec<f64> = draws[..w * h].iter().map(|&(k, _)| if k % 3 == 0 { 1.0 } else { 0.0 }).collect();
         let grid = RiskGrid::new(w, h, risk, "p").unwrap();
         let start = free_from(&grid, 0, None);
@@ -119,7 +122,15 @@ proptest! {
         let (start, goal) = (start.unwrap(), goal.unwrap());
         let mut heur = by_name("manhattan").unwrap();
         let res = solve(&grid, start, goal, heur.as_mut(), Algorithm::AsdPaper, &SearchOptions::default()).unwrap();
-        prop_assert_eq!(res.route.map(|r| r.length()), optimal_length(&grid, start, goal, 0.9));
+        match (res.route, optimal_length(&grid, start, goal, 0.9)) {
+            (None, None) => {}
+            (Some(route), Some(best)) => {
+                prop_assert!(route.length() >= best);
+                let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+                prop_assert!(check_route(&grid, &cells, grid.cell(start), grid.cell(goal), 0.9).ok());
+            }
+            (got, want) => prop_assert!(false, "paper search {:?}, oracle {:?}", got, want),
+        }
     }
 }
 

@@ -14,7 +14,13 @@ use std::path::PathBuf;
 ///
 /// Exit codes: 0 done, 1 failure, 2 invalid input, 3 no feasible route.
 #[derive(Debug, Parser)]
-#[command(name = "riskplan", version, about, long_about, after_help = "Examples:\n  riskplan plan --map maps/city/demo.json --from 0,15 --to 15,0 --png route.png\n  riskplan eval --maps 'maps/random16/*.json' --tasks 1000 --seed 1 --heuristic manhattan,exact\n  riskplan gen-maps --kind random --size 16 --count 30 --seed 16 --out maps/random16")]
+#[command(
+    name = "riskplan",
+    version,
+    about,
+    long_about,
+    after_help = "Examples:\n  riskplan plan --map maps/city/demo.json --from 0,15 --to 15,0 --png route.png\n  riskplan eval --maps 'maps/random16/*.json' --tasks 1000 --seed 1 --heuristic manhattan,exact\n  riskplan gen-maps --kind random --size 16 --count 30 --seed 16 --out maps/random16"
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]

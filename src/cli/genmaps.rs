@@ -14,7 +14,8 @@ fn check(a: &GenMapsArgs) -> Result<(), InputError> {
     if a.count == 0 {
         return bad("--count must be at least 1".into());
     }
-    if !(0.0..=1.0).contains(&a.safe_share) || !(0.0..=1.0).contains(&a.high_share) || a.safe_share + a.high_share > 1.0 {
+    if !(0.0..=1.0).contains(&a.safe_share) || !(0.0..=1.0).contains(&a.high_share) || a.safe_share + a.high_share > 1.0
+    {
         return bad(format!(
             "--safe-share {} and --high-share {} must be in [0, 1] and sum to at most 1",
             a.safe_share, a.high_share
@@ -23,10 +24,10 @@ fn check(a: &GenMapsArgs) -> Result<(), InputError> {
     if !(a.low_max > 0.0 && a.low_max < 1.0) {
         return bad(format!("--low-max {} must be in (0, 1)", a.low_max));
     }
-    if a.kind == MapKind::City && (a.fine < a.size || a.fine % a.size != 0) {
+    if a.kind == MapKind::City && (a.fine < a.size || !a.fine.is_multiple_of(a.size)) {
         return bad(format!("--fine {} must be a multiple of --size {}", a.fine, a.size));
     }
-    if a.cell_size.is_some_and(|c| !(c > 0.0)) {
+    if a.cell_size.is_some_and(|c| !c.is_finite() || c <= 0.0) {
         return bad("--cell-size must be a positive number of metres".into());
     }
     Ok(())
@@ -61,7 +62,12 @@ pub(super) fn run(a: GenMapsArgs) -> anyhow::Result<u8> {
         let seed = map_seed(a.seed, i as u64);
         let (grid, cell_size, generator) = match a.kind {
             MapKind::Random => {
-                let p = RandomParams { size: a.size, safe_share: a.safe_share, high_share: a.high_share, low_max: a.low_max };
+                let p = RandomParams {
+                    size: a.size,
+                    safe_share: a.safe_share,
+                    high_share: a.high_share,
+                    low_max: a.low_max,
+                };
                 let gen = json!({"kind": "random", "set_seed": a.seed, "index": i, "map_seed": seed,
                     "safe_share": p.safe_share, "high_share": p.high_share, "low_max": p.low_max});
                 (random_map(&p, seed), a.cell_size.unwrap_or(10.0), gen)

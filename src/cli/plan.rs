@@ -52,7 +52,8 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
     let (alg, opts) = search_settings(&a.search, a.png.is_some())?;
     let mut h = by_name(&a.heuristic)?;
     let res = solve(grid, start, goal, h.as_mut(), alg, &opts)?;
-    let path: Vec<Cell> = res.route.as_ref().map(|r| r.cells.iter().map(|&c| grid.cell(c)).collect()).unwrap_or_default();
+    let path: Vec<Cell> =
+        res.route.as_ref().map(|r| r.cells.iter().map(|&c| grid.cell(c)).collect()).unwrap_or_default();
     if res.route.is_some() {
         let verdict = check_route(grid, &path, a.from, a.to, opts.threshold);
         if !verdict.ok() {
@@ -123,7 +124,8 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
 
 pub(super) fn render(a: RenderArgs) -> anyhow::Result<u8> {
     let map = load_map(&a.map.map, &a.map.load_options())?;
-    let pic = Picture { grid: &map.grid, fenced: Some(&map.fenced), start: None, goal: None, route: None, expansions: None };
+    let pic =
+        Picture { grid: &map.grid, fenced: Some(&map.fenced), start: None, goal: None, route: None, expansions: None };
     render_png(&pic, &a.png).with_context(|| format!("drawing {}", map.source))?;
     println!("{}", a.png.display());
     Ok(EXIT_OK)

@@ -96,7 +96,8 @@ pub fn sample_tasks(maps: &[RiskMap], n: usize, seed: u64, min_manhattan: u32) -
                 break;
             }
         }
-        let (start, goal) = found.ok_or_else(|| no_task(format!("no two free cells at Manhattan distance >= {min_manhattan}")))?;
+        let (start, goal) =
+            found.ok_or_else(|| no_task(format!("no two free cells at Manhattan distance >= {min_manhattan}")))?;
         tasks.push(Task { map: mi, start, goal });
     }
     Ok(tasks)

@@ -167,10 +167,9 @@ pub fn format_table(r: &Report) -> String {
             h.rejected_routes
         ));
     }
-    let sections: [(&str, fn(&HeuristicSummary) -> &SubsetSummary); 2] = [
-        ("Tasks with a feasible route", |h| &h.feasible),
-        ("Tasks where the constraint binds", |h| &h.binding),
-    ];
+    type Pick = fn(&HeuristicSummary) -> &SubsetSummary;
+    let sections: [(&str, Pick); 2] =
+        [("Tasks with a feasible route", |h| &h.feasible), ("Tasks where the constraint binds", |h| &h.binding)];
     for (title, pick) in sections {
         let n = r.results.first().map_or(0, |h| pick(h).tasks);
         s.push_str(&format!("\n{title} ({n})\n"));

@@ -33,7 +33,9 @@ impl Geofence {
         }
         for key in obj.keys() {
             if key != "inclusion" && key != "exclusions" {
-                return Err(bad(format!("has unknown key `{key}` (expected `inclusion` and `exclusions`, or a GeoJSON FeatureCollection)")));
+                return Err(bad(format!(
+                    "has unknown key `{key}` (expected `inclusion` and `exclusions`, or a GeoJSON FeatureCollection)"
+                )));
             }
         }
         let inclusion = match obj.get("inclusion") {
@@ -62,7 +64,11 @@ impl Geofence {
             let polys: Vec<&Value> = match geom["type"].as_str() {
                 Some("Polygon") => vec![&geom["coordinates"]],
                 Some("MultiPolygon") => geom["coordinates"].as_array().map(|a| a.iter().collect()).unwrap_or_default(),
-                other => return Err(bad(format!("features[{k}].geometry must be a Polygon or MultiPolygon, found {other:?}"))),
+                other => {
+                    return Err(bad(format!(
+                        "features[{k}].geometry must be a Polygon or MultiPolygon, found {other:?}"
+                    )))
+                }
             };
             for p in polys {
                 // The outer ring only; holes are not supported in fences.
@@ -72,7 +78,11 @@ impl Geofence {
                     "inclusion" if fence.inclusion.is_none() => fence.inclusion = Some(ring),
                     "inclusion" => return Err(bad(format!("features[{k}]: only one inclusion polygon is supported"))),
                     "exclusion" => fence.exclusions.push(ring),
-                    other => return Err(bad(format!("features[{k}].properties.fence is \"{other}\", expected \"inclusion\" or \"exclusion\""))),
+                    other => {
+                        return Err(bad(format!(
+                            "features[{k}].properties.fence is \"{other}\", expected \"inclusion\" or \"exclusion\""
+                        )))
+                    }
                 }
             }
         }
@@ -81,7 +91,8 @@ impl Geofence {
 
     /// The fence in our JSON form.
     pub fn to_json(&self) -> Value {
-        let ring = |r: &Vec<LatLon>| Value::Array(r.iter().map(|p| serde_json::json!({"lat": p.lat, "lon": p.lon})).collect());
+        let ring =
+            |r: &Vec<LatLon>| Value::Array(r.iter().map(|p| serde_json::json!({"lat": p.lat, "lon": p.lon})).collect());
         let mut o = serde_json::Map::new();
         if let Some(inc) = &self.inclusion {
             o.insert("inclusion".into(), ring(inc));
@@ -92,7 +103,8 @@ impl Geofence {
 
     /// Blocked-cell mask (row-major, true = blocked by the fence).
     pub fn rasterize(&self, georef: &GeoRef, width: usize, height: usize) -> Vec<bool> {
-        let project = |ring: &Vec<LatLon>| -> Vec<(f64, f64)> { ring.iter().map(|&p| georef.latlon_to_grid(p)).collect() };
+        let project =
+            |ring: &Vec<LatLon>| -> Vec<(f64, f64)> { ring.iter().map(|&p| georef.latlon_to_grid(p)).collect() };
         let mut blocked = vec![false; width * height];
         if let Some(inc) = &self.inclusion {
             let poly = project(inc);
@@ -144,7 +156,10 @@ fn parse_lonlat_ring(v: &Value, file: &str, k: usize) -> Result<Vec<LatLon>, Gri
 
 fn check_point(lat: f64, lon: f64, file: &str, field: &str) -> Result<LatLon, GridError> {
     if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
-        return Err(GridError::Geofence { file: file.into(), reason: format!("`{field}` ({lat}, {lon}) is not a valid latitude/longitude") });
+        return Err(GridError::Geofence {
+            file: file.into(),
+            reason: format!("`{field}` ({lat}, {lon}) is not a valid latitude/longitude"),
+        });
     }
     Ok(LatLon { lat, lon })
 }
@@ -154,7 +169,10 @@ fn close_and_check(mut ring: Vec<LatLon>, file: &str, field: &str) -> Result<Vec
         ring.pop();
     }
     if ring.len() < 3 {
-        return Err(GridError::Geofence { file: file.into(), reason: format!("`{field}` needs at least 3 distinct vertices") });
+        return Err(GridError::Geofence {
+            file: file.into(),
+            reason: format!("`{field}` needs at least 3 distinct vertices"),
+        });
     }
     Ok(ring)
 }

@@ -46,11 +46,7 @@ fn e2() -> f64 {
 fn to_ecef(p: LatLon, h: f64) -> [f64; 3] {
     let (lat, lon) = (p.lat.to_radians(), p.lon.to_radians());
     let n = WGS84_A / (1.0 - e2() * lat.sin().powi(2)).sqrt();
-    [
-        (n + h) * lat.cos() * lon.cos(),
-        (n + h) * lat.cos() * lon.sin(),
-        (n * (1.0 - e2()) + h) * lat.sin(),
-    ]
+    [(n + h) * lat.cos() * lon.cos(), (n + h) * lat.cos() * lon.sin(), (n * (1.0 - e2()) + h) * lat.sin()]
 }
 
 fn from_ecef(p: [f64; 3]) -> LatLon {

@@ -7,8 +7,18 @@ use std::path::Path;
 
 /// Keys a map file may have. Anything else is rejected, so that a typo such
 /// as `geofense` cannot silently drop a fence.
-const KNOWN_KEYS: &[&str] =
-    &["width", "height", "cell_size_m", "origin", "flight_alt_m", "risk", "geofence", "name", "description", "generator"];
+const KNOWN_KEYS: &[&str] = &[
+    "width",
+    "height",
+    "cell_size_m",
+    "origin",
+    "flight_alt_m",
+    "risk",
+    "geofence",
+    "name",
+    "description",
+    "generator",
+];
 
 /// Default flight altitude for maps that do not give one (`.npy`), metres.
 pub const DEFAULT_FLIGHT_ALT_M: f64 = 30.0;
@@ -44,7 +54,11 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
     }
     if let Some(c) = opts.cell_size_m {
         if !(c.is_finite() && c > 0.0) {
-            return Err(GridError::Field { file, field: "--cell-size".into(), reason: format!("is {c}; it must be a positive number of metres") });
+            return Err(GridError::Field {
+                file,
+                field: "--cell-size".into(),
+                reason: format!("is {c}; it must be a positive number of metres"),
+            });
         }
         map.georef.cell_size_m = c;
     }
@@ -97,7 +111,8 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
     if cell_size_m <= 0.0 {
         return Err(field("cell_size_m", format!("is {cell_size_m}; it must be a positive number of metres")));
     }
-    let origin = obj.get("origin").ok_or_else(|| field("origin", "is missing (give {\"lat\": .., \"lon\": ..})".into()))?;
+    let origin =
+        obj.get("origin").ok_or_else(|| field("origin", "is missing (give {\"lat\": .., \"lon\": ..})".into()))?;
     let lat = num("origin.lat", origin.get("lat"))?;
     let lon = num("origin.lon", origin.get("lon"))?;
     if !(-90.0..=90.0).contains(&lat) {
@@ -137,7 +152,8 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
         None | Some(Value::Null) => None,
         Some(Value::String(rel)) => {
             let fpath = path.parent().unwrap_or(Path::new(".")).join(rel);
-            let ftext = std::fs::read_to_string(&fpath).map_err(|source| GridError::Io { path: fpath.clone(), source })?;
+            let ftext =
+                std::fs::read_to_string(&fpath).map_err(|source| GridError::Io { path: fpath.clone(), source })?;
             let fname = fpath.display().to_string();
             let fv: Value = serde_json::from_str(&ftext).map_err(|e| json_error(e, &ftext, &fname))?;
             Some(Geofence::from_json(&fv, &fname)?)
@@ -159,7 +175,11 @@ pub fn save_map_json(map: &RiskMap, path: &Path, name: &str, generator: Option<V
     }
     s.push_str(&format!("  \"width\": {},\n  \"height\": {},\n", g.width(), g.height()));
     s.push_str(&format!("  \"cell_size_m\": {},\n", json!(map.georef.cell_size_m)));
-    s.push_str(&format!("  \"origin\": {{\"lat\": {}, \"lon\": {}}},\n", json!(map.georef.origin.lat), json!(map.georef.origin.lon)));
+    s.push_str(&format!(
+        "  \"origin\": {{\"lat\": {}, \"lon\": {}}},\n",
+        json!(map.georef.origin.lat),
+        json!(map.georef.origin.lon)
+    ));
     s.push_str(&format!("  \"flight_alt_m\": {},\n", json!(map.flight_alt_m)));
     if let Some(f) = &map.geofence {
         s.push_str(&format!("  \"geofence\": {},\n", f.to_json()));

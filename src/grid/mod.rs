@@ -199,7 +199,13 @@ pub fn step_cost(r: f64) -> f64 {
 /// Checks one risk value, naming its place on failure.
 pub(crate) fn check_risk(r: f64, source: &str, row: usize, column: usize) -> Result<(), GridError> {
     if r.is_nan() {
-        return Err(GridError::BadRisk { file: source.into(), row, column, value: "NaN".into(), reason: "risk must be a number" });
+        return Err(GridError::BadRisk {
+            file: source.into(),
+            row,
+            column,
+            value: "NaN".into(),
+            reason: "risk must be a number",
+        });
     }
     if !(0.0..=1.0).contains(&r) {
         return Err(GridError::BadRisk {

@@ -63,7 +63,9 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Array2, GridError> {
         ">f8" | ">d" => (8, true),
         "<f4" | "=f4" | "f4" | "<f" => (4, false),
         ">f4" | ">f" => (4, true),
-        other => return Err(bad(format!("dtype '{other}' is not float32 or float64 (convert with arr.astype('float64'))"))),
+        other => {
+            return Err(bad(format!("dtype '{other}' is not float32 or float64 (convert with arr.astype('float64'))")))
+        }
     };
     let body = &bytes[start + hlen..];
     let n = rows.checked_mul(cols).ok_or_else(|| bad("shape overflows".into()))?;

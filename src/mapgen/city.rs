@@ -114,7 +114,7 @@ pub struct CityMap {
 
 /// One city map from `seed`.
 pub fn city_map(p: &CityParams, seed: u64) -> CityMap {
-    assert!(p.fine % p.size == 0, "fine grid must be a multiple of the output size");
+    assert!(p.fine.is_multiple_of(p.size), "fine grid must be a multiple of the output size");
     let mut rng = Rng::new(seed);
     let domain = p.size as f64 * p.cell_size_m;
     let wind_dir = p.wind_dir_deg.unwrap_or_else(|| (rng.below(72) * 5) as f64);

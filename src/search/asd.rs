@@ -51,10 +51,7 @@ impl Eq for Entry {}
 impl Ord for Entry {
     // BinaryHeap is a max-heap: "greater" pops first.
     fn cmp(&self, o: &Self) -> Ordering {
-        o.f.total_cmp(&self.f)
-            .then(self.g.cmp(&o.g))
-            .then(o.risk.total_cmp(&self.risk))
-            .then(o.id.cmp(&self.id))
+        o.f.total_cmp(&self.f).then(self.g.cmp(&o.g)).then(o.risk.total_cmp(&self.risk)).then(o.id.cmp(&self.id))
     }
 }
 
@@ -188,7 +185,7 @@ pub(super) fn search(
         batch.clear();
         for &n in grid.neighbors(c).as_slice() {
             let risk = l.risk + cost[n];
-            if !(risk <= budget) {
+            if risk > budget {
                 continue; // infeasible already (or blocked: infinite cost)
             }
             if opts.risk_bound && risk + bound.min_risk[n] > budget + PRUNE_SLACK {

@@ -1,0 +1,53 @@
+# riskplan: the two contracts with new users are `make demo` and `make test`.
+CARGO ?= cargo
+BIN := target/release/riskplan
+DEMO_MAP := maps/city/demo.json
+OUT := out
+
+.PHONY: all build test demo bench maps eval-table clean
+
+all: build
+
+build:
+	$(CARGO) build --release
+
+## Formatting, lints and the whole test suite (installs what the tests need).
+test:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --all-targets --release -- -D warnings
+	$(CARGO) test --release
+
+## Plan a route on the bundled georeferenced city map and draw it.
+demo: build
+	@mkdir -p $(OUT)
+	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --png $(OUT)/demo-route.png
+	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --json > $(OUT)/demo-route.json
+	@echo "route JSON: $(OUT)/demo-route.json; picture: $(OUT)/demo-route.png"
+
+## Criterion benches and the per-task timing table.
+bench:
+	$(CARGO) bench --bench search
+
+## Regenerate the bundled map sets (the same bytes for the same seeds).
+maps: build
+	for s in 16 24 32 64; do rm -rf maps/random$$s; $(BIN) gen-maps --kind random --size $$s --count 30 --seed $$s --out maps/random$$s > /dev/null; done
+	rm -rf maps/city16; $(BIN) gen-maps --kind city --size 16 --count 30 --seed 1016 --out maps/city16 > /dev/null
+	$(BIN) gen-maps --kind city --size 16 --count 1 --seed 2026 --wind-dir 250 --name demo --geofence maps/city/demo-fence.geojson --out maps/city
+
+## The paper's Table I on 100 unseen maps per size (generated, not bundled).
+eval-table: build
+	@mkdir -p $(OUT)/eval
+	for s in 16 24 32; do \
+	  $(BIN) gen-maps --kind random --size $$s --count 100 --seed $$((9000 + s)) --out $(OUT)/eval/random$$s > /dev/null; \
+	  for search in asd-paper asd; do \
+	    $(BIN) eval --maps "$(OUT)/eval/random$$s/*.json" --tasks 1000 --seed 1 --heuristic manhattan,exact --search $$search; \
+	  done; \
+	done
+	$(BIN) gen-maps --kind city --size 16 --count 100 --seed 9116 --out $(OUT)/eval/city16 > /dev/null
+	for search in asd-paper asd; do \
+	  $(BIN) eval --maps "$(OUT)/eval/city16/*.json" --tasks 1000 --seed 1 --heuristic manhattan,exact --search $$search; \
+	done
+
+clean:
+	$(CARGO) clean
+	rm -rf $(OUT)

@@ -1,0 +1,289 @@
+//! The real `riskplan` executable on real files: `plan` JSON and exit codes,
+//! `.npy` maps as NumPy writes them, validation messages, geofences,
+//! `gen-maps` determinism, `eval` JSON and PNG output.
+
+use crate::util::oracle::optimal_length;
+use crate::util::{riskplan, root};
+use riskplan::check::check_route;
+use riskplan::grid::{load_map, Cell, LoadOptions};
+use serde_json::Value;
+use std::path::Path;
+
+fn fixture(name: &str) -> String {
+    root().join("tests/fixtures").join(name).display().to_string()
+}
+
+fn plan_json(map: &str, from: &str, to: &str, extra: &[&str]) -> (i32, Value) {
+    let mut args = vec!["plan", "--map", map, "--from", from, "--to", to, "--json"];
+    args.extend_from_slice(extra);
+    let out = riskplan(&args);
+    let v = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+    (out.status.code().unwrap(), v)
+}
+
+fn stderr_of(args: &[&str]) -> (i32, String) {
+    let out = riskplan(args);
+    (out.status.code().unwrap(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
+    let map = root().join("maps/city/demo.json").display().to_string();
+    for (heur, search) in [("exact", "asd"), ("manhattan", "asd"), ("exact", "asd-paper")] {
+        let (code, v) = plan_json(&map, "2,15", "11,7", &["--heuristic", heur, "--search", search]);
+        assert_eq!(code, 0, "{v}");
+        let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+        keys.sort();
+        assert_eq!(
+            keys,
+            [
+                "heuristic",
+                "heuristic_ms",
+                "length",
+                "nodes_explored",
+                "nodes_generated",
+                "path",
+                "safety",
+                "search",
+                "search_ms",
+                "status"
+            ]
+        );
+        assert_eq!(v["status"], "ok");
+        assert_eq!((v["heuristic"].as_str(), v["search"].as_str()), (Some(heur), Some(search)));
+        let m = load_map(Path::new(&map), &LoadOptions::default()).unwrap();
+        let path: Vec<Cell> = v["path"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| Cell::new(p[0].as_u64().unwrap() as u32, p[1].as_u64().unwrap() as u32))
+            .collect();
+        let verdict = check_route(&m.grid, &path, Cell::new(2, 15), Cell::new(11, 7), 0.9);
+        assert!(verdict.ok(), "{:?}", verdict.violations);
+        assert_eq!(v["length"].as_u64().unwrap() as usize, path.len() - 1);
+        assert!((v["safety"].as_f64().unwrap() - verdict.safety).abs() < 1e-12);
+        if search == "asd" {
+            let best = optimal_length(&m.grid, m.grid.index(Cell::new(2, 15)), m.grid.index(Cell::new(11, 7)), 0.9);
+            assert_eq!(Some(path.len() - 1), best);
+        }
+    }
+}
+
+#[test]
+fn infeasible_tasks_exit_3_with_status_infeasible() {
+    let map = fixture("small.json");
+    // Goal (5, 0) is reachable only through risky cells at a strict threshold.
+    let (code, v) = plan_json(&map, "0,0", "3,0", &["--threshold", "0.99"]);
+    assert_eq!(code, 3, "{v}");
+    assert_eq!(v["status"], "infeasible");
+    assert_eq!(v["path"], serde_json::json!([]));
+    assert_eq!(optimal_length(&load_map(Path::new(&map), &LoadOptions::default()).unwrap().grid, 0, 3, 0.99), None);
+}
+
+#[test]
+fn npy_maps_as_numpy_writes_them_plan_like_the_json_map() {
+    let (code, want) = plan_json(&fixture("small.json"), "0,0", "3,0", &[]);
+    assert_eq!(code, 0);
+    for f in ["small-f8.npy", "small-f4.npy", "small-fortran.npy", "small-bigendian.npy"] {
+        let (code, got) = plan_json(&fixture(f), "0,0", "3,0", &[]);
+        assert_eq!(code, 0, "{f}");
+        assert_eq!(got["path"], want["path"], "{f}");
+    }
+}
+
+#[test]
+fn bad_input_exits_2_naming_file_field_and_place() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let head = r#""width": 3, "height": 2, "cell_size_m": 10, "origin": {"lat": 47, "lon": 8}, "flight_alt_m": 30"#;
+    let cases = [
+        (write("ragged.json", &format!("{{{head}, \"risk\": [[0, 0, 0], [0, 0]]}}")), "row 1 has 2 values"),
+        (write("range.json", &format!("{{{head}, \"risk\": [[0, 0, 0], [0, 1.5, 0]]}}")), "row 1, column 1 is 1.5"),
+        (write("nan.json", &format!("{{{head}, \"risk\": [[0, NaN, 0], [0, 0, 0]]}}")), "no NaN"),
+        (
+            write("typo.json", &format!("{{{head}, \"risk\": [[0, 0, 0], [0, 0, 0]], \"geofense\": {{}}}}")),
+            "`geofense`",
+        ),
+        (
+            write(
+                "nolat.json",
+                r#"{"width": 1, "height": 1, "cell_size_m": 10, "origin": {"lon": 8}, "flight_alt_m": 30, "risk": [[0]]}"#,
+            ),
+            "origin.lat",
+        ),
+        (fixture("small-int.npy"), "float32 or float64"),
+        (fixture("small-3d.npy"), "2-D"),
+        (fixture("small-nan.npy"), "row 2, column 3 is NaN"),
+    ];
+    for (file, needle) in &cases {
+        let (code, err) = stderr_of(&["plan", "--map", file, "--from", "0,0", "--to", "1,0"]);
+        assert_eq!(code, 2, "{file}: {err}");
+        assert!(err.contains(needle) && err.contains(file.as_str()), "{file}: expected `{needle}` in: {err}");
+    }
+    let small = fixture("small.json");
+    let (code, err) = stderr_of(&["plan", "--map", &small, "--from", "0,0", "--to", "9,1"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("goal cell 9,1 is outside the 6 x 5 grid"), "{err}");
+    let (code, err) = stderr_of(&["plan", "--map", &small, "--from", "2,0", "--to", "0,0"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("start cell 2,0 is blocked"), "{err}");
+    let (code, err) = stderr_of(&["plan", "--map", &small, "--from", "0,0", "--to", "1,0", "--heuristic", "magic"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("unknown heuristic `magic`") && err.contains("exact, manhattan"), "{err}");
+    let (code, _) = stderr_of(&["plan", "--map", &small, "--from", "0;0", "--to", "1,0"]);
+    assert_eq!(code, 2);
+    let big = write(
+        "big.json",
+        r#"{"width": 5000, "height": 1, "cell_size_m": 1, "origin": {"lat": 0, "lon": 0}, "flight_alt_m": 1, "risk": []}"#,
+    );
+    let (code, err) = stderr_of(&["plan", "--map", &big, "--from", "0,0", "--to", "1,0"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("5000 x 1 is not allowed"), "{err}");
+}
+
+#[test]
+fn the_geofence_blocks_cells_and_routes_avoid_them() {
+    let map = load_map(&root().join("maps/city/demo.json"), &LoadOptions::default()).unwrap();
+    let fenced: Vec<usize> = (0..map.grid.len()).filter(|&i| map.fenced[i]).collect();
+    // The stadium exclusion (x 6..=8, y 9..=11) and the cut north-east corner.
+    for c in [Cell::new(7, 10), Cell::new(6, 9), Cell::new(8, 11), Cell::new(15, 0), Cell::new(12, 0)] {
+        assert!(fenced.contains(&map.grid.index(c)), "{c} should be fenced");
+    }
+    assert!(!map.fenced[map.grid.index(Cell::new(5, 10))]);
+    assert!(!map.fenced[map.grid.index(Cell::new(0, 15))], "the inclusion polygon lies outside the grid's edges");
+    let (code, err) = stderr_of(&["plan", "--map", "maps/city/demo.json", "--from", "7,10", "--to", "0,0"]);
+    assert_eq!(code, 2, "{err}");
+}
+
+#[test]
+fn gen_maps_gives_the_same_bytes_for_the_same_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    for (kind, sub) in [("random", "a"), ("random", "b"), ("city", "c"), ("city", "d")] {
+        let out = dir.path().join(sub);
+        let o = riskplan(&[
+            "gen-maps",
+            "--kind",
+            kind,
+            "--size",
+            "16",
+            "--count",
+            "3",
+            "--seed",
+            "42",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let read = |sub: &str, f: &str| std::fs::read(dir.path().join(sub).join(f)).unwrap();
+    for i in 0..3 {
+        assert_eq!(read("a", &format!("random-16-{i:03}.json")), read("b", &format!("random-16-{i:03}.json")));
+        assert_eq!(read("c", &format!("city-16-{i:03}.json")), read("d", &format!("city-16-{i:03}.json")));
+    }
+    // The bundled sets are what `make maps` makes: regenerate one and compare.
+    let out = dir.path().join("r16");
+    riskplan(&[
+        "gen-maps",
+        "--kind",
+        "random",
+        "--size",
+        "16",
+        "--count",
+        "30",
+        "--seed",
+        "16",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let city = dir.path().join("c16");
+    riskplan(&[
+        "gen-maps",
+        "--kind",
+        "city",
+        "--size",
+        "16",
+        "--count",
+        "30",
+        "--seed",
+        "1016",
+        "--out",
+        city.to_str().unwrap(),
+    ]);
+    for i in [0, 17, 29] {
+        let f = format!("random-16-{i:03}.json");
+        assert_eq!(std::fs::read(out.join(&f)).unwrap(), std::fs::read(root().join("maps/random16").join(&f)).unwrap());
+        let f = format!("city-16-{i:03}.json");
+        assert_eq!(std::fs::read(city.join(&f)).unwrap(), std::fs::read(root().join("maps/city16").join(&f)).unwrap());
+    }
+}
+
+#[test]
+fn eval_json_reports_exact_modes_as_optimal() {
+    let out = riskplan(&[
+        "eval",
+        "--maps",
+        &format!("{}/maps/city16/*.json", root().display()),
+        "--tasks",
+        "60",
+        "--seed",
+        "3",
+        "--heuristic",
+        "manhattan,exact",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["tasks"], 60);
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    let feasible = v["feasible_tasks"].as_u64().unwrap();
+    for r in results {
+        for key in [
+            "heuristic",
+            "search",
+            "solved",
+            "nodes_explored_mean",
+            "search_ms_mean",
+            "heuristic_ms_mean",
+            "spl",
+            "optimal_fraction",
+        ] {
+            assert!(r.get(key).is_some(), "missing {key}");
+        }
+        for key in ["tasks", "nodes_explored_mean", "search_ms_mean", "heuristic_ms_mean", "spl", "optimal_fraction"] {
+            assert!(r["binding"].get(key).is_some(), "missing binding.{key}");
+        }
+        assert_eq!(r["solved"].as_u64().unwrap(), feasible);
+        assert_eq!(r["spl"], 1.0);
+        assert_eq!(r["optimal_fraction"], 1.0);
+    }
+    // The exact heuristic never expands more labels than Manhattan.
+    assert!(results[1]["nodes_explored_mean"].as_f64() <= results[0]["nodes_explored_mean"].as_f64());
+}
+
+#[test]
+fn png_pictures_are_real_pngs_of_the_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("route.png");
+    let o = riskplan(&[
+        "plan",
+        "--map",
+        "maps/city/demo.json",
+        "--from",
+        "2,15",
+        "--to",
+        "11,7",
+        "--png",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let (w, h) =
+        (u32::from_be_bytes(bytes[16..20].try_into().unwrap()), u32::from_be_bytes(bytes[20..24].try_into().unwrap()));
+    assert_eq!((w, h), (640, 640), "16 cells of 40 px");
+}
