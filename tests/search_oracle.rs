@@ -18,6 +18,8 @@ enum Recipe {
     Continuous,
     /// A few discrete risk levels, so many labels tie.
     Levels,
+    /// Wide risks U(0, 0.3): single cells can break the budget alone.
+    Wide,
 }
 
 fn make_grid(w: usize, h: usize, recipe: Recipe, draws: &[(u8, f64)]) -> RiskGrid {
@@ -33,6 +35,13 @@ fn make_grid(w: usize, h: usize, recipe: Recipe, draws: &[(u8, f64)]) -> RiskGri
                 }
             }
             Recipe::Levels => [0.0, 0.0, 0.02, 0.03, 0.05, 1.0][k as usize % 6],
+            Recipe::Wide => {
+                if k % 4 == 0 {
+                    0.0
+                } else {
+                    u * 0.3
+                }
+            }
         })
         .collect();
     RiskGrid::new(w, h, risk, "proptest").unwrap()
@@ -45,6 +54,7 @@ fn recipe() -> impl Strategy<Value = Recipe> {
         Just(Recipe::Thirds(0.1)),
         Just(Recipe::Continuous),
         Just(Recipe::Levels),
+        Just(Recipe::Wide),
     ]
 }
 

@@ -141,7 +141,7 @@ pub fn reference(maps: &[RiskMap], task: &Task, threshold: f64) -> Result<Refere
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
     let res = solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
     let mut table = DistanceTable::default();
-    table.compute(grid, task.goal);
+    table.compute(&crate::heuristic::Query { grid, start: task.start, goal: task.goal });
     let d = table.dist[task.start];
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
     Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained })

@@ -6,8 +6,7 @@
 //! distance broken by accumulated `-ln(1 - r)`), so that the search can
 //! stop in set-up when that route is already feasible: it is then optimal.
 
-use super::{Heuristic, HeuristicError, LabelRef, Properties};
-use crate::grid::RiskGrid;
+use super::{Heuristic, HeuristicError, LabelRef, Properties, Query};
 use std::collections::VecDeque;
 
 /// Unreachable marker in [`DistanceTable::dist`].
@@ -26,8 +25,9 @@ pub struct DistanceTable {
 }
 
 impl DistanceTable {
-    /// Recomputes the table for `goal` on `grid`.
-    pub fn compute(&mut self, grid: &RiskGrid, goal: usize) {
+    /// Recomputes the table for the query's goal on its grid.
+    pub fn compute(&mut self, q: &Query) {
+        let (grid, goal) = (q.grid, q.goal);
         let n = grid.len();
         self.dist.clear();
         self.dist.resize(n, UNREACHABLE);
@@ -92,8 +92,8 @@ impl Heuristic for ExactDistance {
         Properties { admissible: true, consistent: true }
     }
 
-    fn prepare(&mut self, grid: &RiskGrid, _start: usize, goal: usize) -> Result<(), HeuristicError> {
-        self.table.compute(grid, goal);
+    fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.table.compute(q);
         Ok(())
     }
 

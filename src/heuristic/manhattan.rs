@@ -1,8 +1,7 @@
 //! Manhattan distance to the goal: admissible and consistent on a
 //! 4-connected unit-cost grid, and what the paper compares against.
 
-use super::{Heuristic, HeuristicError, LabelRef, Properties};
-use crate::grid::RiskGrid;
+use super::{Heuristic, HeuristicError, LabelRef, Properties, Query};
 
 /// |dx| + |dy| to the goal.
 #[derive(Debug, Default, Clone)]
@@ -20,9 +19,9 @@ impl Heuristic for Manhattan {
         Properties { admissible: true, consistent: true }
     }
 
-    fn prepare(&mut self, grid: &RiskGrid, _start: usize, goal: usize) -> Result<(), HeuristicError> {
-        self.width = grid.width();
-        self.goal = ((goal % self.width) as i64, (goal / self.width) as i64);
+    fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.width = q.grid.width();
+        self.goal = ((q.goal % self.width) as i64, (q.goal / self.width) as i64);
         Ok(())
     }
 

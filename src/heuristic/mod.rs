@@ -33,6 +33,17 @@ impl LabelRef {
     }
 }
 
+/// One query, as a heuristic is prepared for it.
+#[derive(Debug, Clone, Copy)]
+pub struct Query<'a> {
+    /// The grid.
+    pub grid: &'a RiskGrid,
+    /// Start cell index.
+    pub start: usize,
+    /// Goal cell index.
+    pub goal: usize,
+}
+
 /// What a heuristic guarantees.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Properties {
@@ -70,7 +81,7 @@ pub trait Heuristic {
     /// Its guarantees.
     fn properties(&self) -> Properties;
     /// Called once per query before any estimate.
-    fn prepare(&mut self, grid: &RiskGrid, start: usize, goal: usize) -> Result<(), HeuristicError>;
+    fn prepare(&mut self, query: &Query) -> Result<(), HeuristicError>;
     /// Appends one estimate per label to `out` (`f64::INFINITY`: the goal
     /// cannot be reached from there).
     fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError>;

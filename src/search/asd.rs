@@ -11,16 +11,18 @@
 //! at one cell are expanded in order of g, so the least risk expanded so
 //! far decides it in O(1); otherwise each cell keeps its Pareto set.
 //!
-//! Set-up (the WC-A* recipe): the risk bound is a backward Dijkstra on
-//! `-ln(1 - r)`; if the heuristic brings an exact distance table and its
-//! least-risk shortest route is feasible, that route is optimal and the
-//! search ends before it starts. A feasible least-risk route bounds the
-//! optimal length from above, pruning labels whose f exceeds it when the
-//! heuristic is admissible.
+//! Set-up (the WC-A* recipe): if the heuristic brings an exact distance
+//! table and its least-risk shortest route is feasible, that route is
+//! optimal and the search ends before it starts. Otherwise the risk bound,
+//! a backward Dijkstra on `-ln(1 - r)`, proves infeasibility when even the
+//! least risky route breaks the budget, prunes labels that cannot finish
+//! feasibly, and its least-risk route, when feasible, bounds the optimal
+//! length from above (pruning labels whose f exceeds it when the heuristic
+//! is admissible).
 
 use super::{route_risk, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
 use crate::grid::RiskGrid;
-use crate::heuristic::{Heuristic, LabelRef};
+use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 use std::time::Instant;
@@ -103,17 +105,19 @@ pub(super) fn search(
     let mut expansions = if opts.record_expansions { vec![0u32; grid.len()] } else { Vec::new() };
     let props = h.properties();
 
-    let th = Instant::now();
-    h.prepare(grid, start, goal)?;
-    stats.heuristic_time += th.elapsed();
-
     let finish = |route: Option<Vec<usize>>, mut stats: SearchStats, expansions: Vec<u32>| {
         stats.total_time = t0.elapsed();
         let route = route.map(|cells| Route { safety: (-route_risk(grid, &cells)).exp(), cells });
         Ok(SearchResult { route, stats, expansions })
     };
 
-    // Set-up shortcut: the least-risk shortest route, if feasible, is optimal.
+    // Set-up 1: the heuristic.
+    let query = Query { grid, start, goal };
+    let th = Instant::now();
+    h.prepare(&query)?;
+    stats.heuristic_time += th.elapsed();
+
+    // Set-up 2: the least-risk shortest route, if feasible, is optimal.
     if opts.shortcut {
         if let Some(table) = h.distance_table() {
             match table.route_from(start) {
@@ -124,18 +128,21 @@ pub(super) fn search(
         }
     }
 
+    // Set-up 3: the risk bound. A start beyond the budget has no feasible route.
     let mut bound = RiskTable::default();
-    let mut upper = f64::INFINITY;
     if opts.risk_bound {
-        bound.compute(grid, goal);
+        bound.compute(grid, goal, budget);
         if bound.min_risk[start] > budget + PRUNE_SLACK {
             return finish(None, stats, expansions);
         }
-        if props.admissible {
-            if let Some(route) = bound.route_from(start) {
-                if route_risk(grid, &route) <= budget {
-                    upper = route.len() as f64 - 1.0;
-                }
+    }
+
+    // Set-up 4: a feasible least-risk route bounds the optimal length.
+    let mut upper = f64::INFINITY;
+    if opts.risk_bound && props.admissible {
+        if let Some(route) = bound.route_from(start) {
+            if route_risk(grid, &route) <= budget {
+                upper = route.len() as f64 - 1.0;
             }
         }
     }

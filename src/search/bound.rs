@@ -1,70 +1,111 @@
 //! The risk lower bound: least `-ln(safety)` from every cell to the goal,
-//! by Dijkstra backwards from the goal (ties broken by fewer moves). A
-//! label whose risk plus this bound exceeds the budget cannot finish
-//! feasibly and is pruned; if the start's bound exceeds the budget the
-//! query is infeasible before any search. The least-risk route, when it is
-//! feasible, also bounds the optimal length from above.
+//! by a backward Dijkstra from the goal on `-ln(1 - r)`.
+//!
+//! It is Dial's bucket-queue Dijkstra on costs rounded *down* to
+//! multiples of `budget / QUANTA`: every value is then a lower bound of the
+//! true least risk (never above it, so pruning with it is exact), and the
+//! queue costs O(1) per operation. Cells are settled only up to the budget;
+//! the rest can lie on no feasible route and read as infinite. A label
+//! whose risk plus this bound exceeds the budget is pruned, and a start
+//! beyond the budget means no feasible route exists. The least-risk route
+//! found (ties broken towards fewer moves), when feasible by the exact
+//! forward sum, bounds the optimal length from above.
 
 use crate::grid::RiskGrid;
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
-/// Backward Dijkstra on `-ln(1 - r)`.
+/// Resolution of the rounded costs: the budget is split into this many steps.
+pub const QUANTA: u32 = 1024;
+
+const WALL: u32 = u32::MAX;
+
+/// Backward least-risk table.
 #[derive(Debug, Clone, Default)]
 pub struct RiskTable {
-    /// Least risk to the goal (cells entered after this one); infinite if unreachable.
+    /// Lower bound of the least risk to the goal (cells entered after this
+    /// one); infinite where it exceeds the budget.
     pub min_risk: Vec<f64>,
-    /// Moves on that least-risk route.
+    /// Moves on the least-risk route found.
     pub moves: Vec<u32>,
     /// Next cell on it.
     pub next: Vec<u32>,
-    heap: BinaryHeap<Reverse<(u64, u32, u32)>>,
+    dist: Vec<u32>,
+    quantized: Vec<u32>,
+    buckets: Vec<Vec<u32>>,
 }
 
 impl RiskTable {
-    /// Recomputes the table for `goal`.
-    pub fn compute(&mut self, grid: &RiskGrid, goal: usize) {
+    /// Recomputes the table for `goal` and risk budget `budget`.
+    pub fn compute(&mut self, grid: &RiskGrid, goal: usize, budget: f64) {
         let n = grid.len();
-        self.min_risk.clear();
-        self.min_risk.resize(n, f64::INFINITY);
-        self.moves.clear();
-        self.moves.resize(n, u32::MAX);
-        self.next.clear();
-        self.next.resize(n, u32::MAX);
         let cost = grid.costs();
-        self.heap.clear();
-        self.min_risk[goal] = 0.0;
+        let delta = budget / QUANTA as f64;
+        self.quantized.clear();
+        self.quantized.extend(cost.iter().map(|&c| {
+            if !c.is_finite() {
+                WALL
+            } else if c == 0.0 {
+                0
+            } else if delta > 0.0 && c <= budget {
+                ((c / delta).floor() as u32).min(QUANTA)
+            } else {
+                WALL // a single step breaks the budget
+            }
+        }));
+        for v in [&mut self.dist, &mut self.moves, &mut self.next] {
+            v.clear();
+            v.resize(n, WALL);
+        }
+        self.buckets.resize_with(QUANTA as usize + 1, Vec::new);
+        for b in &mut self.buckets {
+            b.clear();
+        }
+        self.dist[goal] = 0;
         self.moves[goal] = 0;
-        // Non-negative f64 order like their bit patterns.
-        self.heap.push(Reverse((0f64.to_bits(), 0, goal as u32)));
-        while let Some(Reverse((rb, m, u))) = self.heap.pop() {
-            let u = u as usize;
-            let r = f64::from_bits(rb);
-            if r > self.min_risk[u] || (r == self.min_risk[u] && m > self.moves[u]) {
-                continue;
-            }
-            let via = r + cost[u];
-            if !via.is_finite() {
-                continue;
-            }
-            for &v in grid.neighbors(u).as_slice() {
-                if !cost[v].is_finite() {
+        self.buckets[0].push(goal as u32);
+        let mut pending = 1usize;
+        for b in 0..=QUANTA as usize {
+            let mut k = 0;
+            // FIFO within a bucket, so zero-cost spreads in BFS order (fewer moves).
+            while k < self.buckets[b].len() {
+                let u = self.buckets[b][k] as usize;
+                k += 1;
+                pending -= 1;
+                if self.dist[u] != b as u32 {
                     continue;
                 }
-                let better = via < self.min_risk[v] || (via == self.min_risk[v] && m + 1 < self.moves[v]);
-                if better {
-                    self.min_risk[v] = via;
-                    self.moves[v] = m + 1;
-                    self.next[v] = u as u32;
-                    self.heap.push(Reverse((via.to_bits(), m + 1, v as u32)));
+                let qu = self.quantized[u];
+                let (nd, nm) = (b as u32 + qu, self.moves[u] + 1);
+                if qu == WALL || nd > QUANTA {
+                    continue;
+                }
+                for &v in grid.neighbors(u).as_slice() {
+                    // A cell too risky to enter may still be where a route starts.
+                    if !cost[v].is_finite() {
+                        continue;
+                    }
+                    if nd < self.dist[v] || (nd == self.dist[v] && nm < self.moves[v]) {
+                        let requeue = nd < self.dist[v];
+                        self.dist[v] = nd;
+                        self.moves[v] = nm;
+                        self.next[v] = u as u32;
+                        if requeue {
+                            self.buckets[nd as usize].push(v as u32);
+                            pending += 1;
+                        }
+                    }
                 }
             }
+            if pending == 0 {
+                break;
+            }
         }
+        self.min_risk.clear();
+        self.min_risk.extend(self.dist.iter().map(|&d| if d == WALL { f64::INFINITY } else { d as f64 * delta }));
     }
 
     /// The least-risk route from `start` to the goal, inclusive.
     pub fn route_from(&self, start: usize) -> Option<Vec<usize>> {
-        if !self.min_risk[start].is_finite() {
+        if self.dist[start] == WALL {
             return None;
         }
         let mut route = vec![start];
@@ -74,5 +115,34 @@ impl RiskTable {
             route.push(c);
         }
         Some(route)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bound_never_exceeds_the_true_least_risk() {
+        // 1 x 4 corridor: risks 0, 0.01, 0.02, 0 from the goal at 0.
+        let g = RiskGrid::new(4, 1, vec![0.0, 0.01, 0.02, 0.0], "t").unwrap();
+        let budget = -(0.9f64).ln();
+        let mut t = RiskTable::default();
+        t.compute(&g, 0, budget);
+        let c = g.costs();
+        let exact = [0.0, c[0], c[0] + c[1], c[0] + c[1] + c[2]];
+        for i in 0..4 {
+            assert!(t.min_risk[i] <= exact[i] && t.min_risk[i] >= exact[i] - 4.0 * budget / QUANTA as f64, "{i}");
+        }
+        assert_eq!(t.route_from(3), Some(vec![3, 2, 1, 0]));
+    }
+
+    #[test]
+    fn cells_beyond_the_budget_read_infinite() {
+        let g = RiskGrid::new(3, 1, vec![0.0, 0.2, 0.0], "t").unwrap();
+        let mut t = RiskTable::default();
+        t.compute(&g, 0, -(0.9f64).ln());
+        assert!(t.min_risk[2].is_infinite(), "entering the 0.2 cell breaks the budget");
+        assert_eq!(t.min_risk[1], 0.0, "but a route may start there");
     }
 }

@@ -21,7 +21,7 @@
 
 use super::{route_risk, Route, SearchError, SearchOptions, SearchResult, SearchStats};
 use crate::grid::RiskGrid;
-use crate::heuristic::{Heuristic, LabelRef};
+use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::collections::{HashMap, VecDeque};
 use std::time::Instant;
 
@@ -76,7 +76,7 @@ pub(super) fn search(
     let mut stats = SearchStats::default();
     let mut expansions = if opts.record_expansions { vec![0u32; grid.len()] } else { Vec::new() };
     let th = Instant::now();
-    h.prepare(grid, start, goal)?;
+    h.prepare(&Query { grid, start, goal })?;
     stats.heuristic_time += th.elapsed();
 
     let (w, hgt) = (grid.width() as i64, grid.height() as i64);
