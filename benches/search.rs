@@ -12,7 +12,7 @@ use riskplan::eval::{sample_tasks, Task};
 use riskplan::grid::{GeoRef, RiskMap};
 use riskplan::heuristic::{by_name, Heuristic};
 use riskplan::mapgen::{city_map, map_seed, random_map, CityParams, RandomParams};
-use riskplan::search::{solve, Algorithm, SearchOptions};
+use riskplan::search::{Algorithm, SearchOptions, Solver};
 use std::time::{Duration, Instant};
 
 fn random_maps(size: usize, count: usize, seed: u64) -> Vec<RiskMap> {
@@ -39,20 +39,22 @@ struct Case {
     algorithm: Algorithm,
 }
 
-fn run_task(case: &Case, h: &mut dyn Heuristic, t: &Task) -> Option<usize> {
-    let res = solve(&case.maps[t.map].grid, t.start, t.goal, h, case.algorithm, &SearchOptions::default()).unwrap();
+fn run_task(solver: &mut Solver, case: &Case, h: &mut dyn Heuristic, t: &Task) -> Option<usize> {
+    let opts = SearchOptions::default();
+    let res = solver.solve(&case.maps[t.map].grid, t.start, t.goal, h, case.algorithm, &opts).unwrap();
     res.route.map(|r| r.length())
 }
 
 /// Per-task mean over `reps` runs; returns (all tasks, feasible tasks) in microseconds.
 fn per_task_times(case: &Case, reps: usize) -> (Vec<f64>, Vec<f64>) {
     let mut h = by_name(case.heuristic).unwrap();
+    let mut solver = Solver::new();
     let (mut all, mut feasible) = (Vec::new(), Vec::new());
     for t in &case.tasks {
-        let found = run_task(case, h.as_mut(), t).is_some();
+        let found = run_task(&mut solver, case, h.as_mut(), t).is_some();
         let t0 = Instant::now();
         for _ in 0..reps {
-            black_box(run_task(case, h.as_mut(), t));
+            black_box(run_task(&mut solver, case, h.as_mut(), t));
         }
         let us = t0.elapsed().as_secs_f64() * 1e6 / reps as f64;
         all.push(us);
@@ -141,28 +143,35 @@ fn main() {
         );
     }
 
-    // One 1024 x 1024 map: 20 tasks at Manhattan distance >= 200.
-    let big = random_maps(1024, 1, 1024);
-    let big_tasks = sample_tasks(&big, 20, 5, 200).unwrap();
-    let mut h = by_name("exact").unwrap();
-    let (mut worst, mut total, mut feasible, mut labels) = (Duration::ZERO, Duration::ZERO, 0, 0u64);
-    for t in &big_tasks {
-        let t0 = Instant::now();
-        let res = solve(&big[0].grid, t.start, t.goal, h.as_mut(), Algorithm::Asd, &SearchOptions::default()).unwrap();
-        let dt = t0.elapsed();
-        worst = worst.max(dt);
-        total += dt;
-        feasible += res.route.is_some() as usize;
-        labels = labels.max(res.stats.nodes_generated);
+    // 1024 x 1024 maps: the default recipe (most long tasks infeasible) and
+    // low-max 0.001, where long routes are feasible and the constraint binds.
+    for (low_max, min_manhattan) in [(0.01, 200), (0.01, 20), (0.001, 500)] {
+        let p = RandomParams { size: 1024, low_max, ..RandomParams::default() };
+        let big = vec![RiskMap::new(random_map(&p, 1024), GeoRef::default(), 30.0, "bench")];
+        let big_tasks = sample_tasks(&big, 20, 5, min_manhattan).unwrap();
+        let mut h = by_name("exact").unwrap();
+        let mut solver = Solver::new();
+        let (mut worst, mut total, mut feasible, mut binding, mut labels) =
+            (Duration::ZERO, Duration::ZERO, 0, 0, 0u64);
+        for t in &big_tasks {
+            let t0 = Instant::now();
+            let opts = SearchOptions::default();
+            let res = solver.solve(&big[0].grid, t.start, t.goal, h.as_mut(), Algorithm::Asd, &opts).unwrap();
+            let dt = t0.elapsed();
+            worst = worst.max(dt);
+            total += dt;
+            feasible += res.route.is_some() as usize;
+            binding += (res.stats.nodes_explored > 0) as usize;
+            labels = labels.max(res.stats.nodes_generated);
+        }
+        println!(
+            "random1024 low-max {low_max}, Manhattan >= {min_manhattan}: {} tasks, {feasible} feasible, {binding} searched \
+             past set-up, mean {:.1} ms, worst {:.1} ms, most labels created {labels}",
+            big_tasks.len(),
+            total.as_secs_f64() * 1e3 / big_tasks.len() as f64,
+            worst.as_secs_f64() * 1e3,
+        );
     }
-    println!(
-        "random1024/exact/asd: {} tasks (Manhattan >= 200), {} feasible, mean {:.1} ms, worst {:.1} ms, most labels created {}",
-        big_tasks.len(),
-        feasible,
-        total.as_secs_f64() * 1e3 / big_tasks.len() as f64,
-        worst.as_secs_f64() * 1e3,
-        labels
-    );
 
     let mut c = Criterion::default().configure_from_args().warm_up_time(Duration::from_millis(500));
     for (case, _) in &cases {
@@ -170,10 +179,11 @@ fn main() {
             continue;
         }
         let mut h = by_name(case.heuristic).unwrap();
+        let mut solver = Solver::new();
         c.bench_function(&format!("{} (all {} tasks)", case.name, case.tasks.len()), |b| {
             b.iter(|| {
                 for t in &case.tasks {
-                    black_box(run_task(case, h.as_mut(), t));
+                    black_box(run_task(&mut solver, case, h.as_mut(), t));
                 }
             })
         });

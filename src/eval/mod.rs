@@ -18,7 +18,7 @@ use crate::check::check_route;
 use crate::grid::RiskMap;
 use crate::heuristic::{by_name, DistanceTable, ExactDistance, Heuristic, HeuristicError};
 use crate::rng::Rng;
-use crate::search::{solve, Algorithm, SearchError, SearchOptions};
+use crate::search::{Algorithm, SearchError, SearchOptions, Solver};
 
 /// Errors from an evaluation.
 #[derive(Debug, thiserror::Error)]
@@ -135,11 +135,11 @@ pub struct Run {
 }
 
 /// Solves `task` exactly: its reference values.
-pub fn reference(maps: &[RiskMap], task: &Task, threshold: f64) -> Result<Reference, EvalError> {
+pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: f64) -> Result<Reference, EvalError> {
     let grid = &maps[task.map].grid;
     let mut exact = ExactDistance::default();
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
-    let res = solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
+    let res = solver.solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
     let mut table = DistanceTable::default();
     table.compute(&crate::heuristic::Query { grid, start: task.start, goal: task.goal });
     let d = table.dist[task.start];
@@ -149,6 +149,7 @@ pub fn reference(maps: &[RiskMap], task: &Task, threshold: f64) -> Result<Refere
 
 /// Runs one heuristic on one task and verifies what it returns.
 pub fn run_one(
+    solver: &mut Solver,
     maps: &[RiskMap],
     task: &Task,
     h: &mut dyn Heuristic,
@@ -156,7 +157,7 @@ pub fn run_one(
     opts: &SearchOptions,
 ) -> Result<Run, EvalError> {
     let grid = &maps[task.map].grid;
-    let res = solve(grid, task.start, task.goal, h, algorithm, opts)?;
+    let res = solver.solve(grid, task.start, task.goal, h, algorithm, opts)?;
     let mut run = Run {
         length: None,
         rejected: false,
@@ -181,12 +182,13 @@ pub fn evaluate(maps: &[RiskMap], cfg: &EvalConfig, mut tick: impl FnMut()) -> R
     let tasks = sample_tasks(maps, cfg.tasks, cfg.seed, cfg.min_manhattan)?;
     let mut heuristics: Vec<Box<dyn Heuristic>> =
         cfg.heuristics.iter().map(|n| by_name(n)).collect::<Result<_, _>>()?;
+    let mut solver = Solver::new();
     let mut refs = Vec::with_capacity(tasks.len());
     let mut runs: Vec<Vec<Run>> = vec![Vec::with_capacity(tasks.len()); heuristics.len()];
     for task in &tasks {
-        refs.push(reference(maps, task, cfg.options.threshold)?);
+        refs.push(reference(&mut solver, maps, task, cfg.options.threshold)?);
         for (k, h) in heuristics.iter_mut().enumerate() {
-            runs[k].push(run_one(maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?);
+            runs[k].push(run_one(&mut solver, maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?);
         }
         tick();
     }

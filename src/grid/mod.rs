@@ -50,6 +50,11 @@ pub struct RiskGrid {
     risk: Vec<f64>,
     /// `-ln(1 - r)` per cell, cached: every search needs it.
     cost: Vec<f64>,
+    /// Non-blocked 4-neighbours of each cell (north, east, south, west
+    /// order), padded; `degree` says how many are real. Searches walk this
+    /// instead of recomputing coordinates.
+    adjacent: Vec<[u32; 4]>,
+    degree: Vec<u8>,
 }
 
 impl RiskGrid {
@@ -70,7 +75,27 @@ impl RiskGrid {
             check_risk(r, source, i / width, i % width)?;
         }
         let cost = risk.iter().map(|&r| step_cost(r)).collect();
-        Ok(RiskGrid { width, height, risk, cost })
+        let mut g = RiskGrid { width, height, risk, cost, adjacent: Vec::new(), degree: Vec::new() };
+        g.build_adjacency();
+        Ok(g)
+    }
+
+    fn build_adjacency(&mut self) {
+        let n = self.risk.len();
+        self.adjacent.clear();
+        self.adjacent.resize(n, [u32::MAX; 4]);
+        self.degree.clear();
+        self.degree.resize(n, 0);
+        for i in 0..n {
+            let mut k = 0;
+            for &j in self.neighbors(i).as_slice() {
+                if self.risk[j] < 1.0 {
+                    self.adjacent[i][k] = j as u32;
+                    k += 1;
+                }
+            }
+            self.degree[i] = k as u8;
+        }
     }
 
     /// Width in cells.
@@ -135,6 +160,14 @@ impl RiskGrid {
                 *c = f64::INFINITY;
             }
         }
+        self.build_adjacency();
+    }
+
+    /// The non-blocked 4-connected neighbours of index `i` (north, east,
+    /// south, west order).
+    #[inline]
+    pub fn open_neighbors(&self, i: usize) -> &[u32] {
+        &self.adjacent[i][..self.degree[i] as usize]
     }
 
     /// The 4-connected neighbours of index `i` in the order north, east,
@@ -309,6 +342,10 @@ mod tests {
         assert_eq!(g.cell(17), Cell::new(1, 1));
         assert_eq!(g.neighbors(0).as_slice(), &[1, 16]);
         assert_eq!(g.neighbors(17).as_slice(), &[1, 18, 33, 16]);
+        let mut risk = vec![0.0; 256];
+        risk[18] = 1.0;
+        let g = RiskGrid::new(16, 16, risk, "t").unwrap();
+        assert_eq!(g.open_neighbors(17), &[1, 33, 16]);
     }
 
     #[test]

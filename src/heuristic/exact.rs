@@ -7,7 +7,6 @@
 //! stop in set-up when that route is already feasible: it is then optimal.
 
 use super::{Heuristic, HeuristicError, LabelRef, Properties, Query};
-use std::collections::VecDeque;
 
 /// Unreachable marker in [`DistanceTable::dist`].
 pub const UNREACHABLE: u32 = u32::MAX;
@@ -21,7 +20,7 @@ pub struct DistanceTable {
     pub risk_to_go: Vec<f64>,
     /// Next cell on that least-risk shortest route.
     pub next: Vec<u32>,
-    queue: VecDeque<u32>,
+    queue: Vec<u32>,
 }
 
 impl DistanceTable {
@@ -39,20 +38,21 @@ impl DistanceTable {
         self.queue.clear();
         self.dist[goal] = 0;
         self.risk_to_go[goal] = 0.0;
-        self.queue.push_back(goal as u32);
-        while let Some(u) = self.queue.pop_front() {
-            let u = u as usize;
+        self.queue.push(goal as u32);
+        // Each cell enters the queue once, so a vector with a read head is a FIFO.
+        let mut head = 0;
+        while head < self.queue.len() {
+            let u = self.queue[head] as usize;
+            head += 1;
             let du = self.dist[u] + 1;
             let via = cost[u] + self.risk_to_go[u];
-            for &v in grid.neighbors(u).as_slice() {
-                if !cost[v].is_finite() {
-                    continue;
-                }
+            for &v in grid.open_neighbors(u) {
+                let v = v as usize;
                 if self.dist[v] == UNREACHABLE {
                     self.dist[v] = du;
                     self.risk_to_go[v] = via;
                     self.next[v] = u as u32;
-                    self.queue.push_back(v as u32);
+                    self.queue.push(v as u32);
                 } else if self.dist[v] == du && via < self.risk_to_go[v] {
                     self.risk_to_go[v] = via;
                     self.next[v] = u as u32;

@@ -64,14 +64,14 @@ impl PartialOrd for Entry {
 }
 
 /// Expanded labels per cell, for the dominance test.
-enum Frontier {
+enum Frontier<'a> {
     /// Consistent heuristic: least risk expanded at each cell.
-    LeastRisk(Vec<f64>),
+    LeastRisk(&'a mut Vec<f64>),
     /// Otherwise: the Pareto set (g, risk) of expanded labels at each cell.
-    Pareto(Vec<Vec<(u32, f64)>>),
+    Pareto(&'a mut Vec<Vec<(u32, f64)>>),
 }
 
-impl Frontier {
+impl Frontier<'_> {
     fn dominated(&self, cell: usize, g: u32, risk: f64) -> bool {
         match self {
             Frontier::LeastRisk(best) => risk >= best[cell],
@@ -91,7 +91,19 @@ impl Frontier {
     }
 }
 
+/// Buffers reused from one query to the next (a query on a small map is
+/// a few microseconds, so allocation would dominate).
+#[derive(Default)]
+pub(super) struct Workspace {
+    bound: RiskTable,
+    least_risk: Vec<f64>,
+    pareto: Vec<Vec<(u32, f64)>>,
+    labels: Vec<Label>,
+    open: BinaryHeap<Entry>,
+}
+
 pub(super) fn search(
+    ws: &mut Workspace,
     grid: &RiskGrid,
     start: usize,
     goal: usize,
@@ -129,7 +141,7 @@ pub(super) fn search(
     }
 
     // Set-up 3: the risk bound. A start beyond the budget has no feasible route.
-    let mut bound = RiskTable::default();
+    let Workspace { bound, least_risk, pareto, labels, open } = ws;
     if opts.risk_bound {
         bound.compute(grid, goal, budget);
         if bound.min_risk[start] > budget + PRUNE_SLACK {
@@ -148,12 +160,16 @@ pub(super) fn search(
     }
 
     let mut frontier = if props.consistent {
-        Frontier::LeastRisk(vec![f64::INFINITY; grid.len()])
+        least_risk.clear();
+        least_risk.resize(grid.len(), f64::INFINITY);
+        Frontier::LeastRisk(least_risk)
     } else {
-        Frontier::Pareto(vec![Vec::new(); grid.len()])
+        pareto.iter_mut().for_each(Vec::clear);
+        pareto.resize_with(grid.len(), Vec::new);
+        Frontier::Pareto(pareto)
     };
-    let mut labels: Vec<Label> = Vec::with_capacity(64);
-    let mut open: BinaryHeap<Entry> = BinaryHeap::with_capacity(64);
+    labels.clear();
+    open.clear();
     let mut batch: Vec<LabelRef> = Vec::with_capacity(4);
     let mut hs: Vec<f64> = Vec::with_capacity(4);
 
@@ -190,10 +206,11 @@ pub(super) fn search(
         }
         let g = l.g + 1;
         batch.clear();
-        for &n in grid.neighbors(c).as_slice() {
+        for &n in grid.open_neighbors(c) {
+            let n = n as usize;
             let risk = l.risk + cost[n];
             if risk > budget {
-                continue; // infeasible already (or blocked: infinite cost)
+                continue; // infeasible already
             }
             if opts.risk_bound && risk + bound.min_risk[n] > budget + PRUNE_SLACK {
                 continue;

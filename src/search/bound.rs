@@ -29,7 +29,6 @@ pub struct RiskTable {
     /// Next cell on it.
     pub next: Vec<u32>,
     dist: Vec<u32>,
-    quantized: Vec<u32>,
     buckets: Vec<Vec<u32>>,
 }
 
@@ -39,68 +38,73 @@ impl RiskTable {
         let n = grid.len();
         let cost = grid.costs();
         let delta = budget / QUANTA as f64;
-        self.quantized.clear();
-        self.quantized.extend(cost.iter().map(|&c| {
-            if !c.is_finite() {
-                WALL
-            } else if c == 0.0 {
+        let inv = if delta > 0.0 { 1.0 / delta } else { 0.0 };
+        // Rounded-down step cost of entering a cell; WALL when one step breaks the budget.
+        let quantize = |c: f64| -> u32 {
+            if c == 0.0 {
                 0
             } else if delta > 0.0 && c <= budget {
-                ((c / delta).floor() as u32).min(QUANTA)
+                ((c * inv) as u32).min(QUANTA) // truncation is floor for c >= 0
             } else {
-                WALL // a single step breaks the budget
+                WALL
             }
-        }));
+        };
         for v in [&mut self.dist, &mut self.moves, &mut self.next] {
             v.clear();
             v.resize(n, WALL);
         }
+        self.min_risk.clear();
+        self.min_risk.resize(n, f64::INFINITY);
         self.buckets.resize_with(QUANTA as usize + 1, Vec::new);
-        for b in &mut self.buckets {
-            b.clear();
-        }
+        self.buckets.iter_mut().for_each(Vec::clear);
         self.dist[goal] = 0;
         self.moves[goal] = 0;
         self.buckets[0].push(goal as u32);
         let mut pending = 1usize;
-        for b in 0..=QUANTA as usize {
+        for b in 0..=QUANTA {
+            if self.buckets[b as usize].is_empty() {
+                continue;
+            }
+            let mut bucket = std::mem::take(&mut self.buckets[b as usize]);
             let mut k = 0;
             // FIFO within a bucket, so zero-cost spreads in BFS order (fewer moves).
-            while k < self.buckets[b].len() {
-                let u = self.buckets[b][k] as usize;
+            while k < bucket.len() {
+                let u = bucket[k] as usize;
                 k += 1;
                 pending -= 1;
-                if self.dist[u] != b as u32 {
+                if self.dist[u] != b {
                     continue;
                 }
-                let qu = self.quantized[u];
-                let (nd, nm) = (b as u32 + qu, self.moves[u] + 1);
-                if qu == WALL || nd > QUANTA {
+                self.min_risk[u] = b as f64 * delta;
+                let qu = quantize(cost[u]);
+                if qu == WALL || b + qu > QUANTA {
                     continue;
                 }
-                for &v in grid.neighbors(u).as_slice() {
-                    // A cell too risky to enter may still be where a route starts.
-                    if !cost[v].is_finite() {
-                        continue;
-                    }
+                let (nd, nm) = (b + qu, self.moves[u] + 1);
+                // A cell too risky to enter may still be where a route starts.
+                for &v in grid.open_neighbors(u) {
+                    let v = v as usize;
                     if nd < self.dist[v] || (nd == self.dist[v] && nm < self.moves[v]) {
-                        let requeue = nd < self.dist[v];
+                        if nd < self.dist[v] {
+                            if nd == b {
+                                bucket.push(v as u32);
+                            } else {
+                                self.buckets[nd as usize].push(v as u32);
+                            }
+                            pending += 1;
+                        }
                         self.dist[v] = nd;
                         self.moves[v] = nm;
                         self.next[v] = u as u32;
-                        if requeue {
-                            self.buckets[nd as usize].push(v as u32);
-                            pending += 1;
-                        }
                     }
                 }
             }
+            bucket.clear();
+            self.buckets[b as usize] = bucket;
             if pending == 0 {
                 break;
             }
         }
-        self.min_risk.clear();
-        self.min_risk.extend(self.dist.iter().map(|&d| if d == WALL { f64::INFINITY } else { d as f64 * delta }));
     }
 
     /// The least-risk route from `start` to the goal, inclusive.
@@ -131,8 +135,8 @@ mod tests {
         t.compute(&g, 0, budget);
         let c = g.costs();
         let exact = [0.0, c[0], c[0] + c[1], c[0] + c[1] + c[2]];
-        for i in 0..4 {
-            assert!(t.min_risk[i] <= exact[i] && t.min_risk[i] >= exact[i] - 4.0 * budget / QUANTA as f64, "{i}");
+        for (i, e) in exact.iter().enumerate() {
+            assert!(t.min_risk[i] <= *e && t.min_risk[i] >= e - 4.0 * budget / QUANTA as f64, "{i}");
         }
         assert_eq!(t.route_from(3), Some(vec![3, 2, 1, 0]));
     }

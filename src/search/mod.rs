@@ -129,8 +129,40 @@ pub enum SearchError {
     Heuristic(#[from] HeuristicError),
 }
 
-/// Solves one query from `start` to `goal` (flattened indices of
-/// non-blocked cells).
+/// Solves queries, reusing its buffers from one to the next.
+#[derive(Default)]
+pub struct Solver {
+    asd: asd::Workspace,
+}
+
+impl Solver {
+    /// A solver with empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Solves one query from `start` to `goal` (flattened indices of
+    /// non-blocked cells).
+    pub fn solve(
+        &mut self,
+        grid: &RiskGrid,
+        start: usize,
+        goal: usize,
+        heuristic: &mut dyn Heuristic,
+        algorithm: Algorithm,
+        opts: &SearchOptions,
+    ) -> Result<SearchResult, SearchError> {
+        if !(opts.threshold > 0.0 && opts.threshold <= 1.0) {
+            return Err(SearchError::BadThreshold(opts.threshold));
+        }
+        match algorithm {
+            Algorithm::Asd => asd::search(&mut self.asd, grid, start, goal, heuristic, opts),
+            Algorithm::AsdPaper => paper::search(grid, start, goal, heuristic, opts),
+        }
+    }
+}
+
+/// Solves one query with fresh buffers (see [`Solver`] to solve many).
 pub fn solve(
     grid: &RiskGrid,
     start: usize,
@@ -139,13 +171,7 @@ pub fn solve(
     algorithm: Algorithm,
     opts: &SearchOptions,
 ) -> Result<SearchResult, SearchError> {
-    if !(opts.threshold > 0.0 && opts.threshold <= 1.0) {
-        return Err(SearchError::BadThreshold(opts.threshold));
-    }
-    match algorithm {
-        Algorithm::Asd => asd::search(grid, start, goal, heuristic, opts),
-        Algorithm::AsdPaper => paper::search(grid, start, goal, heuristic, opts),
-    }
+    Solver::new().solve(grid, start, goal, heuristic, algorithm, opts)
 }
 
 /// Sum of `-ln(1 - r)` over the cells a route enters, in route order. This
