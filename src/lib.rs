@@ -12,6 +12,7 @@ pub mod eval;
 pub mod grid;
 pub mod heuristic;
 pub mod mapgen;
+pub mod mission;
 pub mod render;
 pub mod rng;
 pub mod search;

@@ -1,0 +1,196 @@
+//! Missions: grid routes turned into MAVLink mission items, fences from
+//! maps, and the plan files people already use (QGroundControl `.plan`
+//! and QGC WPL 110 `.waypoints`).
+//!
+//! Items are kept in our own plain type, [`MissionItem`], with the wire's
+//! numbers (MAV_CMD, MAV_FRAME, lat/lon scaled by 1e7), so that this module
+//! needs no MAVLink library and the link only converts at its edge.
+
+pub mod fence;
+pub mod plan_file;
+pub mod waypoints;
+
+pub use fence::{fence_items, FenceOptions};
+pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
+pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};
+
+/// MAV_CMD_NAV_WAYPOINT.
+pub const CMD_NAV_WAYPOINT: u16 = 16;
+/// MAV_CMD_NAV_RETURN_TO_LAUNCH.
+pub const CMD_NAV_RETURN_TO_LAUNCH: u16 = 20;
+/// MAV_CMD_NAV_LAND.
+pub const CMD_NAV_LAND: u16 = 21;
+/// MAV_CMD_NAV_TAKEOFF.
+pub const CMD_NAV_TAKEOFF: u16 = 22;
+/// MAV_CMD_DO_CHANGE_SPEED.
+pub const CMD_DO_CHANGE_SPEED: u16 = 178;
+/// MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION.
+pub const CMD_FENCE_POLYGON_INCLUSION: u16 = 5001;
+/// MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION.
+pub const CMD_FENCE_POLYGON_EXCLUSION: u16 = 5002;
+/// MAV_CMD_NAV_RALLY_POINT.
+pub const CMD_RALLY_POINT: u16 = 5100;
+
+/// MAV_FRAME_GLOBAL (absolute altitude, float lat/lon in files).
+pub const FRAME_GLOBAL: u8 = 0;
+/// MAV_FRAME_MISSION (no position).
+pub const FRAME_MISSION: u8 = 2;
+/// MAV_FRAME_GLOBAL_RELATIVE_ALT (float lat/lon, as in plan files).
+pub const FRAME_GLOBAL_RELATIVE_ALT: u8 = 3;
+/// MAV_FRAME_GLOBAL_INT.
+pub const FRAME_GLOBAL_INT: u8 = 5;
+/// MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: altitude relative to home, lat/lon * 1e7.
+pub const FRAME_GLOBAL_RELATIVE_ALT_INT: u8 = 6;
+
+/// Which list of the autopilot an item belongs to (MAV_MISSION_TYPE).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MissionType {
+    /// The flight plan (0).
+    Mission,
+    /// The geofence (1).
+    Fence,
+    /// Rally points (2).
+    Rally,
+}
+
+impl MissionType {
+    /// The wire value.
+    pub fn wire(self) -> u8 {
+        match self {
+            MissionType::Mission => 0,
+            MissionType::Fence => 1,
+            MissionType::Rally => 2,
+        }
+    }
+
+    /// From the wire value.
+    pub fn from_wire(v: u8) -> Option<Self> {
+        match v {
+            0 => Some(MissionType::Mission),
+            1 => Some(MissionType::Fence),
+            2 => Some(MissionType::Rally),
+            _ => None,
+        }
+    }
+
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            MissionType::Mission => "mission",
+            MissionType::Fence => "fence",
+            MissionType::Rally => "rally",
+        }
+    }
+}
+
+/// One mission item as MISSION_ITEM_INT carries it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MissionItem {
+    /// Sequence number.
+    pub seq: u16,
+    /// MAV_FRAME.
+    pub frame: u8,
+    /// MAV_CMD.
+    pub command: u16,
+    /// 1 for the current item.
+    pub current: u8,
+    /// 1 to continue to the next item automatically.
+    pub autocontinue: u8,
+    /// Command parameters 1 to 4.
+    pub params: [f32; 4],
+    /// Latitude * 1e7 (or local x).
+    pub x: i32,
+    /// Longitude * 1e7 (or local y).
+    pub y: i32,
+    /// Altitude, metres (meaning set by the frame).
+    pub z: f32,
+    /// Mission, fence or rally.
+    pub mission_type: MissionType,
+}
+
+impl MissionItem {
+    /// An item with a position in degrees and metres.
+    pub fn at(command: u16, frame: u8, lat: f64, lon: f64, alt: f32, mission_type: MissionType) -> Self {
+        MissionItem {
+            seq: 0,
+            frame,
+            command,
+            current: 0,
+            autocontinue: 1,
+            params: [0.0; 4],
+            x: degrees_to_e7(lat),
+            y: degrees_to_e7(lon),
+            z: alt,
+            mission_type,
+        }
+    }
+
+    /// Latitude in degrees.
+    pub fn lat(&self) -> f64 {
+        self.x as f64 / 1e7
+    }
+
+    /// Longitude in degrees.
+    pub fn lon(&self) -> f64 {
+        self.y as f64 / 1e7
+    }
+
+    /// True when two items say the same thing on the wire (NaN params equal).
+    pub fn same_as(&self, o: &MissionItem) -> bool {
+        let pe = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
+        self.seq == o.seq
+            && self.frame == o.frame
+            && self.command == o.command
+            && self.autocontinue == o.autocontinue
+            && self.params.iter().zip(&o.params).all(|(&a, &b)| pe(a, b))
+            && self.x == o.x
+            && self.y == o.y
+            && pe(self.z, o.z)
+            && self.mission_type == o.mission_type
+    }
+}
+
+/// Degrees to the wire's 1e-7 degree integers, rounded to nearest.
+pub fn degrees_to_e7(deg: f64) -> i32 {
+    (deg * 1e7).round() as i32
+}
+
+/// Renumbers items 0, 1, 2, ... in order.
+pub fn renumber(items: &mut [MissionItem]) {
+    for (k, it) in items.iter_mut().enumerate() {
+        it.seq = k as u16;
+    }
+}
+
+/// Errors building or reading missions.
+#[derive(Debug, thiserror::Error)]
+pub enum MissionError {
+    /// The route is too short to fly.
+    #[error("the route has {0} cells; a mission needs at least a start and a goal")]
+    RouteTooShort(usize),
+    /// The fence would need more vertices than allowed.
+    #[error("the fence needs {needed} vertices to cover the blocked cells, more than the limit of {limit} (raise --fence-max-vertices, or simplify the map)")]
+    FenceTooLarge {
+        /// Vertices needed.
+        needed: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A plan file could not be read or written.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A plan file is malformed.
+    #[error("{file}: {reason}")]
+    Format {
+        /// The file.
+        file: String,
+        /// What is wrong, and where.
+        reason: String,
+    },
+}
