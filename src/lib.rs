@@ -11,6 +11,7 @@ pub mod cli;
 pub mod eval;
 pub mod grid;
 pub mod heuristic;
+pub mod link;
 pub mod mapgen;
 pub mod mission;
 pub mod render;

@@ -1,0 +1,503 @@
+//! The mission-transfer client as a pure state machine.
+//!
+//! Events go in (the transfer starts, a message arrives, the timer fires,
+//! the user cancels); actions come out (send this message, (re)start the
+//! timer, finished with this result). No sockets, no clocks: the async
+//! driver in [`super::driver`] feeds it, and the tests drive it directly.
+//!
+//! It follows the MAVLink mission protocol: upload is MISSION_COUNT, then
+//! one MISSION_ITEM_INT per MISSION_REQUEST_INT (or legacy
+//! MISSION_REQUEST) from the autopilot, ended by its MISSION_ACK;
+//! download is MISSION_REQUEST_LIST, MISSION_COUNT, our requests, its
+//! items and our final ACK; clear is MISSION_CLEAR_ALL and an ACK; set
+//! current is MISSION_SET_CURRENT answered by MISSION_CURRENT. On a
+//! timeout the last message is sent again, up to `retries` times; any
+//! progress restores the retries. Messages from other systems, for other
+//! targets or for another mission type are ignored.
+
+use crate::mission::{MissionItem, MissionType};
+use std::time::Duration;
+
+/// A MAVLink system and component.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Endpoint {
+    /// System id.
+    pub system: u8,
+    /// Component id (0 = any).
+    pub component: u8,
+}
+
+/// Timeouts and retries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TransferConfig {
+    /// Waiting for the autopilot to answer a COUNT, REQUEST_LIST, an item,
+    /// CLEAR_ALL or SET_CURRENT.
+    pub timeout: Duration,
+    /// Waiting for an item we requested during a download.
+    pub item_timeout: Duration,
+    /// How many times a message is sent again before giving up.
+    pub retries: u32,
+}
+
+impl Default for TransferConfig {
+    /// The mission protocol's defaults: 1500 ms, 250 ms for items, 5 retries.
+    fn default() -> Self {
+        TransferConfig { timeout: Duration::from_millis(1500), item_timeout: Duration::from_millis(250), retries: 5 }
+    }
+}
+
+/// What to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Operation {
+    /// Send these items (numbered 0..n).
+    Upload(Vec<MissionItem>),
+    /// Fetch the autopilot's items.
+    Download,
+    /// Delete the autopilot's items.
+    Clear,
+    /// Make this item the current one (mission type only).
+    SetCurrent(u16),
+}
+
+/// A mission-protocol message from the autopilot, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Incoming {
+    /// MISSION_REQUEST_INT, or the legacy MISSION_REQUEST.
+    Request {
+        /// Item asked for.
+        seq: u16,
+        /// Mission type.
+        mission_type: u8,
+        /// True for the legacy MISSION_REQUEST.
+        legacy: bool,
+    },
+    /// MISSION_COUNT.
+    Count {
+        /// Items the autopilot has.
+        count: u16,
+        /// Mission type.
+        mission_type: u8,
+    },
+    /// MISSION_ITEM_INT.
+    Item(MissionItem),
+    /// MISSION_ACK.
+    Ack {
+        /// MAV_MISSION_RESULT.
+        result: u8,
+        /// Mission type.
+        mission_type: u8,
+    },
+    /// MISSION_CURRENT.
+    Current {
+        /// The current item.
+        seq: u16,
+    },
+}
+
+/// An incoming message with its addressing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Envelope {
+    /// Who sent it.
+    pub from: Endpoint,
+    /// Whom it is for, when the message says (target_system, target_component).
+    pub to: Option<Endpoint>,
+    /// The message.
+    pub msg: Incoming,
+}
+
+/// A message to send to the target, for this transfer's mission type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outgoing {
+    /// MISSION_COUNT.
+    Count(u16),
+    /// MISSION_ITEM_INT.
+    Item(MissionItem),
+    /// MISSION_REQUEST_LIST.
+    RequestList,
+    /// MISSION_REQUEST_INT.
+    RequestInt(u16),
+    /// MISSION_ACK with a MAV_MISSION_RESULT.
+    Ack(u8),
+    /// MISSION_CLEAR_ALL.
+    ClearAll,
+    /// MISSION_SET_CURRENT.
+    SetCurrent(u16),
+}
+
+/// What the driver must do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Send a message.
+    Send(Outgoing),
+    /// (Re)start the one timer.
+    StartTimer(Duration),
+    /// The transfer is over.
+    Finished(Result<Outcome, TransferError>),
+}
+
+/// A successful transfer.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// The autopilot accepted this many items.
+    Uploaded(usize),
+    /// The autopilot's items.
+    Downloaded(Vec<MissionItem>),
+    /// The autopilot cleared its items.
+    Cleared,
+    /// The autopilot reports this item as current.
+    CurrentSet(u16),
+}
+
+/// MAV_MISSION_RESULT, with what it means for a person.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissionResult(pub u8);
+
+/// MAV_MISSION_ACCEPTED.
+pub const MISSION_ACCEPTED: u8 = 0;
+/// MAV_MISSION_NO_SPACE.
+pub const MISSION_NO_SPACE: u8 = 4;
+/// MAV_MISSION_INVALID_SEQUENCE.
+pub const MISSION_INVALID_SEQUENCE: u8 = 13;
+/// MAV_MISSION_OPERATION_CANCELLED.
+pub const MISSION_OPERATION_CANCELLED: u8 = 15;
+
+impl MissionResult {
+    /// The enum name, as in the MAVLink definition.
+    pub fn name(self) -> &'static str {
+        match self.0 {
+            0 => "MAV_MISSION_ACCEPTED",
+            1 => "MAV_MISSION_ERROR",
+            2 => "MAV_MISSION_UNSUPPORTED_FRAME",
+            3 => "MAV_MISSION_UNSUPPORTED",
+            4 => "MAV_MISSION_NO_SPACE",
+            5 => "MAV_MISSION_INVALID",
+            6 => "MAV_MISSION_INVALID_PARAM1",
+            7 => "MAV_MISSION_INVALID_PARAM2",
+            8 => "MAV_MISSION_INVALID_PARAM3",
+            9 => "MAV_MISSION_INVALID_PARAM4",
+            10 => "MAV_MISSION_INVALID_PARAM5_X",
+            11 => "MAV_MISSION_INVALID_PARAM6_Y",
+            12 => "MAV_MISSION_INVALID_PARAM7",
+            13 => "MAV_MISSION_INVALID_SEQUENCE",
+            14 => "MAV_MISSION_DENIED",
+            15 => "MAV_MISSION_OPERATION_CANCELLED",
+            _ => "unknown MAV_MISSION_RESULT",
+        }
+    }
+
+    /// What it means, in words.
+    pub fn meaning(self) -> &'static str {
+        match self.0 {
+            0 => "the autopilot accepted the items",
+            1 => "the autopilot reported a generic error",
+            2 => "the autopilot does not support the coordinate frame of an item",
+            3 => "the autopilot does not support the command of an item",
+            4 => "the autopilot has no room for this many items",
+            5 => "an item has an invalid parameter",
+            6..=9 => "an item's command parameter (param1 to param4) is out of range",
+            10 | 11 => "an item's latitude or longitude is invalid",
+            12 => "an item's altitude is invalid",
+            13 => "the autopilot received items out of sequence",
+            14 => "the autopilot is not accepting missions now (for example while armed or busy)",
+            15 => "the transfer was cancelled",
+            _ => "the autopilot sent a result code this client does not know",
+        }
+    }
+}
+
+impl std::fmt::Display for MissionResult {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} ({}): {}", self.name(), self.0, self.meaning())
+    }
+}
+
+/// Why a transfer failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TransferError {
+    /// No answer after every retry.
+    #[error("{stage}: no answer from the autopilot after {attempts} attempts ({timeout_ms} ms each)")]
+    Timeout {
+        /// What we were waiting for.
+        stage: String,
+        /// Attempts made.
+        attempts: u32,
+        /// Timeout per attempt.
+        timeout_ms: u64,
+    },
+    /// The autopilot answered with an error code.
+    #[error("{stage}: the autopilot refused: {result}")]
+    Rejected {
+        /// What we were doing.
+        stage: String,
+        /// Its code.
+        result: MissionResult,
+    },
+    /// The autopilot broke the protocol.
+    #[error("protocol error: {0}")]
+    Protocol(String),
+    /// We cancelled it.
+    #[error("the transfer was cancelled (OPERATION_CANCELLED sent)")]
+    Cancelled,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum State {
+    Idle,
+    /// Upload: waiting for requests or the final ACK.
+    Sending,
+    /// Download: waiting for MISSION_COUNT.
+    AwaitCount,
+    /// Download: waiting for this item.
+    AwaitItem(u16),
+    /// Clear: waiting for the ACK.
+    AwaitAck,
+    /// Set current: waiting for MISSION_CURRENT.
+    AwaitCurrent(u16),
+    Done,
+}
+
+/// One transfer with one autopilot.
+#[derive(Debug, Clone)]
+pub struct Transfer {
+    op: Operation,
+    mission_type: MissionType,
+    me: Endpoint,
+    target: Endpoint,
+    cfg: TransferConfig,
+    state: State,
+    retries_left: u32,
+    attempts: u32,
+    last: Option<(Outgoing, Duration)>,
+    requested: Vec<bool>,
+    received: Vec<MissionItem>,
+    count: u16,
+}
+
+impl Transfer {
+    /// A transfer of `op` for `mission_type` from `me` to `target`.
+    pub fn new(op: Operation, mission_type: MissionType, me: Endpoint, target: Endpoint, cfg: TransferConfig) -> Self {
+        Transfer {
+            op,
+            mission_type,
+            me,
+            target,
+            cfg,
+            state: State::Idle,
+            retries_left: cfg.retries,
+            attempts: 0,
+            last: None,
+            requested: Vec::new(),
+            received: Vec::new(),
+            count: 0,
+        }
+    }
+
+    /// The mission type this transfer is for.
+    pub fn mission_type(&self) -> MissionType {
+        self.mission_type
+    }
+
+    /// The autopilot this transfer talks to.
+    pub fn target(&self) -> Endpoint {
+        self.target
+    }
+
+    /// True once the transfer has finished.
+    pub fn is_done(&self) -> bool {
+        self.state == State::Done
+    }
+
+    fn send(&mut self, out: Outgoing, wait: Duration) -> Vec<Action> {
+        self.last = Some((out.clone(), wait));
+        self.attempts = 1;
+        self.retries_left = self.cfg.retries;
+        vec![Action::Send(out), Action::StartTimer(wait)]
+    }
+
+    fn finish(&mut self, r: Result<Outcome, TransferError>) -> Vec<Action> {
+        self.state = State::Done;
+        vec![Action::Finished(r)]
+    }
+
+    fn stage(&self) -> String {
+        let t = self.mission_type.name();
+        match (&self.op, self.state) {
+            (Operation::Upload(items), _) => format!("upload of {} {t} items", items.len()),
+            (Operation::Download, State::AwaitItem(s)) => format!("download of {t} item {s}"),
+            (Operation::Download, _) => format!("download of the {t} list"),
+            (Operation::Clear, _) => format!("clear of the {t} list"),
+            (Operation::SetCurrent(s), _) => format!("set current mission item {s}"),
+        }
+    }
+
+    /// Starts the transfer.
+    pub fn start(&mut self) -> Vec<Action> {
+        if self.state != State::Idle {
+            return Vec::new();
+        }
+        let t = self.cfg.timeout;
+        match self.op.clone() {
+            Operation::Upload(items) => {
+                self.state = State::Sending;
+                self.requested = vec![false; items.len()];
+                self.send(Outgoing::Count(items.len() as u16), t)
+            }
+            Operation::Download => {
+                self.state = State::AwaitCount;
+                self.send(Outgoing::RequestList, t)
+            }
+            Operation::Clear => {
+                self.state = State::AwaitAck;
+                self.send(Outgoing::ClearAll, t)
+            }
+            Operation::SetCurrent(seq) => {
+                self.state = State::AwaitCurrent(seq);
+                self.send(Outgoing::SetCurrent(seq), t)
+            }
+        }
+    }
+
+    fn for_us(&self, env: &Envelope) -> bool {
+        if env.from.system != self.target.system {
+            return false;
+        }
+        if self.target.component != 0 && env.from.component != self.target.component {
+            return false;
+        }
+        if let Some(to) = env.to {
+            if (to.system != 0 && to.system != self.me.system)
+                || (to.component != 0 && to.component != self.me.component)
+            {
+                return false;
+            }
+        }
+        let mt = self.mission_type.wire();
+        match &env.msg {
+            Incoming::Request { mission_type, .. }
+            | Incoming::Count { mission_type, .. }
+            | Incoming::Ack { mission_type, .. } => *mission_type == mt,
+            Incoming::Item(it) => it.mission_type == self.mission_type,
+            Incoming::Current { .. } => true,
+        }
+    }
+
+    /// Handles a message from the link.
+    pub fn on_message(&mut self, env: &Envelope) -> Vec<Action> {
+        if self.state == State::Done || self.state == State::Idle || !self.for_us(env) {
+            return Vec::new();
+        }
+        match (self.state, &env.msg) {
+            (State::Sending, Incoming::Request { seq, .. }) => {
+                let Operation::Upload(items) = &self.op else { unreachable!() };
+                let n = items.len();
+                let seq = *seq as usize;
+                if seq >= n {
+                    let mut a = vec![Action::Send(Outgoing::Ack(MISSION_INVALID_SEQUENCE))];
+                    a.extend(self.finish(Err(TransferError::Protocol(format!(
+                        "the autopilot requested item {seq} of a {n}-item {} plan",
+                        self.mission_type.name()
+                    )))));
+                    return a;
+                }
+                let mut item = items[seq];
+                item.seq = seq as u16;
+                self.requested[seq] = true;
+                self.send(Outgoing::Item(item), self.cfg.timeout)
+            }
+            (State::Sending, Incoming::Ack { result, .. }) => {
+                let sent = self.requested.iter().filter(|&&r| r).count();
+                if *result != MISSION_ACCEPTED {
+                    let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(*result) };
+                    return self.finish(Err(e));
+                }
+                if sent < self.requested.len() {
+                    let e = format!(
+                        "the autopilot acknowledged the {} plan after only {sent} of {} items were requested",
+                        self.mission_type.name(),
+                        self.requested.len()
+                    );
+                    return self.finish(Err(TransferError::Protocol(e)));
+                }
+                self.finish(Ok(Outcome::Uploaded(sent)))
+            }
+            (State::AwaitCount, Incoming::Count { count, .. }) => {
+                self.count = *count;
+                if *count == 0 {
+                    let mut a = vec![Action::Send(Outgoing::Ack(MISSION_ACCEPTED))];
+                    a.extend(self.finish(Ok(Outcome::Downloaded(Vec::new()))));
+                    return a;
+                }
+                self.state = State::AwaitItem(0);
+                self.send(Outgoing::RequestInt(0), self.cfg.item_timeout)
+            }
+            (State::AwaitItem(next), Incoming::Count { count, .. }) if *count == self.count => {
+                // Our request was lost and the autopilot repeated its count.
+                self.send(Outgoing::RequestInt(next), self.cfg.item_timeout)
+            }
+            (State::AwaitItem(next), Incoming::Item(it)) => {
+                if it.seq != next {
+                    return Vec::new(); // a duplicate or an item out of order: wait for the one we asked for
+                }
+                let mut it = *it;
+                it.current = 0;
+                self.received.push(it);
+                if next + 1 == self.count {
+                    let items = std::mem::take(&mut self.received);
+                    let mut a = vec![Action::Send(Outgoing::Ack(MISSION_ACCEPTED))];
+                    a.extend(self.finish(Ok(Outcome::Downloaded(items))));
+                    return a;
+                }
+                self.state = State::AwaitItem(next + 1);
+                self.send(Outgoing::RequestInt(next + 1), self.cfg.item_timeout)
+            }
+            (State::AwaitCount | State::AwaitItem(_), Incoming::Ack { result, .. }) if *result != MISSION_ACCEPTED => {
+                let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(*result) };
+                self.finish(Err(e))
+            }
+            (State::AwaitAck, Incoming::Ack { result, .. }) => {
+                if *result == MISSION_ACCEPTED {
+                    self.finish(Ok(Outcome::Cleared))
+                } else {
+                    let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(*result) };
+                    self.finish(Err(e))
+                }
+            }
+            (State::AwaitCurrent(want), Incoming::Current { seq }) if *seq == want => {
+                self.finish(Ok(Outcome::CurrentSet(want)))
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// Handles the timer firing.
+    pub fn on_timeout(&mut self) -> Vec<Action> {
+        if matches!(self.state, State::Done | State::Idle) {
+            return Vec::new();
+        }
+        let Some((out, wait)) = self.last.clone() else { return Vec::new() };
+        if self.retries_left == 0 {
+            let e = TransferError::Timeout {
+                stage: self.stage(),
+                attempts: self.attempts,
+                timeout_ms: wait.as_millis() as u64,
+            };
+            return self.finish(Err(e));
+        }
+        self.retries_left -= 1;
+        self.attempts += 1;
+        vec![Action::Send(out), Action::StartTimer(wait)]
+    }
+
+    /// Cancels the transfer: the autopilot is told OPERATION_CANCELLED.
+    pub fn cancel(&mut self) -> Vec<Action> {
+        if self.state == State::Done {
+            return Vec::new();
+        }
+        let mut a = Vec::new();
+        if matches!(self.state, State::Sending | State::AwaitCount | State::AwaitItem(_)) {
+            a.push(Action::Send(Outgoing::Ack(MISSION_OPERATION_CANCELLED)));
+        }
+        a.extend(self.finish(Err(TransferError::Cancelled)));
+        a
+    }
+}

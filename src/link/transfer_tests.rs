@@ -1,0 +1,292 @@
+//! Exhaustive tests of the mission-transfer state machine, without
+//! sockets or clocks (the way MAVSDK tests its mission transfer).
+
+use super::transfer::*;
+use crate::mission::{MissionItem, MissionType, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
+use std::time::Duration;
+
+const ME: Endpoint = Endpoint { system: 245, component: 191 };
+const AP: Endpoint = Endpoint { system: 1, component: 1 };
+
+fn items(n: usize) -> Vec<MissionItem> {
+    (0..n)
+        .map(|k| {
+            let mut it = MissionItem::at(
+                CMD_NAV_WAYPOINT,
+                FRAME_GLOBAL_RELATIVE_ALT_INT,
+                47.0 + k as f64 * 1e-4,
+                8.0,
+                30.0,
+                MissionType::Mission,
+            );
+            it.seq = k as u16;
+            it
+        })
+        .collect()
+}
+
+fn from_ap(msg: Incoming) -> Envelope {
+    Envelope { from: AP, to: Some(ME), msg }
+}
+
+fn req(seq: u16) -> Envelope {
+    from_ap(Incoming::Request { seq, mission_type: 0, legacy: false })
+}
+
+fn ack(result: u8) -> Envelope {
+    from_ap(Incoming::Ack { result, mission_type: 0 })
+}
+
+fn upload(n: usize) -> Transfer {
+    Transfer::new(Operation::Upload(items(n)), MissionType::Mission, ME, AP, TransferConfig::default())
+}
+
+fn sent(actions: &[Action]) -> Vec<Outgoing> {
+    actions.iter().filter_map(|a| if let Action::Send(o) = a { Some(o.clone()) } else { None }).collect()
+}
+
+fn finished(actions: &[Action]) -> Option<Result<Outcome, TransferError>> {
+    actions.iter().find_map(|a| if let Action::Finished(r) = a { Some(r.clone()) } else { None })
+}
+
+#[test]
+fn upload_sends_count_then_each_requested_item_then_finishes_on_ack() {
+    let mut t = upload(3);
+    let a = t.start();
+    assert_eq!(a, vec![Action::Send(Outgoing::Count(3)), Action::StartTimer(Duration::from_millis(1500))]);
+    for seq in 0..3 {
+        let a = t.on_message(&req(seq));
+        match &sent(&a)[..] {
+            [Outgoing::Item(it)] => assert_eq!(it.seq, seq),
+            other => panic!("{other:?}"),
+        }
+        assert!(a.contains(&Action::StartTimer(Duration::from_millis(1500))));
+    }
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
+    assert!(t.is_done());
+    assert!(t.on_message(&req(0)).is_empty(), "nothing after the end");
+    assert!(t.on_timeout().is_empty());
+}
+
+#[test]
+fn legacy_mission_request_is_answered_with_mission_item_int() {
+    let mut t = upload(1);
+    t.start();
+    let a = t.on_message(&from_ap(Incoming::Request { seq: 0, mission_type: 0, legacy: true }));
+    assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 0));
+}
+
+#[test]
+fn timeouts_resend_the_last_message_until_retries_run_out() {
+    let mut t = upload(2);
+    t.start();
+    for _ in 0..5 {
+        assert_eq!(sent(&t.on_timeout()), vec![Outgoing::Count(2)]);
+    }
+    match finished(&t.on_timeout()) {
+        Some(Err(TransferError::Timeout { attempts, timeout_ms, .. })) => assert_eq!((attempts, timeout_ms), (6, 1500)),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn progress_restores_the_retries() {
+    let mut t = upload(2);
+    t.start();
+    for _ in 0..4 {
+        t.on_timeout();
+    }
+    t.on_message(&req(0));
+    for _ in 0..5 {
+        let a = t.on_timeout();
+        assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 0), "resends item 0");
+    }
+    assert!(matches!(finished(&t.on_timeout()), Some(Err(TransferError::Timeout { .. }))));
+}
+
+#[test]
+fn duplicate_and_out_of_order_requests_are_answered() {
+    let mut t = upload(3);
+    t.start();
+    t.on_message(&req(0));
+    let a = t.on_message(&req(0));
+    assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 0), "duplicate request: same item again");
+    let a = t.on_message(&req(2));
+    assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 2));
+    let a = t.on_message(&req(1));
+    assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 1));
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
+}
+
+#[test]
+fn a_request_past_the_end_is_a_protocol_error() {
+    let mut t = upload(2);
+    t.start();
+    let a = t.on_message(&req(2));
+    assert_eq!(sent(&a), vec![Outgoing::Ack(MISSION_INVALID_SEQUENCE)]);
+    assert!(matches!(finished(&a), Some(Err(TransferError::Protocol(m))) if m.contains("item 2 of a 2-item")));
+}
+
+#[test]
+fn an_ack_before_every_item_was_requested_is_a_protocol_error() {
+    let mut t = upload(3);
+    t.start();
+    t.on_message(&req(0));
+    match finished(&t.on_message(&ack(0))) {
+        Some(Err(TransferError::Protocol(m))) => assert!(m.contains("only 1 of 3"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn every_nack_code_is_a_typed_error_a_person_understands() {
+    for code in 1..=15u8 {
+        let mut t = upload(2);
+        t.start();
+        t.on_message(&req(0));
+        match finished(&t.on_message(&ack(code))) {
+            Some(Err(e @ TransferError::Rejected { result, .. })) => {
+                assert_eq!(result, MissionResult(code));
+                let msg = e.to_string();
+                assert!(msg.contains(result.name()) && !msg.contains("does not know"), "{msg}");
+            }
+            other => panic!("code {code}: {other:?}"),
+        }
+    }
+    assert!(MissionResult(4).to_string().contains("no room"));
+}
+
+#[test]
+fn unrelated_traffic_and_other_targets_are_ignored() {
+    let mut t = upload(2);
+    t.start();
+    let other_system = Envelope { from: Endpoint { system: 7, component: 1 }, to: Some(ME), msg: req(0).msg };
+    let other_component = Envelope { from: Endpoint { system: 1, component: 190 }, to: Some(ME), msg: req(0).msg };
+    let for_other_gcs = Envelope { from: AP, to: Some(Endpoint { system: 255, component: 190 }), msg: req(0).msg };
+    let fence_request = from_ap(Incoming::Request { seq: 0, mission_type: 1, legacy: false });
+    let stray_item = from_ap(Incoming::Item(items(1)[0]));
+    let stray_current = from_ap(Incoming::Current { seq: 3 });
+    for env in [other_system, other_component, for_other_gcs, fence_request, stray_item, stray_current] {
+        assert!(t.on_message(&env).is_empty(), "{env:?}");
+    }
+    let broadcast = Envelope { from: AP, to: Some(Endpoint { system: 0, component: 0 }), msg: req(0).msg };
+    assert_eq!(sent(&t.on_message(&broadcast)).len(), 1, "a request addressed to everyone is for us too");
+}
+
+#[test]
+fn cancelling_sends_operation_cancelled_and_ends_the_transfer() {
+    let mut t = upload(3);
+    t.start();
+    t.on_message(&req(0));
+    let a = t.cancel();
+    assert_eq!(sent(&a), vec![Outgoing::Ack(MISSION_OPERATION_CANCELLED)]);
+    assert_eq!(finished(&a), Some(Err(TransferError::Cancelled)));
+    assert!(t.on_message(&ack(0)).is_empty());
+    assert!(t.cancel().is_empty());
+}
+
+#[test]
+fn empty_plans_upload_as_count_zero() {
+    let mut t = upload(0);
+    assert_eq!(sent(&t.start()), vec![Outgoing::Count(0)]);
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(0))));
+    let mut t = upload(0);
+    t.start();
+    assert!(matches!(finished(&t.on_message(&req(0))), Some(Err(TransferError::Protocol(_)))));
+}
+
+fn download() -> Transfer {
+    Transfer::new(Operation::Download, MissionType::Mission, ME, AP, TransferConfig::default())
+}
+
+fn item(seq: u16) -> Envelope {
+    let mut it = items(seq as usize + 1)[seq as usize];
+    it.seq = seq;
+    from_ap(Incoming::Item(it))
+}
+
+#[test]
+fn download_requests_each_item_and_acks_at_the_end() {
+    let mut t = download();
+    assert_eq!(sent(&t.start()), vec![Outgoing::RequestList]);
+    let a = t.on_message(&from_ap(Incoming::Count { count: 3, mission_type: 0 }));
+    assert_eq!(a, vec![Action::Send(Outgoing::RequestInt(0)), Action::StartTimer(Duration::from_millis(250))]);
+    assert_eq!(sent(&t.on_message(&item(0))), vec![Outgoing::RequestInt(1)]);
+    assert!(t.on_message(&item(0)).is_empty(), "duplicate ignored");
+    assert!(t.on_message(&item(2)).is_empty(), "out of order ignored");
+    assert_eq!(sent(&t.on_timeout()), vec![Outgoing::RequestInt(1)], "timeout re-requests");
+    assert_eq!(
+        sent(&t.on_message(&from_ap(Incoming::Count { count: 3, mission_type: 0 }))),
+        vec![Outgoing::RequestInt(1)]
+    );
+    t.on_message(&item(1));
+    let a = t.on_message(&item(2));
+    assert_eq!(sent(&a), vec![Outgoing::Ack(MISSION_ACCEPTED)]);
+    match finished(&a) {
+        Some(Ok(Outcome::Downloaded(got))) => assert_eq!(got.iter().map(|i| i.seq).collect::<Vec<_>>(), vec![0, 1, 2]),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn download_of_an_empty_list_and_its_failures() {
+    let mut t = download();
+    t.start();
+    let a = t.on_message(&from_ap(Incoming::Count { count: 0, mission_type: 0 }));
+    assert_eq!(finished(&a), Some(Ok(Outcome::Downloaded(vec![]))));
+    let mut t = download();
+    t.start();
+    t.on_message(&from_ap(Incoming::Count { count: 2, mission_type: 0 }));
+    assert!(matches!(finished(&t.on_message(&ack(1))), Some(Err(TransferError::Rejected { .. }))));
+    let mut t = download();
+    t.start();
+    for _ in 0..5 {
+        assert_eq!(sent(&t.on_timeout()), vec![Outgoing::RequestList]);
+    }
+    assert!(matches!(finished(&t.on_timeout()), Some(Err(TransferError::Timeout { .. }))));
+}
+
+#[test]
+fn download_for_fence_ignores_mission_traffic() {
+    let mut t = Transfer::new(Operation::Download, MissionType::Fence, ME, AP, TransferConfig::default());
+    t.start();
+    assert!(t.on_message(&from_ap(Incoming::Count { count: 2, mission_type: 0 })).is_empty());
+    assert_eq!(
+        sent(&t.on_message(&from_ap(Incoming::Count { count: 2, mission_type: 1 }))),
+        vec![Outgoing::RequestInt(0)]
+    );
+}
+
+#[test]
+fn clear_and_set_current() {
+    let mut t = Transfer::new(Operation::Clear, MissionType::Mission, ME, AP, TransferConfig::default());
+    assert_eq!(sent(&t.start()), vec![Outgoing::ClearAll]);
+    assert_eq!(sent(&t.on_timeout()), vec![Outgoing::ClearAll]);
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Cleared)));
+    let mut t = Transfer::new(Operation::Clear, MissionType::Mission, ME, AP, TransferConfig::default());
+    t.start();
+    assert!(matches!(
+        finished(&t.on_message(&ack(14))),
+        Some(Err(TransferError::Rejected { result: MissionResult(14), .. }))
+    ));
+
+    let mut t = Transfer::new(Operation::SetCurrent(2), MissionType::Mission, ME, AP, TransferConfig::default());
+    assert_eq!(sent(&t.start()), vec![Outgoing::SetCurrent(2)]);
+    assert!(t.on_message(&from_ap(Incoming::Current { seq: 0 })).is_empty(), "an older MISSION_CURRENT");
+    assert_eq!(finished(&t.on_message(&from_ap(Incoming::Current { seq: 2 }))), Some(Ok(Outcome::CurrentSet(2))));
+}
+
+#[test]
+fn custom_timeouts_and_retries_are_used() {
+    let cfg =
+        TransferConfig { timeout: Duration::from_millis(300), item_timeout: Duration::from_millis(50), retries: 1 };
+    let mut t = Transfer::new(Operation::Download, MissionType::Rally, ME, AP, cfg);
+    assert!(t.start().contains(&Action::StartTimer(Duration::from_millis(300))));
+    let a = t.on_message(&from_ap(Incoming::Count { count: 1, mission_type: 2 }));
+    assert!(a.contains(&Action::StartTimer(Duration::from_millis(50))));
+    t.on_timeout();
+    match finished(&t.on_timeout()) {
+        Some(Err(e @ TransferError::Timeout { .. })) => assert!(e.to_string().contains("rally item 0"), "{e}"),
+        other => panic!("{other:?}"),
+    }
+}
