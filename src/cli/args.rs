@@ -12,7 +12,8 @@ use std::path::PathBuf;
 /// `eval` compares heuristics as in the paper's Table I; `gen-maps` makes
 /// seeded random and city maps; `render` draws a map.
 ///
-/// Exit codes: 0 done, 1 failure, 2 invalid input, 3 no feasible route.
+/// Exit codes: 0 done, 1 failure, 2 invalid input, 3 no feasible route,
+/// 4 link or autopilot failure.
 #[derive(Debug, Parser)]
 #[command(
     name = "riskplan",
@@ -42,6 +43,18 @@ pub enum Command {
     GenMaps(GenMapsArgs),
     /// Draw a map as PNG.
     Render(RenderArgs),
+    /// Plan a route (or read a plan file) and upload it to an autopilot over MAVLink.
+    ///
+    /// The route passes the independent safety check first; nothing is
+    /// reported as uploaded unless the autopilot accepted it and, unless
+    /// --no-verify, returned the same items on download. Exit codes: 0
+    /// uploaded, 2 invalid input, 3 no feasible route, 4 link or autopilot
+    /// failure (timeout, NACK: the message says which and why).
+    Upload(UploadArgs),
+    /// Download the autopilot's mission, fence or rally list to a .plan or .waypoints file.
+    Download(DownloadArgs),
+    /// Clear the autopilot's mission, fence or rally list.
+    Clear(ClearArgs),
 }
 
 /// Search algorithm names.
@@ -259,4 +272,126 @@ pub fn parse_latlon(s: &str) -> Result<LatLon, String> {
         return Err(format!("`{s}`: latitude must be in [-90, 90] and longitude in [-180, 180]"));
     }
     Ok(LatLon { lat, lon })
+}
+
+/// How to reach the autopilot.
+#[derive(Debug, Clone, Args)]
+pub struct LinkArgs {
+    /// MAVLink address: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:PORT:BAUD
+    /// (e.g. udpout:127.0.0.1:14540 for PX4 SITL, serial:/dev/ttyTHS1:921600 on a companion board).
+    #[arg(long, value_name = "ADDR")]
+    pub link: String,
+    /// Our MAVLink system id.
+    #[arg(long, default_value_t = 245)]
+    pub system_id: u8,
+    /// Our MAVLink component id (191: onboard computer).
+    #[arg(long, default_value_t = 191)]
+    pub component_id: u8,
+    /// Wait this long for the autopilot's heartbeat, ms.
+    #[arg(long, default_value_t = 5000)]
+    pub discover_timeout_ms: u64,
+    /// Mission-protocol timeout, ms (the spec's default).
+    #[arg(long, default_value_t = 1500)]
+    pub timeout_ms: u64,
+    /// Timeout for each item requested during a download, ms.
+    #[arg(long, default_value_t = 250)]
+    pub item_timeout_ms: u64,
+    /// Retries per message before giving up.
+    #[arg(long, default_value_t = 5)]
+    pub retries: u32,
+    /// MAVLink 2 signing key: a file holding 32 bytes (raw, or 64 hex digits).
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
+}
+
+/// End-of-mission behaviour names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EndName {
+    /// Return to launch.
+    Rtl,
+    /// Land at the goal.
+    Land,
+    /// Nothing.
+    None,
+}
+
+/// Mission list names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TypeName {
+    /// The flight plan.
+    Mission,
+    /// The geofence.
+    Fence,
+    /// Rally points.
+    Rally,
+}
+
+/// `riskplan upload`.
+#[derive(Debug, Args)]
+pub struct UploadArgs {
+    #[command(flatten)]
+    pub link: LinkArgs,
+    /// Upload this plan file (.plan or .waypoints) instead of planning a route.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["map", "from", "to"])]
+    pub plan: Option<PathBuf>,
+    /// Plan on this map (.json or .npy) and upload the route.
+    #[arg(long, value_name = "FILE", requires_all = ["from", "to"])]
+    pub map: Option<PathBuf>,
+    /// Start cell as column,row.
+    #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
+    pub from: Option<Cell>,
+    /// Goal cell as column,row.
+    #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
+    pub to: Option<Cell>,
+    /// Heuristic for planning.
+    #[arg(long, default_value = "exact")]
+    pub heuristic: String,
+    /// Minimum accumulated safety, in (0, 1].
+    #[arg(long, default_value_t = 0.9)]
+    pub threshold: f64,
+    /// Flight altitude above home, m (default: the map's flight_alt_m).
+    #[arg(long)]
+    pub alt: Option<f32>,
+    /// What the vehicle does after the goal.
+    #[arg(long, value_enum, default_value = "rtl")]
+    pub end: EndName,
+    /// Mission ground speed, m/s (adds a DO_CHANGE_SPEED item).
+    #[arg(long)]
+    pub speed: Option<f32>,
+    /// Also upload a fence: the map's inclusion polygon and exclusions over its blocked cells
+    /// (or the plan file's geoFence).
+    #[arg(long)]
+    pub fence: bool,
+    /// Most fence vertices.
+    #[arg(long, default_value_t = 256)]
+    pub fence_max_vertices: usize,
+    /// Do not download the lists again to compare them item by item.
+    #[arg(long)]
+    pub no_verify: bool,
+    /// Print one JSON object: status, target_system, items, fence_items, verified, duration_ms.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `riskplan download`.
+#[derive(Debug, Args)]
+pub struct DownloadArgs {
+    #[command(flatten)]
+    pub link: LinkArgs,
+    /// Which list.
+    #[arg(long = "type", value_enum, default_value = "mission")]
+    pub kind: TypeName,
+    /// Output file: .plan (QGroundControl) or .waypoints (QGC WPL 110).
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+}
+
+/// `riskplan clear`.
+#[derive(Debug, Args)]
+pub struct ClearArgs {
+    #[command(flatten)]
+    pub link: LinkArgs,
+    /// Which list.
+    #[arg(long = "type", value_enum, default_value = "mission")]
+    pub kind: TypeName,
 }

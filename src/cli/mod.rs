@@ -5,6 +5,7 @@ mod args;
 mod eval;
 mod genmaps;
 mod plan;
+mod upload;
 
 pub use args::{Cli, Command};
 
@@ -19,6 +20,8 @@ pub const EXIT_FAILURE: u8 = 1;
 pub const EXIT_INVALID: u8 = 2;
 /// Exit code: no feasible route exists.
 pub const EXIT_INFEASIBLE: u8 = 3;
+/// Exit code: the link or the autopilot failed (timeout, NACK, mismatch).
+pub const EXIT_LINK: u8 = 4;
 
 /// Invalid input that is not about a map file (a flag's value).
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +35,9 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Eval(a) => eval::run(a),
         Command::GenMaps(a) => genmaps::run(a),
         Command::Render(a) => plan::render(a),
+        Command::Upload(a) => upload::upload(a),
+        Command::Download(a) => upload::download(a),
+        Command::Clear(a) => upload::clear(a),
     }
 }
 
@@ -43,6 +49,12 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
         }
         if let Some(HeuristicError::Unknown { .. }) = cause.downcast_ref::<HeuristicError>() {
             return EXIT_INVALID;
+        }
+        if cause.is::<crate::mission::MissionError>() || cause.is::<crate::link::codec::CodecError>() {
+            return EXIT_INVALID;
+        }
+        if cause.is::<crate::link::OpsError>() || cause.is::<crate::link::LinkError>() {
+            return EXIT_LINK;
         }
     }
     EXIT_FAILURE

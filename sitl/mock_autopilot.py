@@ -1,0 +1,328 @@
+#!/usr/bin/env python3
+"""A mock PX4 or ArduPilot autopilot for riskplan's tests, built on pymavlink.
+
+It speaks MAVLink over UDP (bound to a free port on 127.0.0.1, replying to
+the last sender) or over a pseudo-terminal (a real serial line for the
+client). It sends heartbeats, position and home telemetry, and serves the
+mission protocol for mission, fence and rally lists the way its flavour
+does: PX4 re-requests every 250 ms and gives up after 5 s; ArduPilot
+re-requests every second, gives up after 8 s, asks with the legacy
+MISSION_REQUEST and keeps the home position as mission item 0.
+
+What it stores is written as JSON to --store after every change, for the
+tests to compare with what they sent. Faults can be injected: packet loss
+in each direction, duplicates, reordering, delay, a NACK code at item k,
+legacy requests only, MAVLink 1 only, forgetting everything mid-upload
+(a reboot), not answering the mission protocol, and requiring signing.
+
+On start it prints one line, `READY udp:<port>` or `READY pty:<path>`.
+"""
+
+import argparse
+import json
+import os
+import pty
+import random
+import select
+import socket
+import sys
+import time
+import tty
+
+PX4, ARDUPILOT = "px4", "ardupilot"
+
+
+def parse_args():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--flavour", choices=[PX4, ARDUPILOT], default=PX4)
+    p.add_argument("--pty", action="store_true", help="serve on a pseudo-terminal instead of UDP")
+    p.add_argument("--port", type=int, default=0, help="UDP port (0: a free one)")
+    p.add_argument("--sysid", type=int, default=1)
+    p.add_argument("--store", help="write the stored lists here as JSON")
+    p.add_argument("--home", default="32.7157,-117.1611,20", help="home lat,lon,alt")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--drop-in", type=float, default=0.0, help="probability of dropping each received message")
+    p.add_argument("--drop-out", type=float, default=0.0, help="probability of dropping each sent message")
+    p.add_argument("--dup", type=float, default=0.0, help="probability of sending a message twice")
+    p.add_argument("--reorder", type=float, default=0.0, help="probability of holding a message back behind the next")
+    p.add_argument("--delay-ms", type=float, default=0.0, help="delay every sent message")
+    p.add_argument("--nack", type=int, help="MAV_MISSION_RESULT to answer with")
+    p.add_argument("--nack-at", type=int, default=-1, help="item at which to NACK (-1: on MISSION_COUNT)")
+    p.add_argument("--legacy-request", action="store_true", help="ask with MISSION_REQUEST, never MISSION_REQUEST_INT")
+    p.add_argument("--mavlink1", action="store_true", help="speak MAVLink 1 only")
+    p.add_argument("--reboot-at", type=int, help="forget everything when item k arrives during an upload")
+    p.add_argument("--silent", action="store_true", help="heartbeat, but never answer the mission protocol")
+    p.add_argument("--signing-key", help="file with a 32-byte key: sign, and ignore unsigned messages")
+    return p.parse_args()
+
+
+args = parse_args()
+if not args.mavlink1:
+    os.environ["MAVLINK20"] = "1"
+if args.mavlink1:
+    from pymavlink.dialects.v10 import ardupilotmega as mavlink
+else:
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+rng = random.Random(args.seed)
+HOME = [float(v) for v in args.home.split(",")]
+
+
+class Transport:
+    """UDP socket or pty master, with fault injection on the way out."""
+
+    def __init__(self):
+        self.peer = None
+        self.held = None
+        self.delayed = []  # (due, bytes)
+        if args.pty:
+            self.master, slave = pty.openpty()
+            tty.setraw(slave)
+            tty.setraw(self.master)
+            self.name = "pty:" + os.ttyname(slave)
+            self._slave = slave  # keep it open so the line stays up
+            self.fd = self.master
+        else:
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self.sock.bind(("127.0.0.1", args.port))
+            self.name = "udp:%d" % self.sock.getsockname()[1]
+            self.fd = self.sock.fileno()
+
+    def read(self):
+        if args.pty:
+            try:
+                return os.read(self.master, 4096)
+            except OSError:
+                return b""
+        data, addr = self.sock.recvfrom(65536)
+        self.peer = addr
+        return data
+
+    def _raw_send(self, data):
+        if args.pty:
+            os.write(self.master, data)
+        elif self.peer is not None:
+            self.sock.sendto(data, self.peer)
+
+    def send(self, data):
+        if rng.random() < args.drop_out:
+            return
+        copies = 2 if rng.random() < args.dup else 1
+        for _ in range(copies):
+            if self.held is None and rng.random() < args.reorder:
+                self.held = data
+                continue
+            self._queue(data)
+            if self.held is not None:
+                held, self.held = self.held, None
+                self._queue(held)
+
+    def _queue(self, data):
+        if args.delay_ms > 0:
+            self.delayed.append((time.monotonic() + args.delay_ms / 1000.0, data))
+        else:
+            self._raw_send(data)
+
+    def flush_due(self):
+        now = time.monotonic()
+        due = [d for d in self.delayed if d[0] <= now]
+        self.delayed = [d for d in self.delayed if d[0] > now]
+        for _, data in due:
+            self._raw_send(data)
+
+
+class Autopilot:
+    def __init__(self):
+        self.t = Transport()
+        self.mav = mavlink.MAVLink(None, srcSystem=args.sysid, srcComponent=1)
+        self.mav.robust_parsing = True
+        if args.signing_key:
+            key = open(args.signing_key, "rb").read()
+            assert len(key) == 32, "the signing key must be 32 bytes"
+            self.mav.signing.secret_key = key
+            self.mav.signing.link_id = 0
+            self.mav.signing.timestamp = int((time.time() - 1420070400) * 100 * 1000)
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.allow_unsigned_callback = lambda _mav, _msgid: False
+        self.lists = {0: [], 1: [], 2: []}
+        self.current = 0
+        self.upload = None  # dict(type, count, items, expect, last_request, last_progress)
+        self.uploads_done = 0
+        self.rerequest = 0.25 if args.flavour == PX4 else 1.0
+        self.give_up = 5.0 if args.flavour == PX4 else 8.0
+        self.last_beat = 0.0
+        self.signed_rejected = 0
+        self.save()
+
+    # -- output --------------------------------------------------------
+    def send(self, msg):
+        self.t.send(msg.pack(self.mav))
+
+    def heartbeat(self):
+        ap = mavlink.MAV_AUTOPILOT_PX4 if args.flavour == PX4 else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, ap, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, mavlink.MAV_STATE_STANDBY))
+        lat, lon, alt = int(HOME[0] * 1e7), int(HOME[1] * 1e7), int(HOME[2] * 1000)
+        boot_ms = int(time.monotonic() * 1000) & 0xFFFFFFFF
+        self.send(self.mav.global_position_int_encode(boot_ms, lat, lon, alt, 0, 0, 0, 0, 0))
+        self.send(self.mav.home_position_encode(lat, lon, alt, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0))
+        self.last_beat = time.monotonic()
+
+    def ack(self, target, mission_type, result):
+        if args.mavlink1:
+            self.send(self.mav.mission_ack_encode(target[0], target[1], result))
+        else:
+            self.send(self.mav.mission_ack_encode(target[0], target[1], result, mission_type))
+
+    def request(self, target, mission_type, seq):
+        legacy = args.legacy_request or args.flavour == ARDUPILOT
+        if args.mavlink1:
+            fn = self.mav.mission_request_encode if legacy else self.mav.mission_request_int_encode
+            self.send(fn(target[0], target[1], seq))
+        else:
+            fn = self.mav.mission_request_encode if legacy else self.mav.mission_request_int_encode
+            self.send(fn(target[0], target[1], seq, mission_type))
+
+    def save(self):
+        if not args.store:
+            return
+        names = {0: "mission", 1: "fence", 2: "rally"}
+        doc = {names[k]: v for k, v in self.lists.items()}
+        doc["current"] = self.current
+        doc["uploads"] = self.uploads_done
+        tmp = args.store + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(doc, f)
+        os.replace(tmp, args.store)
+
+    # -- mission protocol ---------------------------------------------
+    def handle(self, m):
+        kind = m.get_type()
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        target_ok = getattr(m, "target_system", args.sysid) in (0, args.sysid)
+        if not target_ok or args.silent:
+            return
+        mtype = getattr(m, "mission_type", 0)
+        if kind == "MISSION_COUNT":
+            if args.nack is not None and args.nack_at < 0:
+                self.ack(src, mtype, args.nack)
+                return
+            if m.count == 0:
+                self.lists[mtype] = []
+                self.uploads_done += 1
+                self.save()
+                self.ack(src, mtype, mavlink.MAV_MISSION_ACCEPTED)
+                return
+            now = time.monotonic()
+            self.upload = dict(type=mtype, count=m.count, items=[None] * m.count, expect=0, src=src, last_request=now, last_progress=now)
+            self.request(src, mtype, 0)
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            up = self.upload
+            if up is None or up["type"] != mtype:
+                return
+            if args.reboot_at is not None and m.seq == args.reboot_at:
+                self.reboot()
+                return
+            if m.seq != up["expect"]:
+                self.request(src, mtype, up["expect"])
+                return
+            if args.nack is not None and m.seq == args.nack_at:
+                self.upload = None
+                self.ack(src, mtype, args.nack)
+                return
+            up["items"][m.seq] = dict(seq=m.seq, frame=m.frame, command=m.command, current=m.current, autocontinue=m.autocontinue,
+                                      param1=m.param1, param2=m.param2, param3=m.param3, param4=m.param4,
+                                      x=m.x, y=m.y, z=m.z, mission_type=mtype)
+            up["expect"] += 1
+            up["last_progress"] = up["last_request"] = time.monotonic()
+            if up["expect"] == up["count"]:
+                self.lists[mtype] = up["items"]
+                self.upload = None
+                self.uploads_done += 1
+                self.save()
+                self.ack(src, mtype, mavlink.MAV_MISSION_ACCEPTED)
+            else:
+                self.request(src, mtype, up["expect"])
+        elif kind == "MISSION_REQUEST_LIST":
+            items = self.lists[mtype]
+            if args.mavlink1:
+                self.send(self.mav.mission_count_encode(src[0], src[1], len(items)))
+            else:
+                self.send(self.mav.mission_count_encode(src[0], src[1], len(items), mtype))
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            items = self.lists[mtype]
+            if m.seq >= len(items):
+                self.ack(src, mtype, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+                return
+            it = dict(items[m.seq])
+            if args.flavour == ARDUPILOT and mtype == 0 and m.seq == 0:
+                # ArduPilot reports its real home as item 0.
+                it.update(x=int(HOME[0] * 1e7), y=int(HOME[1] * 1e7), z=HOME[2])
+            args_ = [src[0], src[1], it["seq"], it["frame"], it["command"], int(m.seq == self.current), it["autocontinue"],
+                     it["param1"], it["param2"], it["param3"], it["param4"], it["x"], it["y"], it["z"]]
+            if not args.mavlink1:
+                args_.append(mtype)
+            self.send(self.mav.mission_item_int_encode(*args_))
+        elif kind == "MISSION_CLEAR_ALL":
+            self.lists[mtype] = []
+            self.save()
+            self.ack(src, mtype, mavlink.MAV_MISSION_ACCEPTED)
+        elif kind == "MISSION_SET_CURRENT":
+            if m.seq < len(self.lists[0]):
+                self.current = m.seq
+                self.save()
+            if args.mavlink1:
+                self.send(self.mav.mission_current_encode(self.current))
+            else:
+                self.send(self.mav.mission_current_encode(self.current, len(self.lists[0]), 0, 0))
+
+    def reboot(self):
+        """Forget everything, as a real autopilot does when it restarts mid-upload."""
+        self.lists = {0: [], 1: [], 2: []}
+        self.upload = None
+        self.current = 0
+        self.save()
+        args.reboot_at = None  # reboot once
+
+    def tick(self):
+        now = time.monotonic()
+        if self.t.peer is not None or args.pty:
+            if now - self.last_beat >= 1.0:
+                self.heartbeat()
+        up = self.upload
+        if up is not None:
+            if now - up["last_progress"] > self.give_up:
+                self.upload = None
+            elif now - up["last_request"] >= self.rerequest:
+                up["last_request"] = now
+                self.request(up["src"], up["type"], up["expect"])
+        self.t.flush_due()
+
+    def run(self):
+        print("READY " + self.t.name, flush=True)
+        while True:
+            r, _, _ = select.select([self.t.fd], [], [], 0.02)
+            if r:
+                first = self.t.peer is None
+                data = self.t.read()
+                if not data:
+                    continue
+                if first and not args.pty:
+                    self.heartbeat()
+                try:
+                    msgs = self.mav.parse_buffer(data) or []
+                except mavlink.MAVError:
+                    msgs = []
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        continue
+                    if rng.random() < args.drop_in:
+                        continue
+                    self.handle(m)
+            self.tick()
+
+
+if __name__ == "__main__":
+    try:
+        Autopilot().run()
+    except KeyboardInterrupt:
+        sys.exit(0)

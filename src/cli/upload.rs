@@ -1,0 +1,226 @@
+//! `riskplan upload`, `download` and `clear`: everything is validated
+//! before the link is opened, so bad input never reaches the autopilot.
+
+use super::args::{ClearArgs, DownloadArgs, EndName, LinkArgs, TypeName, UploadArgs};
+use super::{InputError, EXIT_INFEASIBLE, EXIT_OK};
+use crate::check::check_route;
+use crate::grid::{load_map, Cell, LoadOptions, RiskMap};
+use crate::heuristic::by_name;
+use crate::link::codec::check_items;
+use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
+use crate::mission::{
+    fence_items, read_plan_file, route_to_mission, write_plan_file, EndAction, FenceOptions, MissionItem,
+    MissionOptions, MissionType, PlanFile,
+};
+use crate::search::{solve, Algorithm, SearchOptions};
+use serde_json::json;
+use std::path::Path;
+use std::time::Duration;
+
+/// Reads a signing key: 32 raw bytes, or 64 hex digits (whitespace ignored).
+pub fn read_signing_key(path: &Path) -> Result<[u8; 32], InputError> {
+    let bytes =
+        std::fs::read(path).map_err(|e| InputError(format!("{}: cannot read the signing key: {e}", path.display())))?;
+    if bytes.len() == 32 {
+        return Ok(bytes.try_into().expect("32 bytes"));
+    }
+    let text: String = String::from_utf8_lossy(&bytes).split_whitespace().collect();
+    if text.len() == 64 {
+        let mut key = [0u8; 32];
+        for (k, b) in key.iter_mut().enumerate() {
+            *b = u8::from_str_radix(&text[2 * k..2 * k + 2], 16)
+                .map_err(|_| InputError(format!("{}: the signing key is not 64 hex digits", path.display())))?;
+        }
+        return Ok(key);
+    }
+    Err(InputError(format!(
+        "{}: a signing key must be 32 raw bytes or 64 hex digits, found {} bytes",
+        path.display(),
+        bytes.len()
+    )))
+}
+
+fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError> {
+    let mut cfg = LinkConfig::new(&a.link);
+    cfg.system_id = a.system_id;
+    cfg.component_id = a.component_id;
+    cfg.discover_timeout = Duration::from_millis(a.discover_timeout_ms);
+    if let Some(p) = &a.signing_key {
+        cfg.signing = Some(SigningKey { key: read_signing_key(p)?, link_id: 0 });
+        warn_if_readable_by_others(p);
+    }
+    let t = TransferConfig {
+        timeout: Duration::from_millis(a.timeout_ms),
+        item_timeout: Duration::from_millis(a.item_timeout_ms),
+        retries: a.retries,
+    };
+    Ok((cfg, t))
+}
+
+#[cfg(unix)]
+fn warn_if_readable_by_others(p: &Path) {
+    use std::os::unix::fs::PermissionsExt;
+    if let Ok(m) = std::fs::metadata(p) {
+        if m.permissions().mode() & 0o077 != 0 {
+            eprintln!("warning: the signing key {} is readable by other users; chmod 600 it", p.display());
+        }
+    }
+}
+
+#[cfg(not(unix))]
+fn warn_if_readable_by_others(_: &Path) {}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread().enable_all().build().expect("a tokio runtime")
+}
+
+/// What to upload, decided before the link is opened. The mission depends
+/// on the autopilot's flavour (ArduPilot's home item), so it is built once
+/// the autopilot is known.
+enum Source {
+    Route { map: Box<RiskMap>, route: Vec<Cell>, options: MissionOptions },
+    Plan(PlanFile),
+}
+
+fn prepare(a: &UploadArgs) -> anyhow::Result<Result<(Source, Option<Vec<MissionItem>>), u8>> {
+    let end = match a.end {
+        EndName::Rtl => EndAction::ReturnToLaunch,
+        EndName::Land => EndAction::Land,
+        EndName::None => EndAction::None,
+    };
+    if let Some(p) = &a.plan {
+        let plan = read_plan_file(p)?;
+        check_items(&plan.mission)?;
+        check_items(&plan.fence)?;
+        let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
+        return Ok(Ok((Source::Plan(plan), fence)));
+    }
+    let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
+        return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
+    };
+    if !(a.threshold > 0.0 && a.threshold <= 1.0) {
+        return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
+    }
+    let map = load_map(map_path, &LoadOptions::default())?;
+    let g = &map.grid;
+    let start = g.check_endpoint("start", from, &map.source)?;
+    let goal = g.check_endpoint("goal", to, &map.source)?;
+    let mut h = by_name(&a.heuristic)?;
+    let opts = SearchOptions { threshold: a.threshold, ..SearchOptions::default() };
+    let res = solve(g, start, goal, h.as_mut(), Algorithm::Asd, &opts)?;
+    let Some(route) = res.route else {
+        eprintln!("no feasible route from {from} to {to} at threshold {}; nothing uploaded", a.threshold);
+        return Ok(Err(EXIT_INFEASIBLE));
+    };
+    let cells: Vec<Cell> = route.cells.iter().map(|&c| g.cell(c)).collect();
+    let verdict = check_route(g, &cells, from, to, a.threshold);
+    if !verdict.ok() {
+        let why: Vec<String> = verdict.violations.iter().map(ToString::to_string).collect();
+        anyhow::bail!("the route failed the independent safety check ({}); nothing uploaded", why.join("; "));
+    }
+    let fence =
+        if a.fence { Some(fence_items(&map, &FenceOptions { max_vertices: a.fence_max_vertices })?) } else { None };
+    let options = MissionOptions {
+        altitude_m: a.alt.unwrap_or(map.flight_alt_m as f32),
+        end,
+        speed_mps: a.speed,
+        flavour: crate::mission::Flavour::Px4,
+        home: None,
+    };
+    Ok(Ok((Source::Route { map: Box::new(map), route: cells, options }, fence)))
+}
+
+pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
+    let (link_cfg, tcfg) = link_config(&a.link)?;
+    let (source, fence) = match prepare(&a)? {
+        Ok(x) => x,
+        Err(code) => return Ok(code),
+    };
+    runtime().block_on(async {
+        let (link, ap) = Link::connect(&link_cfg).await?;
+        let mission = match &source {
+            Source::Plan(plan) => plan.mission_for(ap.flavour),
+            Source::Route { map, route, options } => {
+                route_to_mission(route, &map.georef, &MissionOptions { flavour: ap.flavour, ..*options })?
+            }
+        };
+        let report = ops::upload(&link, &ap, &mission, fence.as_deref(), !a.no_verify, tcfg).await?;
+        if a.json {
+            let items: Vec<_> = report
+                .items
+                .iter()
+                .map(|i| json!({"seq": i.seq, "command": i.command, "frame": i.frame, "x": i.x, "y": i.y, "z": i.z}))
+                .collect();
+            let out = json!({
+                "status": "uploaded",
+                "target_system": ap.endpoint.system,
+                "items": items,
+                "fence_items": report.fence_items,
+                "verified": report.verified,
+                "duration_ms": report.duration.as_secs_f64() * 1e3,
+            });
+            println!("{out}");
+        } else {
+            println!(
+                "uploaded {} mission items{} to system {} ({:?}){} in {:.0} ms",
+                report.items.len(),
+                if report.fence_items > 0 { format!(" and {} fence items", report.fence_items) } else { String::new() },
+                ap.endpoint.system,
+                ap.flavour,
+                if report.verified { ", verified by read-back" } else { ", not verified" },
+                report.duration.as_secs_f64() * 1e3
+            );
+        }
+        Ok(EXIT_OK)
+    })
+}
+
+fn mission_type(t: TypeName) -> MissionType {
+    match t {
+        TypeName::Mission => MissionType::Mission,
+        TypeName::Fence => MissionType::Fence,
+        TypeName::Rally => MissionType::Rally,
+    }
+}
+
+async fn connect(a: &LinkArgs) -> anyhow::Result<(Link, Autopilot, TransferConfig)> {
+    let (cfg, t) = link_config(a)?;
+    let (link, ap) = Link::connect(&cfg).await?;
+    Ok((link, ap, t))
+}
+
+pub(super) fn download(a: DownloadArgs) -> anyhow::Result<u8> {
+    let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if !matches!(ext, "plan" | "waypoints") {
+        return Err(InputError(format!("--out {}: use a .plan or .waypoints file", a.out.display())).into());
+    }
+    let t = mission_type(a.kind);
+    runtime().block_on(async {
+        let (link, ap, tcfg) = connect(&a.link).await?;
+        let items = ops::download(&link, &ap, t, tcfg).await?;
+        let plan = match t {
+            MissionType::Mission => PlanFile::from_wire(&items, ap.flavour),
+            MissionType::Fence => PlanFile { fence: items.clone(), ..PlanFile::default() },
+            MissionType::Rally => PlanFile { rally: items.clone(), ..PlanFile::default() },
+        };
+        write_plan_file(&plan, &a.out, ap.flavour)?;
+        println!(
+            "downloaded {} {} items from system {} to {}",
+            items.len(),
+            t.name(),
+            ap.endpoint.system,
+            a.out.display()
+        );
+        Ok(EXIT_OK)
+    })
+}
+
+pub(super) fn clear(a: ClearArgs) -> anyhow::Result<u8> {
+    let t = mission_type(a.kind);
+    runtime().block_on(async {
+        let (link, ap, tcfg) = connect(&a.link).await?;
+        ops::clear(&link, &ap, t, tcfg).await?;
+        println!("cleared the {} list of system {}", t.name(), ap.endpoint.system);
+        Ok(EXIT_OK)
+    })
+}

@@ -1,0 +1,196 @@
+//! Conversions between MAVLink messages (rust-mavlink's `ardupilotmega`
+//! dialect, a superset of `common`) and the state machine's plain types.
+
+// The legacy MISSION_REQUEST and MISSION_SET_CURRENT are deprecated in the
+// MAVLink definitions but still spoken by ArduPilot and older autopilots.
+#![allow(deprecated)]
+
+use super::transfer::{Endpoint, Envelope, Incoming, Outgoing};
+use crate::mission::{MissionItem, MissionType};
+use mavlink::dialects::ardupilotmega::{
+    MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA,
+    MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA, MISSION_REQUEST_LIST_DATA,
+    MISSION_SET_CURRENT_DATA,
+};
+use num_traits::{FromPrimitive, ToPrimitive};
+
+/// Why an item cannot be put on the wire.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CodecError {
+    /// The command number is not in the MAVLink dialect.
+    #[error("mission item {seq}: command {command} is not a MAVLink command this link knows")]
+    UnknownCommand {
+        /// Item.
+        seq: u16,
+        /// MAV_CMD.
+        command: u16,
+    },
+    /// The frame number is not a MAV_FRAME.
+    #[error("mission item {seq}: frame {frame} is not a MAV_FRAME")]
+    UnknownFrame {
+        /// Item.
+        seq: u16,
+        /// MAV_FRAME.
+        frame: u8,
+    },
+}
+
+fn mission_type(t: MissionType) -> MavMissionType {
+    match t {
+        MissionType::Mission => MavMissionType::MAV_MISSION_TYPE_MISSION,
+        MissionType::Fence => MavMissionType::MAV_MISSION_TYPE_FENCE,
+        MissionType::Rally => MavMissionType::MAV_MISSION_TYPE_RALLY,
+    }
+}
+
+fn wire_type(t: MavMissionType) -> u8 {
+    t.to_u8().unwrap_or(255)
+}
+
+/// Checks that every item can be encoded (command and frame known).
+pub fn check_items(items: &[MissionItem]) -> Result<(), CodecError> {
+    for it in items {
+        if MavCmd::from_u16(it.command).is_none() {
+            return Err(CodecError::UnknownCommand { seq: it.seq, command: it.command });
+        }
+        if MavFrame::from_u8(it.frame).is_none() {
+            return Err(CodecError::UnknownFrame { seq: it.seq, frame: it.frame });
+        }
+    }
+    Ok(())
+}
+
+/// MISSION_ITEM_INT for `target` (items are checked beforehand).
+pub fn item_message(it: &MissionItem, target: Endpoint) -> MavMessage {
+    MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+        param1: it.params[0],
+        param2: it.params[1],
+        param3: it.params[2],
+        param4: it.params[3],
+        x: it.x,
+        y: it.y,
+        z: it.z,
+        seq: it.seq,
+        command: MavCmd::from_u16(it.command).unwrap_or(MavCmd::MAV_CMD_NAV_WAYPOINT),
+        target_system: target.system,
+        target_component: target.component,
+        frame: MavFrame::from_u8(it.frame).unwrap_or(MavFrame::MAV_FRAME_GLOBAL),
+        current: it.current,
+        autocontinue: it.autocontinue,
+        mission_type: mission_type(it.mission_type),
+    })
+}
+
+/// Encodes a state-machine message for `target` and mission type `t`.
+pub fn encode(out: &Outgoing, target: Endpoint, t: MissionType) -> MavMessage {
+    let (ts, tc, mt) = (target.system, target.component, mission_type(t));
+    match out {
+        Outgoing::Count(count) => MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: *count,
+            target_system: ts,
+            target_component: tc,
+            mission_type: mt,
+            opaque_id: 0,
+        }),
+        Outgoing::Item(it) => item_message(it, target),
+        Outgoing::RequestList => MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+            target_system: ts,
+            target_component: tc,
+            mission_type: mt,
+        }),
+        Outgoing::RequestInt(seq) => MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq: *seq,
+            target_system: ts,
+            target_component: tc,
+            mission_type: mt,
+        }),
+        Outgoing::Ack(result) => MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: ts,
+            target_component: tc,
+            mavtype: MavMissionResult::from_u8(*result).unwrap_or(MavMissionResult::MAV_MISSION_ERROR),
+            mission_type: mt,
+            opaque_id: 0,
+        }),
+        Outgoing::ClearAll => MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+            target_system: ts,
+            target_component: tc,
+            mission_type: mt,
+        }),
+        Outgoing::SetCurrent(seq) => MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
+            seq: *seq,
+            target_system: ts,
+            target_component: tc,
+        }),
+    }
+}
+
+/// Our item from MISSION_ITEM_INT (None for an unknown mission type).
+pub fn item_from(d: &MISSION_ITEM_INT_DATA) -> Option<MissionItem> {
+    Some(MissionItem {
+        seq: d.seq,
+        frame: d.frame.to_u8()?,
+        command: d.command.to_u16()?,
+        current: d.current,
+        autocontinue: d.autocontinue,
+        params: [d.param1, d.param2, d.param3, d.param4],
+        x: d.x,
+        y: d.y,
+        z: d.z,
+        mission_type: MissionType::from_wire(wire_type(d.mission_type))?,
+    })
+}
+
+/// Decodes a mission-protocol message; anything else is `None`.
+pub fn decode(system: u8, component: u8, msg: &MavMessage) -> Option<Envelope> {
+    let from = Endpoint { system, component };
+    let to = |s: u8, c: u8| Some(Endpoint { system: s, component: c });
+    let (to, msg) = match msg {
+        MavMessage::MISSION_REQUEST_INT(d) => (
+            to(d.target_system, d.target_component),
+            Incoming::Request { seq: d.seq, mission_type: wire_type(d.mission_type), legacy: false },
+        ),
+        MavMessage::MISSION_REQUEST(d) => (
+            to(d.target_system, d.target_component),
+            Incoming::Request { seq: d.seq, mission_type: wire_type(d.mission_type), legacy: true },
+        ),
+        MavMessage::MISSION_COUNT(d) => (
+            to(d.target_system, d.target_component),
+            Incoming::Count { count: d.count, mission_type: wire_type(d.mission_type) },
+        ),
+        MavMessage::MISSION_ITEM_INT(d) => (to(d.target_system, d.target_component), Incoming::Item(item_from(d)?)),
+        MavMessage::MISSION_ACK(d) => (
+            to(d.target_system, d.target_component),
+            Incoming::Ack { result: d.mavtype.to_u8().unwrap_or(1), mission_type: wire_type(d.mission_type) },
+        ),
+        MavMessage::MISSION_CURRENT(d) => (None, Incoming::Current { seq: d.seq }),
+        _ => return None,
+    };
+    Some(Envelope { from, to, msg })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::{CMD_NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT_INT};
+
+    #[test]
+    fn items_survive_encoding_and_decoding() {
+        let mut it = MissionItem::at(
+            CMD_NAV_TAKEOFF,
+            FRAME_GLOBAL_RELATIVE_ALT_INT,
+            47.1234567,
+            8.7654321,
+            30.0,
+            MissionType::Fence,
+        );
+        it.seq = 7;
+        it.params = [1.0, 2.0, f32::NAN, 4.0];
+        let msg = item_message(&it, Endpoint { system: 1, component: 1 });
+        let env = decode(1, 1, &msg).unwrap();
+        match env.msg {
+            Incoming::Item(back) => assert!(back.same_as(&it), "{back:?}"),
+            other => panic!("{other:?}"),
+        }
+        assert!(check_items(&[MissionItem { command: 65000, ..it }]).is_err());
+    }
+}
