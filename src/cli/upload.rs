@@ -82,7 +82,10 @@ enum Source {
     Plan(PlanFile),
 }
 
-fn prepare(a: &UploadArgs) -> anyhow::Result<Result<(Source, Option<Vec<MissionItem>>), u8>> {
+/// What to upload and the fence, or the exit code when there is nothing to upload.
+type Prepared = Result<(Source, Option<Vec<MissionItem>>), u8>;
+
+fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     let end = match a.end {
         EndName::Rtl => EndAction::ReturnToLaunch,
         EndName::Land => EndAction::Land,
