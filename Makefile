@@ -4,15 +4,26 @@ BIN := target/release/riskplan
 DEMO_MAP := maps/city/demo.json
 OUT := out
 
-.PHONY: all build test demo bench maps eval-table clean
+VENV := .venv
+PYTHON ?= python3
+
+.PHONY: all build setup test demo bench maps eval-table clean
 
 all: build
 
 build:
 	$(CARGO) build --release
 
+## The Python side of the tests: pymavlink mock autopilots and MAVSDK (idempotent).
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: sitl/requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r sitl/requirements.txt
+	touch $@
+
 ## Formatting, lints and the whole test suite (installs what the tests need).
-test:
+test: setup
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets --release -- -D warnings
 	$(CARGO) test --release
@@ -50,4 +61,4 @@ eval-table: build
 
 clean:
 	$(CARGO) clean
-	rm -rf $(OUT)
+	rm -rf $(OUT) $(VENV)

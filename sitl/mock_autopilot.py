@@ -53,6 +53,7 @@ def parse_args():
     p.add_argument("--reboot-at", type=int, help="forget everything when item k arrives during an upload")
     p.add_argument("--silent", action="store_true", help="heartbeat, but never answer the mission protocol")
     p.add_argument("--signing-key", help="file with a 32-byte key: sign, and ignore unsigned messages")
+    p.add_argument("--rerequest-ms", type=float, help="re-request interval (default: 250 PX4, 1000 ArduPilot)")
     return p.parse_args()
 
 
@@ -149,6 +150,9 @@ class Autopilot:
         self.upload = None  # dict(type, count, items, expect, last_request, last_progress)
         self.uploads_done = 0
         self.rerequest = 0.25 if args.flavour == PX4 else 1.0
+        if args.rerequest_ms:
+            self.rerequest = args.rerequest_ms / 1000.0
+        self.finished = None  # (type, count, src) of the last completed upload
         self.give_up = 5.0 if args.flavour == PX4 else 8.0
         self.last_beat = 0.0
         self.signed_rejected = 0
@@ -213,10 +217,17 @@ class Autopilot:
                 self.ack(src, mtype, mavlink.MAV_MISSION_ACCEPTED)
                 return
             now = time.monotonic()
+            self.finished = None
             self.upload = dict(type=mtype, count=m.count, items=[None] * m.count, expect=0, src=src, last_request=now, last_progress=now)
             self.request(src, mtype, 0)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             up = self.upload
+            if up is None and self.finished is not None:
+                ftype, fcount, fsrc = self.finished
+                if ftype == mtype and m.seq == fcount - 1:
+                    # Our ACK was lost and the client sent the last item again: acknowledge again.
+                    self.ack(fsrc, mtype, mavlink.MAV_MISSION_ACCEPTED)
+                return
             if up is None or up["type"] != mtype:
                 return
             if args.reboot_at is not None and m.seq == args.reboot_at:
@@ -236,6 +247,7 @@ class Autopilot:
             up["last_progress"] = up["last_request"] = time.monotonic()
             if up["expect"] == up["count"]:
                 self.lists[mtype] = up["items"]
+                self.finished = (mtype, up["count"], src)
                 self.upload = None
                 self.uploads_done += 1
                 self.save()
@@ -279,6 +291,7 @@ class Autopilot:
         """Forget everything, as a real autopilot does when it restarts mid-upload."""
         self.lists = {0: [], 1: [], 2: []}
         self.upload = None
+        self.finished = None
         self.current = 0
         self.save()
         args.reboot_at = None  # reboot once

@@ -1,7 +1,8 @@
-//! Shared helpers for the integration tests: the independent oracle, map
-//! builders and a runner for the real `riskplan` executable.
+//! Shared helpers for the integration tests: the independent oracle, the
+//! mock autopilots, and a runner for the real `riskplan` executable.
 
 pub mod oracle;
+pub mod sitl;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

@@ -1,0 +1,194 @@
+//! MAVLink end to end: `riskplan upload/download/clear` against real
+//! pymavlink mock autopilots over UDP and a serial pty, under loss and
+//! faults, and against MAVSDK's MissionRawServer.
+
+use crate::util::sitl::Sitl;
+use crate::util::{riskplan, root};
+use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
+use riskplan::mission::{read_plan_file, MissionItem, MissionType, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
+use serde_json::Value;
+use std::time::Duration;
+
+fn demo() -> String {
+    root().join("maps/city/demo.json").display().to_string()
+}
+
+fn upload_demo(link: &str, extra: &[&str]) -> (i32, Value, String) {
+    let map = demo();
+    let mut args = vec!["upload", "--link", link, "--map", &map, "--from", "2,15", "--to", "11,7", "--json"];
+    args.extend_from_slice(extra);
+    let out = riskplan(&args);
+    let v = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+    (out.status.code().unwrap(), v, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// The items the autopilot stored equal the items riskplan reported sending.
+fn assert_stored_matches(sent: &Value, stored: &Value) {
+    let sent = sent.as_array().unwrap();
+    let stored = stored.as_array().unwrap();
+    assert_eq!(sent.len(), stored.len());
+    for (a, b) in sent.iter().zip(stored) {
+        for k in ["seq", "command", "frame", "x", "y"] {
+            assert_eq!(a[k], b[k], "{k}: {a} vs {b}");
+        }
+        assert!((a["z"].as_f64().unwrap() - b["z"].as_f64().unwrap()).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn px4_round_trip_over_udp_with_fence_and_plan_files() {
+    let ap = Sitl::mock(&["--flavour", "px4"]);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["status"], "uploaded");
+    assert_eq!(v["verified"], true);
+    assert_eq!(v["target_system"], 1);
+    let stored = ap.stored();
+    assert_stored_matches(&v["items"], &stored["mission"]);
+    assert_eq!(stored["fence"].as_array().unwrap().len() as u64, v["fence_items"].as_u64().unwrap());
+    assert_eq!(v["items"][0]["command"], 22, "takeoff first");
+    assert_eq!(v["items"].as_array().unwrap().last().unwrap()["command"], 20, "RTL last");
+
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["plan", "waypoints"] {
+        let out = dir.path().join(format!("back.{ext}"));
+        let o = riskplan(&["download", "--link", &ap.link, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let plan = read_plan_file(&out).unwrap();
+        let xs: Vec<i64> = plan.mission.iter().map(|i| i.x as i64).collect();
+        let want: Vec<i64> = v["items"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect();
+        assert_eq!(xs, want, "{ext}");
+    }
+    // The downloaded .plan uploads again unchanged, and clear empties the list.
+    let plan = dir.path().join("back.plan");
+    let o = riskplan(&["upload", "--link", &ap.link, "--plan", plan.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(again["items"], v["items"]);
+    let o = riskplan(&["clear", "--link", &ap.link]);
+    assert!(o.status.success());
+    assert_eq!(ap.stored()["mission"], serde_json::json!([]));
+}
+
+#[test]
+fn ardupilot_round_trip_with_home_at_seq_zero_and_legacy_requests() {
+    let ap = Sitl::mock(&["--flavour", "ardupilot"]);
+    let (code, v, err) = upload_demo(&ap.link, &["--end", "land"]);
+    assert_eq!(code, 0, "{err}");
+    let items = v["items"].as_array().unwrap();
+    assert_eq!(items[0]["command"], 16, "ArduPilot: home at seq 0");
+    assert_eq!(items[1]["command"], 22);
+    assert_eq!(items.last().unwrap()["command"], 21, "LAND last");
+    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_eq!(v["verified"], true, "verified although ArduPilot rewrites its home item");
+}
+
+#[test]
+fn upload_over_a_serial_pty() {
+    let ap = Sitl::mock(&["--pty"]);
+    assert!(ap.link.starts_with("serial:/dev/"), "{}", ap.link);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
+    assert_eq!(code, 0, "{err}");
+    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    let fence = ap.stored()["fence"].as_array().map_or(0, Vec::len);
+    assert_eq!(fence as u64, v["fence_items"].as_u64().unwrap());
+}
+
+#[test]
+fn mavlink1_only_and_legacy_request_autopilots() {
+    for flags in [&["--mavlink1"][..], &["--legacy-request"][..]] {
+        let ap = Sitl::mock(flags);
+        let (code, v, err) = upload_demo(&ap.link, &[]);
+        assert_eq!(code, 0, "{flags:?}: {err}");
+        assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    }
+}
+
+fn fifty_items(k: usize) -> Vec<MissionItem> {
+    (0..50)
+        .map(|i| {
+            let mut it = MissionItem::at(
+                CMD_NAV_WAYPOINT,
+                FRAME_GLOBAL_RELATIVE_ALT_INT,
+                32.7 + (k * 50 + i) as f64 * 1e-5,
+                -117.16,
+                30.0 + i as f32,
+                MissionType::Mission,
+            );
+            it.seq = i as u16;
+            it
+        })
+        .collect()
+}
+
+#[test]
+fn twenty_uploads_of_fifty_items_survive_twenty_percent_loss_each_way() {
+    let ap = Sitl::mock(&["--drop-in", "0.2", "--drop-out", "0.2", "--rerequest-ms", "15", "--seed", "7"]);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut cfg = LinkConfig::new(&ap.link);
+        cfg.discover_timeout = Duration::from_secs(20);
+        cfg.heartbeat = Duration::from_millis(200);
+        let (link, autopilot) = Link::connect(&cfg).await.expect("autopilot found");
+        // At 20% loss each way a request-and-answer fails 36% of the time, so
+        // the spec's 5 retries lose about one item in 460. Short timeouts keep
+        // the test quick on loopback; many retries keep it patient (0.6 s per
+        // item) when the machine is busy.
+        let t = TransferConfig {
+            timeout: Duration::from_millis(100),
+            item_timeout: Duration::from_millis(15),
+            retries: 40,
+        };
+        for k in 0..20 {
+            let items = fifty_items(k);
+            let report = ops::upload(&link, &autopilot, &items, None, true, t)
+                .await
+                .unwrap_or_else(|e| panic!("upload {k}: {e}"));
+            assert!(report.verified);
+            let stored = ap.stored();
+            let xs: Vec<i64> = stored["mission"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect();
+            assert_eq!(xs, items.iter().map(|i| i.x as i64).collect::<Vec<_>>(), "upload {k}");
+        }
+    });
+}
+
+#[test]
+fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_nothing_uploaded() {
+    let fast = ["--timeout-ms", "200", "--retries", "2", "--discover-timeout-ms", "3000"];
+    let cases: [(&[&str], &str); 4] = [
+        (&["--nack", "4", "--nack-at", "-1"], "MAV_MISSION_NO_SPACE"),
+        (&["--nack", "4", "--nack-at", "2"], "no room for this many items"),
+        (&["--reboot-at", "2"], "no answer from the autopilot"),
+        (&["--silent"], "no answer from the autopilot"),
+    ];
+    for (flags, needle) in cases {
+        let ap = Sitl::mock(flags);
+        let (code, v, err) = upload_demo(&ap.link, &fast);
+        assert_eq!(code, 4, "{flags:?}: {err}");
+        assert_eq!(v, Value::Null, "{flags:?}: nothing printed as uploaded");
+        assert!(err.contains(needle), "{flags:?}: expected `{needle}` in {err}");
+        assert_eq!(ap.stored()["mission"], serde_json::json!([]), "{flags:?}");
+    }
+    // Nobody there at all.
+    let o = riskplan(&["clear", "--link", "udpout:127.0.0.1:9", "--discover-timeout-ms", "300"]);
+    assert_eq!(o.status.code(), Some(4));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no autopilot heartbeat"));
+}
+
+#[test]
+fn mavsdk_mission_raw_server_accepts_and_returns_our_mission_and_fence() {
+    let ap = Sitl::start("mavsdk_autopilot.py", &[]);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["verified"], true, "MAVSDK returned the same mission and fence on download");
+    assert!(v["fence_items"].as_u64().unwrap() > 4);
+    // MAVSDK reports the mission it received to its own subscriber.
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while ap.stored()["fence"].as_array().is_none_or(|m| m.is_empty()) {
+        assert!(std::time::Instant::now() < deadline, "MAVSDK never reported the mission");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    let fence = ap.stored()["fence"].as_array().map_or(0, Vec::len);
+    assert_eq!(fence as u64, v["fence_items"].as_u64().unwrap());
+}
