@@ -192,3 +192,33 @@ fn mavsdk_mission_raw_server_accepts_and_returns_our_mission_and_fence() {
     let fence = ap.stored()["fence"].as_array().map_or(0, Vec::len);
     assert_eq!(fence as u64, v["fence_items"].as_u64().unwrap());
 }
+
+#[test]
+fn signing_mock_accepts_signed_uploads_and_ignores_unsigned_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("key.bin");
+    std::fs::write(&key, (0u8..32).map(|b| b.wrapping_mul(37)).collect::<Vec<_>>()).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    let k = key.to_str().unwrap();
+    let ap = Sitl::mock(&["--signing-key", k]);
+    let (code, v, err) = upload_demo(&ap.link, &["--signing-key", k]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("readable by other users"), "{err}");
+    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+
+    // Unsigned: the autopilot ignores us, nothing is stored anew.
+    let before = ap.stored()["uploads"].clone();
+    let (code, _, err) = upload_demo(&ap.link, &["--timeout-ms", "200", "--retries", "1"]);
+    assert_eq!(code, 4, "{err}");
+    assert_eq!(ap.stored()["uploads"], before);
+
+    // Signed client, unsigned autopilot: its heartbeats are ignored.
+    let plain = Sitl::mock(&[]);
+    let (code, _, err) = upload_demo(&plain.link, &["--signing-key", k, "--discover-timeout-ms", "1500"]);
+    assert_eq!(code, 4, "{err}");
+    assert!(err.contains("no autopilot heartbeat"), "{err}");
+}

@@ -1,0 +1,88 @@
+//! Upload-plus-verification time on loopback against the pymavlink mock
+//! autopilot (PX4 flavour), for 10, 50 and 200 items at 0% and 20% loss
+//! each way. `cargo bench --bench upload` (needs `make setup` for the
+//! Python mock). Prints median and mean over repeated uploads.
+
+use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
+use riskplan::mission::{MissionItem, MissionType, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn items(n: usize) -> Vec<MissionItem> {
+    (0..n)
+        .map(|i| {
+            let mut it = MissionItem::at(
+                CMD_NAV_WAYPOINT,
+                FRAME_GLOBAL_RELATIVE_ALT_INT,
+                32.7 + i as f64 * 1e-5,
+                -117.16,
+                30.0,
+                MissionType::Mission,
+            );
+            it.seq = i as u16;
+            it
+        })
+        .collect()
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--test" || a == "--list") {
+        return; // `cargo test --benches` runs benches in test mode: nothing to check here
+    }
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let python = root.join(".venv/bin/python");
+    if !python.exists() {
+        eprintln!("{} is missing: run `make setup` first", python.display());
+        std::process::exit(1);
+    }
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    println!("\nUpload + read-back verification on loopback (PX4 mock), milliseconds");
+    println!("{:>6} {:>6} {:>6} {:>10} {:>10}", "loss", "items", "runs", "median", "mean");
+    for loss in ["0", "0.2"] {
+        let mut child = Command::new(&python)
+            .arg(root.join("sitl/mock_autopilot.py"))
+            .args(["--drop-in", loss, "--drop-out", loss, "--rerequest-ms", "50"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("start the mock");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        let port = line.trim().strip_prefix("READY udp:").expect("READY line").to_string();
+        rt.block_on(async {
+            let mut cfg = LinkConfig::new(&format!("udpout:127.0.0.1:{port}"));
+            cfg.discover_timeout = Duration::from_secs(20);
+            let (link, ap) = Link::connect(&cfg).await.expect("autopilot");
+            let t = if loss == "0" {
+                TransferConfig::default()
+            } else {
+                TransferConfig {
+                    timeout: Duration::from_millis(100),
+                    item_timeout: Duration::from_millis(20),
+                    retries: 40,
+                }
+            };
+            for n in [10usize, 50, 200] {
+                let runs = if loss == "0" { 30 } else { 5 };
+                let list = items(n);
+                let mut ms = Vec::new();
+                for _ in 0..runs {
+                    let r = ops::upload(&link, &ap, &list, None, true, t).await.expect("upload");
+                    ms.push(r.duration.as_secs_f64() * 1e3);
+                }
+                ms.sort_by(f64::total_cmp);
+                let mean = ms.iter().sum::<f64>() / ms.len() as f64;
+                println!(
+                    "{:>5}% {:>6} {:>6} {:>10.1} {:>10.1}",
+                    (loss.parse::<f64>().unwrap() * 100.0) as u32,
+                    n,
+                    runs,
+                    ms[ms.len() / 2],
+                    mean
+                );
+            }
+        });
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+}
