@@ -67,7 +67,7 @@ fn main() {
                 let list = items(n);
                 let mut ms = Vec::new();
                 for _ in 0..runs {
-                    let r = ops::upload(&link, &ap, &list, None, true, t).await.expect("upload");
+                    let r = ops::upload(&link, &ap, &list, None, true, t, &ops::Cancel::never()).await.expect("upload");
                     ms.push(r.duration.as_secs_f64() * 1e3);
                 }
                 ms.sort_by(f64::total_cmp);

@@ -149,6 +149,7 @@ class Autopilot:
         self.current = 0
         self.upload = None  # dict(type, count, items, expect, last_request, last_progress)
         self.uploads_done = 0
+        self.cancelled = 0
         self.rerequest = 0.25 if args.flavour == PX4 else 1.0
         if args.rerequest_ms:
             self.rerequest = args.rerequest_ms / 1000.0
@@ -193,6 +194,7 @@ class Autopilot:
         doc = {names[k]: v for k, v in self.lists.items()}
         doc["current"] = self.current
         doc["uploads"] = self.uploads_done
+        doc["cancelled"] = self.cancelled
         tmp = args.store + ".tmp"
         with open(tmp, "w") as f:
             json.dump(doc, f)
@@ -274,6 +276,11 @@ class Autopilot:
             if not args.mavlink1:
                 args_.append(mtype)
             self.send(self.mav.mission_item_int_encode(*args_))
+        elif kind == "MISSION_ACK":
+            if self.upload is not None and m.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                self.upload = None
+                self.cancelled += 1
+                self.save()
         elif kind == "MISSION_CLEAR_ALL":
             self.lists[mtype] = []
             self.save()

@@ -38,8 +38,9 @@ fn assert_stored_matches(sent: &Value, stored: &Value) {
 #[test]
 fn px4_round_trip_over_udp_with_fence_and_plan_files() {
     let ap = Sitl::mock(&["--flavour", "px4"]);
-    let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence", "--end", "rtl"]);
     assert_eq!(code, 0, "{err}");
+    assert!(err.contains("warning: RETURN_TO_LAUNCH flies straight home"), "{err}");
     assert_eq!(v["status"], "uploaded");
     assert_eq!(v["verified"], true);
     assert_eq!(v["target_system"], 1);
@@ -141,7 +142,7 @@ fn twenty_uploads_of_fifty_items_survive_twenty_percent_loss_each_way() {
         };
         for k in 0..20 {
             let items = fifty_items(k);
-            let report = ops::upload(&link, &autopilot, &items, None, true, t)
+            let report = ops::upload(&link, &autopilot, &items, None, true, t, &ops::Cancel::never())
                 .await
                 .unwrap_or_else(|e| panic!("upload {k}: {e}"));
             assert!(report.verified);
@@ -221,4 +222,70 @@ fn signing_mock_accepts_signed_uploads_and_ignores_unsigned_ones() {
     let (code, _, err) = upload_demo(&plain.link, &["--signing-key", k, "--discover-timeout-ms", "1500"]);
     assert_eq!(code, 4, "{err}");
     assert!(err.contains("no autopilot heartbeat"), "{err}");
+}
+
+#[test]
+fn duplicates_reordering_and_delay_do_not_break_the_transfer() {
+    let ap = Sitl::mock(&["--dup", "0.3", "--reorder", "0.2", "--delay-ms", "5", "--seed", "3"]);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence", "--set-current", "2"]);
+    assert_eq!(code, 0, "{err}");
+    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_eq!(ap.stored()["current"], 2, "--set-current reached the autopilot");
+}
+
+#[test]
+fn a_plan_file_that_breaks_the_map_is_refused_before_upload() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = riskplan::grid::load_map(std::path::Path::new(&demo()), &Default::default()).unwrap();
+    // The planned route's turning points, and a straight cut north through two buildings.
+    let pts = [(2u32, 15u32), (2, 13), (0, 13), (0, 7), (11, 7)];
+    let bad = [(2u32, 15u32), (2, 7), (11, 7)];
+    let mk = |cells: &[(u32, u32)]| {
+        let mission: Vec<MissionItem> = cells
+            .iter()
+            .enumerate()
+            .map(|(k, &(x, y))| {
+                let p = map.georef.cell_center(riskplan::grid::Cell::new(x, y));
+                let cmd = if k == 0 { 22 } else { CMD_NAV_WAYPOINT };
+                let mut it =
+                    MissionItem::at(cmd, FRAME_GLOBAL_RELATIVE_ALT_INT, p.lat, p.lon, 30.0, MissionType::Mission);
+                it.seq = k as u16;
+                it
+            })
+            .collect();
+        riskplan::mission::PlanFile { mission, ..Default::default() }
+    };
+    let ap = Sitl::mock(&[]);
+    let good_path = dir.path().join("good.plan");
+    riskplan::mission::write_plan_file(&mk(&pts), &good_path, riskplan::mission::Flavour::Px4).unwrap();
+    let o = riskplan(&["upload", "--link", &ap.link, "--plan", good_path.to_str().unwrap(), "--map", &demo()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let before = ap.stored()["uploads"].clone();
+    let bad_path = dir.path().join("bad.plan");
+    riskplan::mission::write_plan_file(&mk(&bad), &bad_path, riskplan::mission::Flavour::Px4).unwrap();
+    let o = riskplan(&["upload", "--link", &ap.link, "--plan", bad_path.to_str().unwrap(), "--map", &demo()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("crosses blocked cell 2,12") && err.contains("nothing uploaded"), "{err}");
+    assert_eq!(ap.stored()["uploads"], before, "nothing reached the autopilot");
+}
+
+#[test]
+fn cancelling_an_upload_tells_the_autopilot_operation_cancelled() {
+    let ap = Sitl::mock(&["--rerequest-ms", "5000"]);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let (link, autopilot) = Link::connect(&LinkConfig::new(&ap.link)).await.unwrap();
+        let (trigger, cancel) = ops::Cancel::new();
+        trigger.cancel();
+        let r = ops::upload(&link, &autopilot, &fifty_items(0), None, true, TransferConfig::default(), &cancel).await;
+        let err = r.expect_err("cancelled").to_string();
+        assert!(err.contains("cancelled"), "{err}");
+    });
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while ap.stored()["cancelled"] != 1 {
+        assert!(std::time::Instant::now() < deadline, "the mock never saw OPERATION_CANCELLED: {}", ap.stored());
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(ap.stored()["mission"], serde_json::json!([]));
 }

@@ -331,11 +331,12 @@ pub enum TypeName {
 pub struct UploadArgs {
     #[command(flatten)]
     pub link: LinkArgs,
-    /// Upload this plan file (.plan or .waypoints) instead of planning a route.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["map", "from", "to"])]
+    /// Upload this plan file (.plan or .waypoints) instead of planning a route
+    /// (with --map, its legs are checked against the map first).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["from", "to"])]
     pub plan: Option<PathBuf>,
     /// Plan on this map (.json or .npy) and upload the route.
-    #[arg(long, value_name = "FILE", requires_all = ["from", "to"])]
+    #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
     /// Start cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
@@ -352,9 +353,13 @@ pub struct UploadArgs {
     /// Flight altitude above home, m (default: the map's flight_alt_m).
     #[arg(long)]
     pub alt: Option<f32>,
-    /// What the vehicle does after the goal.
-    #[arg(long, value_enum, default_value = "rtl")]
+    /// What the vehicle does at the goal. `rtl` flies straight home at the
+    /// autopilot's RTL altitude, a flight the planner does not check.
+    #[arg(long, value_enum, default_value = "land")]
     pub end: EndName,
+    /// After the upload, make this mission item the current one.
+    #[arg(long, value_name = "SEQ")]
+    pub set_current: Option<u16>,
     /// Mission ground speed, m/s (adds a DO_CHANGE_SPEED item).
     #[arg(long)]
     pub speed: Option<f32>,

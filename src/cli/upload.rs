@@ -7,10 +7,11 @@ use crate::check::check_route;
 use crate::grid::{load_map, Cell, LoadOptions, RiskMap};
 use crate::heuristic::by_name;
 use crate::link::codec::check_items;
+use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
 use crate::mission::{
-    fence_items, read_plan_file, route_to_mission, write_plan_file, EndAction, FenceOptions, MissionItem,
-    MissionOptions, MissionType, PlanFile,
+    fence_items, read_plan_file, route_to_mission, trace_mission, write_plan_file, EndAction, FenceOptions, Flavour,
+    MissionItem, MissionOptions, MissionType, PlanFile,
 };
 use crate::search::{solve, Algorithm, SearchOptions};
 use serde_json::json;
@@ -79,7 +80,26 @@ fn runtime() -> tokio::runtime::Runtime {
 /// the autopilot is known.
 enum Source {
     Route { map: Box<RiskMap>, route: Vec<Cell>, options: MissionOptions },
-    Plan(PlanFile),
+    Plan(PlanFile, Option<Box<RiskMap>>),
+}
+
+/// The independent check of what will actually be uploaded.
+fn check_mission(
+    mission: &[MissionItem],
+    flavour: Flavour,
+    map: &RiskMap,
+    threshold: f64,
+    what: &str,
+) -> Result<(), InputError> {
+    let t = trace_mission(mission, flavour, map, threshold);
+    for w in &t.warnings {
+        eprintln!("warning: {w}");
+    }
+    if t.violations.is_empty() {
+        Ok(())
+    } else {
+        Err(InputError(format!("{what} breaks {}: {}; nothing uploaded", map.source, t.violations.join("; "))))
+    }
 }
 
 /// What to upload and the fence, or the exit code when there is nothing to upload.
@@ -95,8 +115,13 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
         let plan = read_plan_file(p)?;
         check_items(&plan.mission)?;
         check_items(&plan.fence)?;
+        check_items(&plan.rally)?;
+        let map = match &a.map {
+            Some(m) => Some(Box::new(load_map(m, &LoadOptions::default())?)),
+            None => None,
+        };
         let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
-        return Ok(Ok((Source::Plan(plan), fence)));
+        return Ok(Ok((Source::Plan(plan, map), fence)));
     }
     let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
         return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
@@ -142,12 +167,34 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
         let mission = match &source {
-            Source::Plan(plan) => plan.mission_for(ap.flavour),
+            Source::Plan(plan, map) => {
+                let m = plan.mission_for(ap.flavour);
+                if let Some(map) = map {
+                    check_mission(&m, ap.flavour, map, a.threshold, "the plan")?;
+                }
+                m
+            }
             Source::Route { map, route, options } => {
-                route_to_mission(route, &map.georef, &MissionOptions { flavour: ap.flavour, ..*options })?
+                let m = route_to_mission(route, &map.georef, &MissionOptions { flavour: ap.flavour, ..*options })?;
+                check_mission(&m, ap.flavour, map, a.threshold, "the mission built from the route")?;
+                m
             }
         };
-        let report = ops::upload(&link, &ap, &mission, fence.as_deref(), !a.no_verify, tcfg).await?;
+        let (trigger, cancel) = Cancel::new();
+        tokio::spawn(async move {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                trigger.cancel();
+            }
+        });
+        let report = ops::upload(&link, &ap, &mission, fence.as_deref(), !a.no_verify, tcfg, &cancel).await?;
+        if let Source::Plan(plan, _) = &source {
+            if !plan.rally.is_empty() {
+                ops::upload_list(&link, &ap, &plan.rally, MissionType::Rally, !a.no_verify, tcfg, &cancel).await?;
+            }
+        }
+        if let Some(seq) = a.set_current {
+            ops::set_current(&link, &ap, seq, tcfg).await?;
+        }
         if a.json {
             let items: Vec<_> = report
                 .items

@@ -41,15 +41,52 @@ pub struct UploadReport {
     pub duration: Duration,
 }
 
+/// Cancels transfers in flight: they end with OPERATION_CANCELLED.
+#[derive(Debug, Clone)]
+pub struct Cancel(tokio::sync::watch::Receiver<bool>);
+
+/// The sending side of a [`Cancel`].
+#[derive(Debug)]
+pub struct CancelTrigger(tokio::sync::watch::Sender<bool>);
+
+impl CancelTrigger {
+    /// Cancels every transfer that watches this signal, now and later.
+    pub fn cancel(&self) {
+        let _ = self.0.send(true);
+    }
+}
+
+impl Cancel {
+    /// A signal and its trigger.
+    pub fn new() -> (CancelTrigger, Cancel) {
+        let (tx, rx) = tokio::sync::watch::channel(false);
+        (CancelTrigger(tx), Cancel(rx))
+    }
+
+    /// A signal that never fires.
+    pub fn never() -> Cancel {
+        Cancel::new().1
+    }
+
+    /// Resolves once cancelled (never, if the trigger is gone uncancelled).
+    pub async fn cancelled(&self) {
+        let mut rx = self.0.clone();
+        if rx.wait_for(|&c| c).await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    }
+}
+
 async fn run(
     link: &Link,
     ap: &Autopilot,
     op: Operation,
     t: MissionType,
     cfg: TransferConfig,
+    cancel: &Cancel,
 ) -> Result<Outcome, OpsError> {
     let transfer = Transfer::new(op, t, link.me(), ap.endpoint, cfg);
-    Ok(drive(link, transfer, std::future::pending()).await?)
+    Ok(drive(link, transfer, cancel.cancelled()).await?)
 }
 
 /// Downloads one list.
@@ -59,7 +96,7 @@ pub async fn download(
     t: MissionType,
     cfg: TransferConfig,
 ) -> Result<Vec<MissionItem>, OpsError> {
-    match run(link, ap, Operation::Download, t, cfg).await? {
+    match run(link, ap, Operation::Download, t, cfg, &Cancel::never()).await? {
         Outcome::Downloaded(items) => Ok(items),
         other => unreachable!("download finished with {other:?}"),
     }
@@ -67,12 +104,12 @@ pub async fn download(
 
 /// Clears one list.
 pub async fn clear(link: &Link, ap: &Autopilot, t: MissionType, cfg: TransferConfig) -> Result<(), OpsError> {
-    run(link, ap, Operation::Clear, t, cfg).await.map(|_| ())
+    run(link, ap, Operation::Clear, t, cfg, &Cancel::never()).await.map(|_| ())
 }
 
 /// Makes `seq` the current mission item.
 pub async fn set_current(link: &Link, ap: &Autopilot, seq: u16, cfg: TransferConfig) -> Result<(), OpsError> {
-    run(link, ap, Operation::SetCurrent(seq), MissionType::Mission, cfg).await.map(|_| ())
+    run(link, ap, Operation::SetCurrent(seq), MissionType::Mission, cfg, &Cancel::never()).await.map(|_| ())
 }
 
 /// Compares what was sent with what came back. ArduPilot rewrites its
@@ -100,7 +137,26 @@ pub fn compare(sent: &[MissionItem], got: &[MissionItem], t: MissionType, flavou
     Ok(())
 }
 
-/// Uploads the mission (and the fence), then downloads each and compares.
+/// Uploads one list and, with `verify`, downloads it again and compares.
+pub async fn upload_list(
+    link: &Link,
+    ap: &Autopilot,
+    items: &[MissionItem],
+    t: MissionType,
+    verify: bool,
+    cfg: TransferConfig,
+    cancel: &Cancel,
+) -> Result<(), OpsError> {
+    check_items(items)?;
+    run(link, ap, Operation::Upload(items.to_vec()), t, cfg, cancel).await?;
+    if verify {
+        let back = download(link, ap, t, cfg).await?;
+        compare(items, &back, t, ap.flavour)?;
+    }
+    Ok(())
+}
+
+/// Uploads the mission (and the fence), each verified by read-back.
 pub async fn upload(
     link: &Link,
     ap: &Autopilot,
@@ -108,20 +164,16 @@ pub async fn upload(
     fence: Option<&[MissionItem]>,
     verify: bool,
     cfg: TransferConfig,
+    cancel: &Cancel,
 ) -> Result<UploadReport, OpsError> {
     let t0 = Instant::now();
     check_items(mission)?;
     if let Some(f) = fence {
         check_items(f)?;
     }
-    let lists: Vec<(MissionType, &[MissionItem])> =
-        std::iter::once((MissionType::Mission, mission)).chain(fence.map(|f| (MissionType::Fence, f))).collect();
-    for &(t, items) in &lists {
-        run(link, ap, Operation::Upload(items.to_vec()), t, cfg).await?;
-        if verify {
-            let back = download(link, ap, t, cfg).await?;
-            compare(items, &back, t, ap.flavour)?;
-        }
+    upload_list(link, ap, mission, MissionType::Mission, verify, cfg, cancel).await?;
+    if let Some(f) = fence {
+        upload_list(link, ap, f, MissionType::Fence, verify, cfg, cancel).await?;
     }
     Ok(UploadReport {
         items: mission.to_vec(),

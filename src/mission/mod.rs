@@ -8,10 +8,12 @@
 
 pub mod fence;
 pub mod plan_file;
+pub mod trace;
 pub mod waypoints;
 
 pub use fence::{fence_items, FenceOptions};
 pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
+pub use trace::{trace_mission, MissionTrace};
 pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};
 
 /// MAV_CMD_NAV_WAYPOINT.

@@ -1,0 +1,167 @@
+//! Which grid cells a mission flies over, for checking a mission (from a
+//! plan file, or read back from an autopilot or a recording) against a map.
+//!
+//! Each leg between two positioned items is walked as a straight segment
+//! in grid coordinates with a supercover traversal: every cell the segment
+//! touches is listed, both cells when it passes exactly through a corner,
+//! so the check is conservative. The safety is then the product of
+//! `(1 - r)` over the cells entered after the first, as for routes.
+
+use super::{
+    Flavour, MissionItem, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT,
+};
+use crate::grid::{Cell, LatLon, RiskMap};
+
+/// What flying a mission over a map would do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionTrace {
+    /// Cells flown over, in order, without consecutive repeats.
+    pub cells: Vec<Cell>,
+    /// Product of (1 - r) over the cells entered after the first.
+    pub safety: f64,
+    /// Everything wrong, in words (empty when the mission is fine).
+    pub violations: Vec<String>,
+    /// What the trace could not check, in words.
+    pub warnings: Vec<String>,
+}
+
+/// Cells touched by the segment from `a` to `b` (grid coordinates), in order.
+pub fn segment_cells(a: (f64, f64), b: (f64, f64)) -> Vec<(i64, i64)> {
+    let (mut x, mut y) = (a.0.floor() as i64, a.1.floor() as i64);
+    let (xe, ye) = (b.0.floor() as i64, b.1.floor() as i64);
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (sx, sy) = (if dx > 0.0 { 1 } else { -1 }, if dy > 0.0 { 1 } else { -1 });
+    let next_boundary = |p: f64, c: i64, s: i64| if s > 0 { (c + 1) as f64 - p } else { p - c as f64 };
+    let (mut tx, mut ty) = (
+        if dx != 0.0 { next_boundary(a.0, x, sx) / dx.abs() } else { f64::INFINITY },
+        if dy != 0.0 { next_boundary(a.1, y, sy) / dy.abs() } else { f64::INFINITY },
+    );
+    let (ddx, ddy) = (
+        if dx != 0.0 { 1.0 / dx.abs() } else { f64::INFINITY },
+        if dy != 0.0 { 1.0 / dy.abs() } else { f64::INFINITY },
+    );
+    let mut out = vec![(x, y)];
+    let limit = (xe - x).abs() + (ye - y).abs() + 2;
+    for _ in 0..limit * 2 {
+        if (x, y) == (xe, ye) || (tx > 1.0 && ty > 1.0) {
+            break;
+        }
+        if (tx - ty).abs() < 1e-12 {
+            // Through a corner: both side cells are touched.
+            out.push((x + sx, y));
+            out.push((x, y + sy));
+            x += sx;
+            y += sy;
+            tx += ddx;
+            ty += ddy;
+        } else if tx < ty {
+            x += sx;
+            tx += ddx;
+        } else {
+            y += sy;
+            ty += ddy;
+        }
+        out.push((x, y));
+    }
+    out
+}
+
+fn positioned(it: &MissionItem) -> bool {
+    matches!(it.command, CMD_NAV_WAYPOINT | CMD_NAV_TAKEOFF | CMD_NAV_LAND)
+        && matches!(
+            it.frame,
+            FRAME_GLOBAL | FRAME_GLOBAL_RELATIVE_ALT | FRAME_GLOBAL_INT | FRAME_GLOBAL_RELATIVE_ALT_INT
+        )
+        && (it.x != 0 || it.y != 0)
+}
+
+/// Traces `mission` (as sent to an autopilot of `flavour`) over `map`.
+pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, threshold: f64) -> MissionTrace {
+    let g = &map.grid;
+    let skip = usize::from(flavour == Flavour::ArduPilot);
+    let points: Vec<(u16, (f64, f64))> = mission
+        .iter()
+        .skip(skip)
+        .filter(|it| positioned(it))
+        .map(|it| (it.seq, map.georef.latlon_to_grid(LatLon { lat: it.lat(), lon: it.lon() })))
+        .collect();
+    let mut raw: Vec<(i64, i64)> = Vec::new();
+    for pair in points.windows(2) {
+        raw.extend(segment_cells(pair[0].1, pair[1].1));
+    }
+    if let [(_, p)] = points[..] {
+        raw.push((p.0.floor() as i64, p.1.floor() as i64));
+    }
+    raw.dedup();
+    let mut violations = Vec::new();
+    let mut cells = Vec::new();
+    let (mut safety, mut log_sum) = (1.0f64, 0.0f64);
+    for (k, &(x, y)) in raw.iter().enumerate() {
+        if x < 0 || y < 0 || x >= g.width() as i64 || y >= g.height() as i64 {
+            violations.push(format!("the mission leaves the map at grid cell ({x}, {y})"));
+            continue;
+        }
+        let c = Cell::new(x as u32, y as u32);
+        let i = g.index(c);
+        if map.fenced[i] {
+            violations.push(format!("the mission crosses the geofence at cell {c}"));
+        } else if g.is_blocked(i) {
+            violations.push(format!("the mission crosses blocked cell {c}"));
+        }
+        if k > 0 {
+            let r = g.risk(i).min(1.0);
+            safety *= 1.0 - r;
+            log_sum += crate::grid::step_cost(r);
+        }
+        cells.push(c);
+    }
+    if log_sum > -threshold.ln() {
+        violations.push(format!("the mission's safety {safety:.6} is below the threshold {threshold}"));
+    }
+    let mut warnings = Vec::new();
+    if mission.iter().any(|it| it.command == super::CMD_NAV_RETURN_TO_LAUNCH) {
+        warnings.push(
+            "RETURN_TO_LAUNCH flies straight home at the autopilot's RTL altitude; that flight is not checked against the map"
+                .into(),
+        );
+    }
+    MissionTrace { cells, safety, violations, warnings }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{GeoRef, RiskGrid};
+    use crate::mission::{route_to_mission, EndAction, MissionOptions};
+
+    #[test]
+    fn axis_and_diagonal_segments() {
+        assert_eq!(segment_cells((0.5, 0.5), (3.5, 0.5)), vec![(0, 0), (1, 0), (2, 0), (3, 0)]);
+        // Exactly through the corner between (0, 0) and (1, 1): both side cells too.
+        assert_eq!(segment_cells((0.5, 0.5), (1.5, 1.5)), vec![(0, 0), (1, 0), (0, 1), (1, 1)]);
+        let s = segment_cells((0.5, 0.5), (2.5, 1.5));
+        assert_eq!(s.first(), Some(&(0, 0)));
+        assert_eq!(s.last(), Some(&(2, 1)));
+    }
+
+    #[test]
+    fn a_planned_route_traces_back_to_its_own_cells() {
+        let grid = RiskGrid::new(5, 4, vec![0.01; 20], "t").unwrap();
+        let map = RiskMap::new(grid, GeoRef { origin: LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 25.0 }, 30.0, "t");
+        let route: Vec<Cell> =
+            [(0, 0), (1, 0), (2, 0), (2, 1), (2, 2), (3, 2)].iter().map(|&(x, y)| Cell::new(x, y)).collect();
+        let opts = MissionOptions {
+            altitude_m: 30.0,
+            end: EndAction::Land,
+            speed_mps: None,
+            flavour: Flavour::ArduPilot,
+            home: None,
+        };
+        let m = route_to_mission(&route, &map.georef, &opts).unwrap();
+        let t = trace_mission(&m, Flavour::ArduPilot, &map, 0.9);
+        assert_eq!(t.cells, route);
+        assert!(t.violations.is_empty(), "{:?}", t.violations);
+        assert!((t.safety - 0.99f64.powi(5)).abs() < 1e-12);
+    }
+}
