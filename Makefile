@@ -28,12 +28,14 @@ test: setup
 	$(CARGO) clippy --all-targets --release -- -D warnings
 	$(CARGO) test --release
 
-## Plan a route on the bundled georeferenced city map and draw it.
-demo: build
+## Plan a route on the bundled georeferenced city map, draw it, and upload it
+## (with its fence) to the mock PX4 autopilot, verified by read-back.
+demo: build setup
 	@mkdir -p $(OUT)
 	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --png $(OUT)/demo-route.png
 	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --json > $(OUT)/demo-route.json
 	@echo "route JSON: $(OUT)/demo-route.json; picture: $(OUT)/demo-route.png"
+	BIN=$(BIN) OUT=$(OUT) MAP=$(DEMO_MAP) sitl/demo.sh
 
 ## Criterion benches and the per-task timing table.
 bench:
