@@ -54,6 +54,7 @@ def parse_args():
     p.add_argument("--silent", action="store_true", help="heartbeat, but never answer the mission protocol")
     p.add_argument("--signing-key", help="file with a 32-byte key: sign, and ignore unsigned messages")
     p.add_argument("--rerequest-ms", type=float, help="re-request interval (default: 250 PX4, 1000 ArduPilot)")
+    p.add_argument("--reposition", help="lat,lon: send COMMAND_INT MAV_CMD_DO_REPOSITION to system 245 component 191 once, 1 s after first contact")
     return p.parse_args()
 
 
@@ -150,6 +151,8 @@ class Autopilot:
         self.upload = None  # dict(type, count, items, expect, last_request, last_progress)
         self.uploads_done = 0
         self.cancelled = 0
+        self.command_acks = []
+        self.first_contact = None
         self.rerequest = 0.25 if args.flavour == PX4 else 1.0
         if args.rerequest_ms:
             self.rerequest = args.rerequest_ms / 1000.0
@@ -195,6 +198,7 @@ class Autopilot:
         doc["current"] = self.current
         doc["uploads"] = self.uploads_done
         doc["cancelled"] = self.cancelled
+        doc["command_acks"] = self.command_acks
         tmp = args.store + ".tmp"
         with open(tmp, "w") as f:
             json.dump(doc, f)
@@ -276,6 +280,9 @@ class Autopilot:
             if not args.mavlink1:
                 args_.append(mtype)
             self.send(self.mav.mission_item_int_encode(*args_))
+        elif kind == "COMMAND_ACK":
+            self.command_acks.append(dict(command=m.command, result=m.result))
+            self.save()
         elif kind == "MISSION_ACK":
             if self.upload is not None and m.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
                 self.upload = None
@@ -305,6 +312,11 @@ class Autopilot:
 
     def tick(self):
         now = time.monotonic()
+        if args.reposition and self.first_contact is not None and now - self.first_contact > 1.0:
+            lat, lon = (float(v) for v in args.reposition.split(","))
+            self.send(self.mav.command_int_encode(245, 191, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_REPOSITION, 0, 0,
+                                                  -1, 0, 0, float("nan"), int(lat * 1e7), int(lon * 1e7), 30.0))
+            args.reposition = None
         if self.t.peer is not None or args.pty:
             if now - self.last_beat >= 1.0:
                 self.heartbeat()
@@ -326,6 +338,8 @@ class Autopilot:
                 data = self.t.read()
                 if not data:
                     continue
+                if self.first_contact is None:
+                    self.first_contact = time.monotonic()
                 if first and not args.pty:
                     self.heartbeat()
                 try:

@@ -8,6 +8,7 @@
 
 pub mod check;
 pub mod cli;
+pub mod daemon;
 pub mod eval;
 pub mod grid;
 pub mod heuristic;
@@ -15,5 +16,6 @@ pub mod link;
 pub mod mapgen;
 pub mod mission;
 pub mod render;
+pub mod replay;
 pub mod rng;
 pub mod search;

@@ -55,6 +55,16 @@ pub enum Command {
     Download(DownloadArgs),
     /// Clear the autopilot's mission, fence or rally list.
     Clear(ClearArgs),
+    /// Run on the companion board: goals from an inbox (and MAVLink) become verified missions.
+    ///
+    /// Goal files are JSON, {"id": "...", "goal": {"lat": .., "lon": ..} or
+    /// {"cell": [x, y]}, "start": optional}, dropped into the inbox; each ends
+    /// as done/ID.json or failed/ID.json exactly once. Stops cleanly on SIGINT
+    /// and SIGTERM. Logs go to stderr (RUST_LOG=debug for more); MAVLink
+    /// traffic and events are recorded in [record] dir.
+    Daemon(DaemonArgs),
+    /// Reconstruct and check the missions in a recorded .tlog.
+    Replay(ReplayArgs),
 }
 
 /// Search algorithm names.
@@ -399,4 +409,33 @@ pub struct ClearArgs {
     /// Which list.
     #[arg(long = "type", value_enum, default_value = "mission")]
     pub kind: TypeName,
+}
+
+/// `riskplan daemon`.
+#[derive(Debug, Args)]
+pub struct DaemonArgs {
+    /// The TOML configuration (see the README for every key).
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+}
+
+/// `riskplan replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// A telemetry log: ours, or one written by MAVProxy, QGroundControl or pymavlink.
+    #[arg(value_name = "FILE.tlog")]
+    pub tlog: PathBuf,
+    /// Check every mission against this map and plan it again.
+    #[arg(long, value_name = "FILE")]
+    pub map: Option<PathBuf>,
+    /// Minimum accumulated safety for the check.
+    #[arg(long, default_value_t = 0.9)]
+    pub threshold: f64,
+    /// Print {"missions": [{"items", "cells", "safety", "violations",
+    /// "replanned_length", "recorded_length"}], "track_points"}.
+    #[arg(long)]
+    pub json: bool,
+    /// Draw the map, the last mission's cells and the vehicle's track.
+    #[arg(long, value_name = "FILE", requires = "map")]
+    pub png: Option<PathBuf>,
 }

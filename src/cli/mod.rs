@@ -2,12 +2,14 @@
 //! then handed to the library. `main` maps the outcome to an exit code.
 
 mod args;
+mod daemon;
 mod eval;
 mod genmaps;
 mod plan;
 mod upload;
 
 pub use args::{Cli, Command};
+pub use upload::read_signing_key;
 
 use crate::grid::GridError;
 use crate::heuristic::HeuristicError;
@@ -38,6 +40,8 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Upload(a) => upload::upload(a),
         Command::Download(a) => upload::download(a),
         Command::Clear(a) => upload::clear(a),
+        Command::Daemon(a) => daemon::daemon(a),
+        Command::Replay(a) => daemon::replay(a),
     }
 }
 
@@ -51,6 +55,13 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             return EXIT_INVALID;
         }
         if cause.is::<crate::mission::MissionError>() || cause.is::<crate::link::codec::CodecError>() {
+            return EXIT_INVALID;
+        }
+        if let Some(e) = cause.downcast_ref::<crate::daemon::DaemonError>() {
+            use crate::daemon::DaemonError as D;
+            return if matches!(e, D::Config(_) | D::Map(_) | D::Key(_)) { EXIT_INVALID } else { EXIT_FAILURE };
+        }
+        if cause.is::<crate::daemon::ConfigError>() {
             return EXIT_INVALID;
         }
         if cause.is::<crate::link::OpsError>() || cause.is::<crate::link::LinkError>() {

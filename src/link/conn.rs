@@ -6,9 +6,11 @@
 
 use super::transfer::Endpoint;
 use crate::mission::Flavour;
+use crate::replay::tlog::TlogWriter;
 use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
 use mavlink::{AsyncConnection, AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::broadcast;
 use tokio::task::JoinHandle;
@@ -123,6 +125,14 @@ fn decode_raw(raw: &MAVLinkMessageRaw) -> Option<Received> {
     Some(Received { system: raw.system_id() as u8, component: raw.component_id(), msg, raw: bytes })
 }
 
+/// The frame we send, serialised for the recording (the connection sets its
+/// own sequence number and signature on the wire).
+fn frame_bytes(version: MavlinkVersion, header: MavHeader, msg: &MavMessage) -> Vec<u8> {
+    let mut out = Vec::new();
+    let _ = mavlink::write_versioned_msg(&mut out, version, header, msg);
+    out
+}
+
 fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,
@@ -134,12 +144,28 @@ fn heartbeat() -> MavMessage {
     })
 }
 
+/// Where a link records its traffic, both directions, as a tlog.
+pub type Recorder = Arc<Mutex<TlogWriter<std::io::BufWriter<std::fs::File>>>>;
+
+fn record(rec: &Option<Recorder>, frame: &[u8]) {
+    if let Some(r) = rec {
+        if let Ok(mut w) = r.lock() {
+            let _ = w.write_frame(frame);
+        }
+    }
+}
+
 /// An open link to one autopilot.
 pub struct Link {
     conn: Arc<AsyncConnection<MavMessage>>,
     me: Endpoint,
+    version: MavlinkVersion,
     tx: broadcast::Sender<Arc<Received>>,
     tasks: Vec<JoinHandle<()>>,
+    alive: Arc<AtomicBool>,
+    last_heartbeat_ms: Arc<AtomicU64>,
+    started: Instant,
+    recorder: Option<Recorder>,
 }
 
 impl Drop for Link {
@@ -153,6 +179,14 @@ impl Drop for Link {
 impl Link {
     /// Opens the link and waits for an autopilot's heartbeat.
     pub async fn connect(cfg: &LinkConfig) -> Result<(Link, Autopilot), LinkError> {
+        Self::connect_recorded(cfg, None).await
+    }
+
+    /// Like [`Link::connect`], recording every frame sent and received.
+    pub async fn connect_recorded(
+        cfg: &LinkConfig,
+        recorder: Option<Recorder>,
+    ) -> Result<(Link, Autopilot), LinkError> {
         let mut conn = mavlink::connect_async::<MavMessage>(&cfg.address)
             .await
             .map_err(|source| LinkError::Open { address: cfg.address.clone(), source })?;
@@ -173,6 +207,7 @@ impl Link {
                 r = conn.recv_raw() => {
                     let Ok(raw) = r else { continue };
                     let Some(rx) = decode_raw(&raw) else { continue };
+                    record(&recorder, &rx.raw);
                     if let MavMessage::HEARTBEAT(hb) = &rx.msg {
                         if hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID && hb.mavtype != MavType::MAV_TYPE_GCS {
                             let flavour = if hb.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA { Flavour::ArduPilot } else { Flavour::Px4 };
@@ -189,36 +224,70 @@ impl Link {
                 }
             }
         };
-        if autopilot.mavlink1 {
-            conn.set_protocol_version(MavlinkVersion::V1);
-        }
+        let version = if autopilot.mavlink1 { MavlinkVersion::V1 } else { MavlinkVersion::V2 };
+        conn.set_protocol_version(version);
         let conn = Arc::new(conn);
         let (tx, _) = broadcast::channel(1024);
+        let alive = Arc::new(AtomicBool::new(true));
+        let started = Instant::now();
+        let last_heartbeat_ms = Arc::new(AtomicU64::new(0));
         let reader = {
-            let (conn, tx) = (conn.clone(), tx.clone());
+            let (conn, tx, alive, rec, beat) =
+                (conn.clone(), tx.clone(), alive.clone(), recorder.clone(), last_heartbeat_ms.clone());
+            let ap = autopilot.endpoint;
             tokio::spawn(async move {
                 while let Ok(raw) = conn.recv_raw().await {
                     if let Some(rx) = decode_raw(&raw) {
+                        record(&rec, &rx.raw);
+                        if matches!(rx.msg, MavMessage::HEARTBEAT(_)) && rx.system == ap.system {
+                            beat.store(started.elapsed().as_millis() as u64, Ordering::Relaxed);
+                        }
                         let _ = tx.send(Arc::new(rx));
                     }
                 }
+                alive.store(false, Ordering::Relaxed);
             })
         };
         let beat = {
-            let conn = conn.clone();
+            let (conn, alive, rec) = (conn.clone(), alive.clone(), recorder.clone());
             let period = cfg.heartbeat;
             tokio::spawn(async move {
                 let mut tick = interval(period);
                 tick.tick().await;
                 loop {
                     tick.tick().await;
+                    record(&rec, &frame_bytes(version, header, &heartbeat()));
                     if conn.send(&header, &heartbeat()).await.is_err() {
+                        alive.store(false, Ordering::Relaxed);
                         break;
                     }
                 }
             })
         };
-        Ok((Link { conn, me, tx, tasks: vec![reader, beat] }, autopilot))
+        last_heartbeat_ms.store(0, Ordering::Relaxed);
+        let link =
+            Link { conn, me, version, tx, tasks: vec![reader, beat], alive, last_heartbeat_ms, started, recorder };
+        Ok((link, autopilot))
+    }
+
+    /// False once the connection has failed (a serial device vanished, a socket closed).
+    pub fn is_alive(&self) -> bool {
+        self.alive.load(Ordering::Relaxed)
+    }
+
+    /// Time since the autopilot's last heartbeat (since connecting, if none since).
+    pub fn silence(&self) -> Duration {
+        let last = self.last_heartbeat_ms.load(Ordering::Relaxed);
+        self.started.elapsed().saturating_sub(Duration::from_millis(last))
+    }
+
+    /// Flushes the recording, if any.
+    pub fn flush_recording(&self) {
+        if let Some(r) = &self.recorder {
+            if let Ok(mut w) = r.lock() {
+                let _ = w.flush();
+            }
+        }
     }
 
     /// Our system and component.
@@ -234,6 +303,9 @@ impl Link {
     /// Sends a message from us.
     pub async fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
         let header = MavHeader { system_id: self.me.system as u32, component_id: self.me.component, sequence: 0 };
+        if self.recorder.is_some() {
+            record(&self.recorder, &frame_bytes(self.version, header, msg));
+        }
         self.conn.send(&header, msg).await.map(|_| ()).map_err(|e| LinkError::Send(e.to_string()))
     }
 }

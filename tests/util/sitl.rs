@@ -49,6 +49,8 @@ impl Sitl {
         let line = line.trim();
         let link = if let Some(port) = line.strip_prefix("READY udp:") {
             format!("udpout:127.0.0.1:{port}")
+        } else if let Some(port) = line.strip_prefix("READY tcp:") {
+            format!("tcpout:127.0.0.1:{port}")
         } else if let Some(path) = line.strip_prefix("READY pty:") {
             format!("serial:{path}:115200")
         } else {

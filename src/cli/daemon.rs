@@ -1,0 +1,85 @@
+//! `riskplan daemon` and `riskplan replay`.
+
+use super::args::{DaemonArgs, ReplayArgs};
+use super::{InputError, EXIT_OK};
+use crate::daemon::{self, Config};
+use crate::grid::{load_map, LoadOptions};
+use crate::render::{render_png, Picture};
+use crate::replay::{reconstruct, report, tlog::read_tlog};
+use anyhow::Context;
+
+/// Resolves on SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let mut term = signal(SignalKind::terminate()).expect("a SIGTERM handler");
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = term.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = tokio::signal::ctrl_c().await;
+}
+
+pub(super) fn daemon(a: DaemonArgs) -> anyhow::Result<u8> {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    let cfg = Config::load(&a.config)?;
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    rt.block_on(daemon::run(cfg, shutdown_signal()))?;
+    Ok(EXIT_OK)
+}
+
+pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
+    if !(a.threshold > 0.0 && a.threshold <= 1.0) {
+        return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
+    }
+    let file = std::fs::File::open(&a.tlog).map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
+    let records = read_tlog(std::io::BufReader::new(file)).with_context(|| format!("reading {}", a.tlog.display()))?;
+    let map = a.map.as_ref().map(|p| load_map(p, &LoadOptions::default())).transpose()?;
+    let rec = reconstruct(&records);
+    let rep = report(&rec, map.as_ref(), a.threshold);
+    if let (Some(png), Some(map)) = (&a.png, &map) {
+        let cells: Vec<usize> = rep
+            .missions
+            .last()
+            .map(|m| m.cells.iter().map(|c| map.grid.index(crate::grid::Cell::new(c[0], c[1]))).collect())
+            .unwrap_or_default();
+        let mut track = vec![0u32; map.grid.len()];
+        for p in &rec.track {
+            let (gx, gy) = map.georef.latlon_to_grid(*p);
+            if gx >= 0.0 && gy >= 0.0 && (gx as usize) < map.grid.width() && (gy as usize) < map.grid.height() {
+                track[gy as usize * map.grid.width() + gx as usize] += 1;
+            }
+        }
+        let pic = Picture {
+            grid: &map.grid,
+            fenced: Some(&map.fenced),
+            start: cells.first().copied(),
+            goal: cells.last().copied(),
+            route: Some(&cells),
+            expansions: Some(&track),
+        };
+        render_png(&pic, png)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&rep)?);
+    } else {
+        println!("{} frames, {} mission uploads, {} track points", rec.frames, rep.missions.len(), rep.track_points);
+        for (k, m) in rep.missions.iter().enumerate() {
+            let verdict = if m.violations.is_empty() { "ok".to_string() } else { m.violations.join("; ") };
+            println!(
+                "mission {k}: {} items from system {} to {}; safety {}; recorded length {}, replanned {}; {verdict}",
+                m.items.len(),
+                m.from_system,
+                m.target_system,
+                m.safety.map_or("-".into(), |s| format!("{s:.6}")),
+                m.recorded_length.map_or("-".into(), |l| l.to_string()),
+                m.replanned_length.map_or("-".into(), |l| l.to_string()),
+            );
+        }
+    }
+    Ok(EXIT_OK)
+}

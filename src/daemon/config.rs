@@ -1,0 +1,241 @@
+//! The daemon's TOML configuration, validated at start with errors that
+//! name the key and the reason. Every key is documented in the README.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Why the configuration was rejected.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Not valid TOML, an unknown key, or a value of the wrong type.
+    #[error("{file}: {message}")]
+    Parse {
+        /// The file.
+        file: String,
+        /// What toml said (with the key and line).
+        message: String,
+    },
+    /// A value that is well-typed but not allowed.
+    #[error("{file}: `{key}` {reason}")]
+    Invalid {
+        /// The file.
+        file: String,
+        /// The key, as `table.key`.
+        key: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// `[link]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSection {
+    /// rust-mavlink address.
+    pub address: String,
+    /// Our system id.
+    #[serde(default = "d_system")]
+    pub system_id: u8,
+    /// Our component id.
+    #[serde(default = "d_component")]
+    pub component_id: u8,
+    /// Mission-protocol timeout, ms.
+    #[serde(default = "d_timeout")]
+    pub timeout_ms: u64,
+    /// Timeout per requested item during downloads, ms.
+    #[serde(default = "d_item_timeout")]
+    pub item_timeout_ms: u64,
+    /// Retries per message.
+    #[serde(default = "d_retries")]
+    pub retries: u32,
+    /// Reconnect when the autopilot has been silent this long, ms.
+    #[serde(default = "d_silence")]
+    pub silence_timeout_ms: u64,
+    /// First reconnect delay, ms (doubles up to `reconnect_max_ms`).
+    #[serde(default = "d_backoff")]
+    pub reconnect_min_ms: u64,
+    /// Longest reconnect delay, ms.
+    #[serde(default = "d_backoff_max")]
+    pub reconnect_max_ms: u64,
+    /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits).
+    pub signing_key: Option<PathBuf>,
+}
+
+/// `[planner]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerSection {
+    /// The map file.
+    pub map: PathBuf,
+    /// Heuristic name.
+    #[serde(default = "d_heuristic")]
+    pub heuristic: String,
+    /// Minimum accumulated safety.
+    #[serde(default = "d_threshold")]
+    pub threshold: f64,
+    /// Flight altitude above home, m (default: the map's).
+    pub altitude_m: Option<f32>,
+    /// `land`, `rtl` or `none`.
+    #[serde(default = "d_end")]
+    pub end: String,
+    /// Mission ground speed, m/s.
+    pub speed_mps: Option<f32>,
+    /// Upload a fence with every mission.
+    #[serde(default = "d_true")]
+    pub fence: bool,
+    /// Most fence vertices.
+    #[serde(default = "d_fence_vertices")]
+    pub fence_max_vertices: usize,
+    /// Replan and upload again when a map change breaks the active mission.
+    #[serde(default = "d_true")]
+    pub replan_on_map_change: bool,
+    /// Directory with the transformer models (for the learned heuristics).
+    pub models: Option<PathBuf>,
+}
+
+/// `[goals]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GoalsSection {
+    /// Directory where goal files arrive.
+    pub inbox: PathBuf,
+    /// Largest accepted goal file, bytes.
+    #[serde(default = "d_max_bytes")]
+    pub max_file_bytes: u64,
+    /// How often the inbox is looked at, ms.
+    #[serde(default = "d_poll")]
+    pub poll_ms: u64,
+    /// Attempts per goal when the link fails before it is marked failed.
+    #[serde(default = "d_attempts")]
+    pub attempts: u32,
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSection {
+    /// Directory for the `.tlog` and `.jsonl` recordings.
+    pub dir: PathBuf,
+}
+
+/// The whole configuration.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The link.
+    pub link: LinkSection,
+    /// The planner.
+    pub planner: PlannerSection,
+    /// The inbox.
+    pub goals: GoalsSection,
+    /// The recordings.
+    pub record: RecordSection,
+}
+
+fn d_system() -> u8 {
+    245
+}
+fn d_component() -> u8 {
+    191
+}
+fn d_timeout() -> u64 {
+    1500
+}
+fn d_item_timeout() -> u64 {
+    250
+}
+fn d_retries() -> u32 {
+    5
+}
+fn d_silence() -> u64 {
+    3000
+}
+fn d_backoff() -> u64 {
+    250
+}
+fn d_backoff_max() -> u64 {
+    5000
+}
+fn d_heuristic() -> String {
+    "exact".into()
+}
+fn d_threshold() -> f64 {
+    0.9
+}
+fn d_end() -> String {
+    "land".into()
+}
+fn d_true() -> bool {
+    true
+}
+fn d_fence_vertices() -> usize {
+    256
+}
+fn d_max_bytes() -> u64 {
+    64 * 1024
+}
+fn d_poll() -> u64 {
+    100
+}
+fn d_attempts() -> u32 {
+    5
+}
+
+impl Config {
+    /// Reads and validates `path`; relative paths in it are relative to the file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { file: file.clone(), source })?;
+        let mut cfg: Config =
+            toml::from_str(&text).map_err(|e| ConfigError::Parse { file: file.clone(), message: e.to_string() })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let fix = |p: &mut PathBuf| {
+            if p.is_relative() {
+                *p = base.join(&*p);
+            }
+        };
+        fix(&mut cfg.planner.map);
+        fix(&mut cfg.goals.inbox);
+        fix(&mut cfg.record.dir);
+        if let Some(k) = cfg.link.signing_key.as_mut() {
+            fix(k);
+        }
+        if let Some(m) = cfg.planner.models.as_mut() {
+            fix(m);
+        }
+        let bad = |key: &str, reason: String| Err(ConfigError::Invalid { file: file.clone(), key: key.into(), reason });
+        if !(cfg.planner.threshold > 0.0 && cfg.planner.threshold <= 1.0) {
+            return bad("planner.threshold", format!("is {}; it must be in (0, 1]", cfg.planner.threshold));
+        }
+        if !matches!(cfg.planner.end.as_str(), "land" | "rtl" | "none") {
+            return bad("planner.end", format!("is \"{}\"; use \"land\", \"rtl\" or \"none\"", cfg.planner.end));
+        }
+        if let Err(e) = crate::heuristic::by_name(&cfg.planner.heuristic) {
+            return bad("planner.heuristic", e.to_string());
+        }
+        if cfg.link.address.split(':').count() < 2 {
+            return bad(
+                "link.address",
+                format!("\"{}\" is not an address like udpout:HOST:PORT or serial:PORT:BAUD", cfg.link.address),
+            );
+        }
+        if cfg.link.reconnect_min_ms == 0 || cfg.link.reconnect_max_ms < cfg.link.reconnect_min_ms {
+            return bad("link.reconnect_min_ms", "must be positive and at most link.reconnect_max_ms".into());
+        }
+        if cfg.goals.attempts == 0 {
+            return bad("goals.attempts", "must be at least 1".into());
+        }
+        if !cfg.planner.map.exists() {
+            return bad("planner.map", format!("{} does not exist", cfg.planner.map.display()));
+        }
+        Ok(cfg)
+    }
+}

@@ -1,0 +1,243 @@
+//! The companion daemon: goals in, verified missions out.
+//!
+//! `run(config, shutdown)` connects to the autopilot (reconnecting with
+//! backoff when the link dies or the autopilot falls silent), watches the
+//! goal inbox and the map file, and for each goal plans off the async
+//! threads, checks the route independently, builds the mission and fence,
+//! uploads, verifies by read-back and sets the current item. Every frame
+//! is recorded as a `.tlog` and every goal, plan and result as JSON lines.
+//! Shutdown cancels a transfer in flight with OPERATION_CANCELLED and
+//! leaves its goal in `processing/` for the next start.
+
+pub mod config;
+pub mod inbox;
+mod worker;
+
+pub use config::{Config, ConfigError};
+
+use crate::grid::{load_map, LatLon, LoadOptions, RiskMap};
+use crate::link::conn::Recorder;
+use crate::link::ops::Cancel;
+use crate::link::{Link, LinkConfig, SigningKey, TransferConfig};
+use crate::replay::tlog::TlogWriter;
+use inbox::Inbox;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use serde_json::{json, Value};
+use std::future::Future;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use tokio::sync::broadcast::error::TryRecvError;
+use tracing::{info, warn};
+use worker::{ActiveMission, Outcome, Session};
+
+/// Why the daemon could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The map could not be loaded at start.
+    #[error(transparent)]
+    Map(#[from] crate::grid::GridError),
+    /// A directory or file could not be created.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The signing key is unusable.
+    #[error("{0}")]
+    Key(String),
+}
+
+fn now_ms() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
+}
+
+/// The JSON-lines record of goals, plans and results.
+pub(crate) struct Events {
+    out: Mutex<std::io::BufWriter<std::fs::File>>,
+}
+
+impl Events {
+    pub(crate) fn write(&self, event: &str, mut fields: Value) {
+        if let Value::Object(m) = &mut fields {
+            m.insert("t_ms".into(), json!(now_ms()));
+            m.insert("event".into(), json!(event));
+        }
+        if let Ok(mut w) = self.out.lock() {
+            let _ = writeln!(w, "{fields}");
+            let _ = w.flush();
+        }
+    }
+}
+
+/// State shared by the supervisor and the goal worker.
+pub(crate) struct State {
+    pub(crate) cfg: Config,
+    pub(crate) map: RiskMap,
+    pub(crate) map_stamp: Option<(SystemTime, u64)>,
+    pub(crate) inbox: Inbox,
+    pub(crate) events: Events,
+    pub(crate) position: Option<LatLon>,
+    pub(crate) boot_ms: Option<u32>,
+    pub(crate) active: Option<ActiveMission>,
+    pub(crate) attempts: std::collections::HashMap<String, u32>,
+    pub(crate) mavlink_goals: u32,
+}
+
+fn map_stamp(p: &std::path::Path) -> Option<(SystemTime, u64)> {
+    let m = std::fs::metadata(p).ok()?;
+    Some((m.modified().ok()?, m.len()))
+}
+
+fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError> {
+    let mut l = LinkConfig::new(&cfg.link.address);
+    l.system_id = cfg.link.system_id;
+    l.component_id = cfg.link.component_id;
+    l.discover_timeout = Duration::from_millis(cfg.link.silence_timeout_ms.max(1000));
+    if let Some(p) = &cfg.link.signing_key {
+        let key = crate::cli::read_signing_key(p).map_err(|e| DaemonError::Key(e.to_string()))?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            if std::fs::metadata(p).is_ok_and(|m| m.permissions().mode() & 0o077 != 0) {
+                warn!(key = %p.display(), "the signing key file is readable by other users; chmod 600 it");
+            }
+        }
+        l.signing = Some(SigningKey { key, link_id: 0 });
+    }
+    let t = TransferConfig {
+        timeout: Duration::from_millis(cfg.link.timeout_ms),
+        item_timeout: Duration::from_millis(cfg.link.item_timeout_ms),
+        retries: cfg.link.retries,
+    };
+    Ok((l, t))
+}
+
+/// Runs the daemon until `shutdown` resolves.
+pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'static) -> Result<(), DaemonError> {
+    let io = |path: &std::path::Path| {
+        let path = path.display().to_string();
+        move |source| DaemonError::Io { path, source }
+    };
+    let map = load_map(&cfg.planner.map, &LoadOptions::default())?;
+    let inbox = Inbox::open(&cfg.goals.inbox, cfg.goals.max_file_bytes).map_err(io(&cfg.goals.inbox))?;
+    std::fs::create_dir_all(&cfg.record.dir).map_err(io(&cfg.record.dir))?;
+    let stamp = format!("riskplan-{}", now_ms());
+    let tlog_path: PathBuf = cfg.record.dir.join(format!("{stamp}.tlog"));
+    let jsonl_path: PathBuf = cfg.record.dir.join(format!("{stamp}.jsonl"));
+    let tlog = std::fs::File::create(&tlog_path).map_err(io(&tlog_path))?;
+    let recorder: Recorder = Arc::new(Mutex::new(TlogWriter::new(std::io::BufWriter::new(tlog))));
+    let jsonl = std::fs::File::create(&jsonl_path).map_err(io(&jsonl_path))?;
+    let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
+    let (link_cfg, tcfg) = link_config(&cfg)?;
+    events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
+    info!(map = %cfg.planner.map.display(), link = %cfg.link.address, tlog = %tlog_path.display(), "daemon started");
+    let map_stamp = map_stamp(&cfg.planner.map);
+    let mut st = State {
+        cfg,
+        map,
+        map_stamp,
+        inbox,
+        events,
+        position: None,
+        boot_ms: None,
+        active: None,
+        attempts: Default::default(),
+        mavlink_goals: 0,
+    };
+
+    let (trigger, cancel) = Cancel::new();
+    let stop = cancel.clone();
+    tokio::spawn(async move {
+        shutdown.await;
+        trigger.cancel();
+    });
+    let poll = Duration::from_millis(st.cfg.goals.poll_ms.max(10));
+    let mut backoff = Duration::from_millis(st.cfg.link.reconnect_min_ms);
+    'connect: loop {
+        let connected = tokio::select! {
+            r = Link::connect_recorded(&link_cfg, Some(recorder.clone())) => r,
+            _ = stop.cancelled() => break 'connect,
+        };
+        let (link, ap) = match connected {
+            Ok(x) => x,
+            Err(e) => {
+                warn!(cause = %e, retry_ms = backoff.as_millis() as u64, "no autopilot; retrying");
+                tokio::select! {
+                    _ = tokio::time::sleep(backoff) => {}
+                    _ = stop.cancelled() => break 'connect,
+                }
+                backoff = (backoff * 2).min(Duration::from_millis(st.cfg.link.reconnect_max_ms));
+                continue;
+            }
+        };
+        backoff = Duration::from_millis(st.cfg.link.reconnect_min_ms);
+        info!(system = ap.endpoint.system, flavour = ?ap.flavour, mavlink1 = ap.mavlink1, "autopilot connected");
+        st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": format!("{:?}", ap.flavour)}));
+        let mut rx = link.subscribe();
+        let mut tick = tokio::time::interval(poll);
+        let session = Session { link: &link, ap, tcfg, cancel: &cancel };
+        loop {
+            tokio::select! {
+                _ = stop.cancelled() => break 'connect,
+                _ = tick.tick() => {}
+            }
+            // Telemetry and MAVLink goals that arrived meanwhile.
+            loop {
+                match rx.try_recv() {
+                    Ok(m) => match &m.msg {
+                        MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
+                            if st.boot_ms.is_some_and(|b| p.time_boot_ms + 1000 < b) {
+                                warn!(system = m.system, "the autopilot rebooted");
+                                st.events.write("autopilot_rebooted", json!({"system": m.system}));
+                                worker::reverify_active(&mut st, &session).await;
+                            }
+                            st.boot_ms = Some(p.time_boot_ms);
+                            st.position = Some(LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                        }
+                        MavMessage::COMMAND_INT(c) => {
+                            worker::mavlink_goal(&mut st, &session, m.system, m.component, c).await;
+                        }
+                        _ => {}
+                    },
+                    Err(TryRecvError::Lagged(_)) => {}
+                    Err(_) => break,
+                }
+            }
+            if !link.is_alive() || link.silence() > Duration::from_millis(st.cfg.link.silence_timeout_ms) {
+                warn!(
+                    silent_ms = link.silence().as_millis() as u64,
+                    alive = link.is_alive(),
+                    "link lost; reconnecting"
+                );
+                st.events.write("link_lost", json!({}));
+                link.flush_recording();
+                continue 'connect;
+            }
+            worker::check_map(&mut st, &session).await;
+            if let Some(claimed) = st.inbox.next() {
+                match worker::handle_goal(&mut st, &session, &claimed).await {
+                    Outcome::Finished => {}
+                    Outcome::Retry => {
+                        link.flush_recording();
+                        continue 'connect;
+                    }
+                    Outcome::Stopped => break 'connect,
+                }
+            }
+            link.flush_recording();
+        }
+    }
+    if let Ok(mut w) = recorder.lock() {
+        let _ = w.flush();
+    }
+    st.events.write("stop", json!({}));
+    info!("daemon stopped");
+    Ok(())
+}

@@ -1,0 +1,382 @@
+//! One goal, from file (or MAVLink command) to verified mission: resolve
+//! start and goal, plan off the async threads, check independently, build
+//! the mission and fence, upload, verify, set the current item, record the
+//! result. Also the reactions to a changed map and a rebooted autopilot.
+
+use super::inbox::{Claimed, Target};
+use super::State;
+use crate::check::check_route;
+use crate::grid::{Cell, RiskMap};
+use crate::heuristic::by_name;
+use crate::link::driver::DriveError;
+use crate::link::ops::{self, Cancel, OpsError};
+use crate::link::transfer::TransferError;
+use crate::link::{Autopilot, Link, TransferConfig};
+use crate::mission::{
+    fence_items, route_to_mission, trace_mission, EndAction, FenceOptions, Flavour, MissionItem, MissionOptions,
+    MissionType,
+};
+use crate::search::{solve, Algorithm, SearchOptions, SearchStats};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA};
+use serde_json::{json, Value};
+use std::sync::Arc;
+use std::time::Duration;
+use tracing::{info, warn};
+
+/// The mission the autopilot flies now, as we uploaded it.
+#[derive(Debug, Clone)]
+pub(crate) struct ActiveMission {
+    pub(crate) id: String,
+    pub(crate) goal: Cell,
+    pub(crate) start: Cell,
+    pub(crate) items: Vec<MissionItem>,
+}
+
+/// The connected autopilot and how to talk to it.
+pub(crate) struct Session<'a> {
+    pub(crate) link: &'a Link,
+    pub(crate) ap: Autopilot,
+    pub(crate) tcfg: TransferConfig,
+    pub(crate) cancel: &'a Cancel,
+}
+
+/// What became of a claimed goal.
+pub(crate) enum Outcome {
+    /// Done or failed, result written.
+    Finished,
+    /// The link failed: keep the claim and reconnect.
+    Retry,
+    /// Shutting down: keep the claim for the next start.
+    Stopped,
+}
+
+struct Planned {
+    start: Cell,
+    goal: Cell,
+    route: Vec<Cell>,
+    safety: f64,
+    stats: SearchStats,
+}
+
+fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String> {
+    let cell = match t {
+        Target::Cell(c) => c,
+        Target::LatLon(p) => {
+            let (gx, gy) = map.georef.latlon_to_grid(p);
+            if gx < 0.0 || gy < 0.0 || gx >= map.grid.width() as f64 || gy >= map.grid.height() as f64 {
+                return Err(format!("the {what} ({}, {}) is outside the map", p.lat, p.lon));
+            }
+            Cell::new(gx as u32, gy as u32)
+        }
+    };
+    map.grid.check_endpoint(what, cell, &map.source).map_err(|e| e.to_string())?;
+    Ok(cell)
+}
+
+async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
+    let map = Arc::new(st.map.clone());
+    let (name, threshold) = (st.cfg.planner.heuristic.clone(), st.cfg.planner.threshold);
+    tokio::task::spawn_blocking(move || {
+        if let Some(ms) = std::env::var("RISKPLAN_TEST_PLAN_DELAY_MS").ok().and_then(|v| v.parse().ok()) {
+            std::thread::sleep(Duration::from_millis(ms)); // lets tests kill the daemon while it plans
+        }
+        let g = &map.grid;
+        let (s, t) = (g.index(start), g.index(goal));
+        let mut h = by_name(&name).map_err(|e| e.to_string())?;
+        let opts = SearchOptions { threshold, ..SearchOptions::default() };
+        let res = solve(g, s, t, h.as_mut(), Algorithm::Asd, &opts).map_err(|e| e.to_string())?;
+        let route = res.route.ok_or_else(|| {
+            format!("no feasible route from {start} to {goal}: every route's safety is below {threshold}")
+        })?;
+        let cells: Vec<Cell> = route.cells.iter().map(|&c| g.cell(c)).collect();
+        let verdict = check_route(g, &cells, start, goal, threshold);
+        if !verdict.ok() {
+            let why: Vec<String> = verdict.violations.iter().map(ToString::to_string).collect();
+            return Err(format!("the route failed the independent safety check: {}", why.join("; ")));
+        }
+        Ok(Planned { start, goal, route: cells, safety: route.safety, stats: res.stats })
+    })
+    .await
+    .map_err(|e| format!("the planner crashed: {e}"))?
+}
+
+enum DeliverError {
+    Refused(String),
+    Link(String),
+    Cancelled,
+}
+
+fn classify(e: OpsError) -> DeliverError {
+    match e {
+        OpsError::Drive(DriveError::Transfer(TransferError::Cancelled)) => DeliverError::Cancelled,
+        OpsError::Drive(DriveError::Link(l)) => DeliverError::Link(l.to_string()),
+        OpsError::Drive(DriveError::Transfer(t @ TransferError::Timeout { .. })) => DeliverError::Link(t.to_string()),
+        other => DeliverError::Refused(other.to_string()),
+    }
+}
+
+async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Result<Value, DeliverError> {
+    let c = &st.cfg.planner;
+    let end = match c.end.as_str() {
+        "rtl" => EndAction::ReturnToLaunch,
+        "none" => EndAction::None,
+        _ => EndAction::Land,
+    };
+    let opts = MissionOptions {
+        altitude_m: c.altitude_m.unwrap_or(st.map.flight_alt_m as f32),
+        end,
+        speed_mps: c.speed_mps,
+        flavour: s.ap.flavour,
+        home: None,
+    };
+    let items = route_to_mission(&p.route, &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
+    let trace = trace_mission(&items, s.ap.flavour, &st.map, c.threshold);
+    if !trace.violations.is_empty() {
+        return Err(DeliverError::Refused(format!(
+            "the mission failed the check against the map: {}",
+            trace.violations.join("; ")
+        )));
+    }
+    let fence = if c.fence {
+        Some(
+            fence_items(&st.map, &FenceOptions { max_vertices: c.fence_max_vertices })
+                .map_err(|e| DeliverError::Refused(e.to_string()))?,
+        )
+    } else {
+        None
+    };
+    st.events.write("uploading", json!({"id": id, "items": items.len()}));
+    let report =
+        ops::upload(s.link, &s.ap, &items, fence.as_deref(), true, s.tcfg, s.cancel).await.map_err(classify)?;
+    let first = u16::from(s.ap.flavour == Flavour::ArduPilot);
+    ops::set_current(s.link, &s.ap, first, s.tcfg).await.map_err(classify)?;
+    st.active = Some(ActiveMission { id: id.into(), goal: p.goal, start: p.start, items: items.clone() });
+    let waypoints: Vec<Value> = items
+        .iter()
+        .map(|i| json!({"seq": i.seq, "command": i.command, "frame": i.frame, "x": i.x, "y": i.y, "z": i.z}))
+        .collect();
+    Ok(json!({
+        "id": id,
+        "status": "done",
+        "start": [p.start.x, p.start.y],
+        "goal": [p.goal.x, p.goal.y],
+        "route": p.route.iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
+        "length": p.route.len() - 1,
+        "safety": p.safety,
+        "waypoints": waypoints,
+        "statistics": {
+            "heuristic": st.cfg.planner.heuristic,
+            "nodes_explored": p.stats.nodes_explored,
+            "nodes_generated": p.stats.nodes_generated,
+            "search_ms": p.stats.total_time.as_secs_f64() * 1e3,
+            "heuristic_ms": p.stats.heuristic_time.as_secs_f64() * 1e3,
+        },
+        "upload": {
+            "target_system": s.ap.endpoint.system,
+            "verified": report.verified,
+            "fence_items": report.fence_items,
+            "duration_ms": report.duration.as_secs_f64() * 1e3,
+            "current": first,
+        },
+    }))
+}
+
+fn fail(st: &State, c: &Claimed, id: &str, reason: String) -> Outcome {
+    warn!(goal = id, status = "failed", reason = %reason, "goal failed");
+    st.events.write("failed", json!({"id": id, "reason": reason}));
+    if let Err(e) = st.inbox.finish(c, id, false, &json!({"id": id, "status": "failed", "reason": reason})) {
+        warn!(goal = id, cause = %e, "cannot write the result");
+    }
+    Outcome::Finished
+}
+
+async fn start_cell(st: &State, start: Option<Target>) -> Result<Cell, String> {
+    match start {
+        Some(t) => resolve(&st.map, t, "start"),
+        None => match st.position {
+            Some(p) => resolve(&st.map, Target::LatLon(p), "start"),
+            None => Err("no start was given and no vehicle position (GLOBAL_POSITION_INT) has arrived".into()),
+        },
+    }
+}
+
+/// Works on one claimed goal file.
+pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claimed) -> Outcome {
+    let goal = match st.inbox.read(claimed) {
+        Ok(g) => g,
+        Err(reason) => return fail(st, claimed, &claimed.stem.clone(), reason),
+    };
+    let id = goal.id.clone();
+    if st.inbox.finished(&id) {
+        info!(goal = %id, "already finished before a restart; tidying its claim");
+        st.inbox.discard(claimed);
+        return Outcome::Finished;
+    }
+    st.events.write("goal", json!({"id": id}));
+    if st.position.is_none() && goal.start.is_none() {
+        // Give the telemetry a moment after a (re)connect.
+        let mut rx = s.link.subscribe();
+        let _ = tokio::time::timeout(Duration::from_secs(3), async {
+            while let Ok(m) = rx.recv().await {
+                if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
+                    st.position = Some(crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                    break;
+                }
+            }
+        })
+        .await;
+    }
+    let start = match start_cell(st, goal.start).await {
+        Ok(c) => c,
+        Err(r) => return fail(st, claimed, &id, r),
+    };
+    let target = match resolve(&st.map, goal.goal, "goal") {
+        Ok(c) => c,
+        Err(r) => return fail(st, claimed, &id, r),
+    };
+    let planned = match plan(st, start, target).await {
+        Ok(p) => p,
+        Err(r) => return fail(st, claimed, &id, r),
+    };
+    st.events.write("planned", json!({"id": id, "start": [start.x, start.y], "goal": [target.x, target.y], "length": planned.route.len() - 1, "safety": planned.safety}));
+    match deliver(st, s, &planned, &id).await {
+        Ok(result) => {
+            info!(goal = %id, status = "done", length = planned.route.len() - 1, safety = planned.safety, "goal done: mission verified on the autopilot");
+            st.events.write("done", result.clone());
+            if let Err(e) = st.inbox.finish(claimed, &id, true, &result) {
+                warn!(goal = %id, cause = %e, "cannot write the result");
+            }
+            Outcome::Finished
+        }
+        Err(DeliverError::Refused(r)) => fail(st, claimed, &id, r),
+        Err(DeliverError::Cancelled) => {
+            info!(goal = %id, "upload cancelled by shutdown; the goal stays claimed for the next start");
+            Outcome::Stopped
+        }
+        Err(DeliverError::Link(r)) => {
+            let n = {
+                let n = st.attempts.entry(id.clone()).or_insert(0);
+                *n += 1;
+                *n
+            };
+            if n >= st.cfg.goals.attempts {
+                return fail(st, claimed, &id, format!("the link failed {n} times: {r}"));
+            }
+            warn!(goal = %id, attempt = n, cause = %r, "link failed during upload; reconnecting to try again");
+            Outcome::Retry
+        }
+    }
+}
+
+/// A COMMAND_INT MAV_CMD_DO_REPOSITION addressed to us: plan from the
+/// vehicle's position to that point, upload, and answer with COMMAND_ACK.
+pub(crate) async fn mavlink_goal(
+    st: &mut State,
+    s: &Session<'_>,
+    from_system: u8,
+    from_component: u8,
+    c: &COMMAND_INT_DATA,
+) {
+    let me = s.link.me();
+    if c.command != MavCmd::MAV_CMD_DO_REPOSITION || c.target_system != me.system || c.target_component != me.component
+    {
+        return;
+    }
+    st.mavlink_goals += 1;
+    let id = format!("mavlink-{}-{}", super::now_ms(), st.mavlink_goals);
+    let target = Target::LatLon(crate::grid::LatLon { lat: c.x as f64 / 1e7, lon: c.y as f64 / 1e7 });
+    st.events.write("goal", json!({"id": id, "source": "COMMAND_INT"}));
+    let result = async {
+        let start = start_cell(st, None).await?;
+        let goal = resolve(&st.map, target, "goal")?;
+        let planned = plan(st, start, goal).await?;
+        match deliver(st, s, &planned, &id).await {
+            Ok(v) => Ok(v),
+            Err(DeliverError::Refused(r)) | Err(DeliverError::Link(r)) => Err(r),
+            Err(DeliverError::Cancelled) => Err("cancelled by shutdown".into()),
+        }
+    }
+    .await;
+    let ok = result.is_ok();
+    let (status, value) = match result {
+        Ok(v) => ("done", v),
+        Err(r) => ("failed", json!({"id": id, "status": "failed", "reason": r})),
+    };
+    st.events.write(status, value);
+    info!(goal = %id, status, "MAVLink goal finished");
+    let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command: MavCmd::MAV_CMD_DO_REPOSITION,
+        result: if ok { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_FAILED },
+        progress: 0,
+        result_param2: 0,
+        target_system: from_system,
+        target_component: from_component,
+    });
+    let _ = s.link.send(&ack).await;
+}
+
+/// Reloads the map when its file changed; replans if the active mission now breaks it.
+pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
+    let stamp = super::map_stamp(&st.cfg.planner.map);
+    if stamp == st.map_stamp {
+        return;
+    }
+    st.map_stamp = stamp;
+    let map = match crate::grid::load_map(&st.cfg.planner.map, &Default::default()) {
+        Ok(m) => m,
+        Err(e) => {
+            warn!(cause = %e, "the changed map is invalid; keeping the previous one");
+            st.events.write("map_invalid", json!({"reason": e.to_string()}));
+            return;
+        }
+    };
+    st.map = map;
+    st.events.write("map_reloaded", json!({}));
+    info!("map reloaded");
+    let Some(active) = st.active.clone() else { return };
+    let trace = trace_mission(&active.items, s.ap.flavour, &st.map, st.cfg.planner.threshold);
+    if trace.violations.is_empty() {
+        return;
+    }
+    warn!(goal = %active.id, reasons = %trace.violations.join("; "), "the active mission breaks the changed map");
+    st.events.write("mission_invalid", json!({"id": active.id, "violations": trace.violations}));
+    if !st.cfg.planner.replan_on_map_change {
+        return;
+    }
+    let start = match st.position.map(|p| resolve(&st.map, Target::LatLon(p), "start")) {
+        Some(Ok(c)) => c,
+        _ => active.start,
+    };
+    let id = format!("{}-replan", active.id);
+    let result = match plan(st, start, active.goal).await {
+        Ok(p) => match deliver(st, s, &p, &id).await {
+            Ok(v) => Ok(v),
+            Err(DeliverError::Refused(r)) | Err(DeliverError::Link(r)) => Err(r),
+            Err(DeliverError::Cancelled) => Err("cancelled by shutdown".into()),
+        },
+        Err(r) => Err(r),
+    };
+    match result {
+        Ok(v) => {
+            info!(goal = %id, "replanned and uploaded after the map change");
+            st.events.write("replanned", v);
+        }
+        Err(r) => {
+            warn!(goal = %id, reason = %r, "replanning after the map change failed");
+            st.events.write("replan_failed", json!({"id": id, "reason": r}));
+        }
+    }
+}
+
+/// After an autopilot reboot: make sure it still holds the active mission.
+pub(crate) async fn reverify_active(st: &mut State, s: &Session<'_>) {
+    let Some(active) = st.active.clone() else { return };
+    let back = ops::download(s.link, &s.ap, MissionType::Mission, s.tcfg).await;
+    let same = back.as_ref().is_ok_and(|b| ops::compare(&active.items, b, MissionType::Mission, s.ap.flavour).is_ok());
+    if same {
+        return;
+    }
+    warn!(goal = %active.id, "the rebooted autopilot lost the mission; uploading it again");
+    let r = ops::upload(s.link, &s.ap, &active.items, None, true, s.tcfg, s.cancel).await;
+    st.events.write("reuploaded", json!({"id": active.id, "ok": r.is_ok()}));
+}

@@ -1,0 +1,215 @@
+//! Offline replay of recorded missions: read a `.tlog` (ours, or one
+//! written by MAVProxy, QGroundControl or pymavlink), reconstruct every
+//! mission upload in it and the vehicle's track, check each mission
+//! against the map (the cells each leg crosses, the safety product,
+//! blocked cells and geofence crossings), plan the same start and goal
+//! again and report the differences. The same input gives the same output.
+
+pub mod tlog;
+
+use crate::grid::{Cell, LatLon, RiskMap};
+use crate::heuristic::ExactDistance;
+use crate::link::codec::{decode, item_from};
+use crate::link::transfer::{Endpoint, Incoming};
+use crate::mission::{trace_mission, Flavour, MissionItem, MissionType};
+use crate::search::{solve, Algorithm, SearchOptions};
+use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage};
+use mavlink::{MavlinkVersion, Message};
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet};
+use tlog::TlogRecord;
+
+/// A mission list sent to an autopilot, as recorded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedUpload {
+    /// Who sent it.
+    pub from: Endpoint,
+    /// To which system.
+    pub to: u8,
+    /// Mission, fence or rally.
+    pub mission_type: MissionType,
+    /// The items, in order.
+    pub items: Vec<MissionItem>,
+    /// When the last item was recorded, µs since the epoch.
+    pub micros: u64,
+}
+
+/// What a recording holds.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recording {
+    /// Complete uploads, in order.
+    pub uploads: Vec<RecordedUpload>,
+    /// The vehicle's positions (GLOBAL_POSITION_INT), in order.
+    pub track: Vec<LatLon>,
+    /// Systems that said they are ArduPilot in a heartbeat.
+    pub ardupilots: BTreeSet<u8>,
+    /// Frames read.
+    pub frames: usize,
+}
+
+/// Splits a raw frame into (version, system, component, message id, payload).
+fn split(frame: &[u8]) -> Option<(MavlinkVersion, u8, u8, u32, &[u8])> {
+    match frame.first()? {
+        0xFE => {
+            let n = *frame.get(1)? as usize;
+            Some((MavlinkVersion::V1, *frame.get(3)?, *frame.get(4)?, *frame.get(5)? as u32, frame.get(6..6 + n)?))
+        }
+        0xFD => {
+            let n = *frame.get(1)? as usize;
+            let id = u32::from_le_bytes([*frame.get(7)?, *frame.get(8)?, *frame.get(9)?, 0]);
+            Some((MavlinkVersion::V2, *frame.get(5)?, *frame.get(6)?, id, frame.get(10..10 + n)?))
+        }
+        _ => None,
+    }
+}
+
+/// Reconstructs uploads and the track from tlog records.
+pub fn reconstruct(records: &[TlogRecord]) -> Recording {
+    let mut rec = Recording::default();
+    let mut autopilots = BTreeSet::new();
+    // Uploads in progress by (sender, target system, mission type).
+    let mut pending: BTreeMap<(u8, u8, u8), Vec<Option<MissionItem>>> = BTreeMap::new();
+    for r in records {
+        let Some((version, sys, comp, id, payload)) = split(&r.frame) else { continue };
+        let Ok(msg) = MavMessage::parse(version, id, payload) else { continue };
+        rec.frames += 1;
+        match &msg {
+            MavMessage::HEARTBEAT(hb) => {
+                if hb.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID {
+                    autopilots.insert(sys);
+                }
+                if hb.autopilot == MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA {
+                    rec.ardupilots.insert(sys);
+                }
+                continue;
+            }
+            MavMessage::GLOBAL_POSITION_INT(p) => {
+                rec.track.push(LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                continue;
+            }
+            MavMessage::MISSION_ITEM_INT(d) => {
+                let key = (sys, d.target_system, d.mission_type as u8);
+                if let (Some(list), Some(item)) = (pending.get_mut(&key), item_from(d)) {
+                    if let Some(slot) = list.get_mut(item.seq as usize) {
+                        *slot = Some(item);
+                    }
+                    if list.iter().all(Option::is_some) {
+                        let items: Vec<MissionItem> = pending.remove(&key).unwrap().into_iter().flatten().collect();
+                        rec.uploads.push(RecordedUpload {
+                            from: Endpoint { system: sys, component: comp },
+                            to: key.1,
+                            mission_type: item.mission_type,
+                            items,
+                            micros: r.micros,
+                        });
+                    }
+                }
+                continue;
+            }
+            _ => {}
+        }
+        // A MISSION_COUNT from a non-autopilot starts an upload (one from the
+        // autopilot answers a download and is not an upload).
+        if let Some(env) = decode(sys, comp, &msg) {
+            if let (Incoming::Count { count, mission_type }, Some(to)) = (&env.msg, env.to) {
+                if !autopilots.contains(&sys) && *count > 0 {
+                    pending.insert((sys, to.system, *mission_type), vec![None; *count as usize]);
+                }
+            }
+        }
+    }
+    rec
+}
+
+/// One mission of the replay report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionReport {
+    /// Sending system.
+    pub from_system: u8,
+    /// Target system.
+    pub target_system: u8,
+    /// The items as uploaded.
+    pub items: Vec<ItemJson>,
+    /// Cells the mission's legs cross (with a map).
+    pub cells: Vec<[u32; 2]>,
+    /// Product of (1 - r) over the cells entered (with a map).
+    pub safety: Option<f64>,
+    /// What is wrong with it, in words (with a map).
+    pub violations: Vec<String>,
+    /// Length of the route planned again from the same start to the same goal.
+    pub replanned_length: Option<usize>,
+    /// Length of the recorded mission in moves over the grid.
+    pub recorded_length: Option<usize>,
+}
+
+/// An item as the report shows it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ItemJson {
+    /// Sequence.
+    pub seq: u16,
+    /// MAV_CMD.
+    pub command: u16,
+    /// MAV_FRAME.
+    pub frame: u8,
+    /// Latitude * 1e7.
+    pub x: i32,
+    /// Longitude * 1e7.
+    pub y: i32,
+    /// Altitude.
+    pub z: f32,
+}
+
+/// The replay report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplayReport {
+    /// Mission (type 0) uploads, in order.
+    pub missions: Vec<MissionReport>,
+    /// Positions recorded.
+    pub track_points: usize,
+}
+
+/// Builds the report: each mission checked against `map` and planned again.
+pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayReport {
+    let missions = rec
+        .uploads
+        .iter()
+        .filter(|u| u.mission_type == MissionType::Mission)
+        .map(|u| {
+            let items = u
+                .items
+                .iter()
+                .map(|i| ItemJson { seq: i.seq, command: i.command, frame: i.frame, x: i.x, y: i.y, z: i.z })
+                .collect();
+            let mut m = MissionReport {
+                from_system: u.from.system,
+                target_system: u.to,
+                items,
+                cells: Vec::new(),
+                safety: None,
+                violations: Vec::new(),
+                replanned_length: None,
+                recorded_length: None,
+            };
+            if let Some(map) = map {
+                let flavour = if rec.ardupilots.contains(&u.to) { Flavour::ArduPilot } else { Flavour::Px4 };
+                let t = trace_mission(&u.items, flavour, map, threshold);
+                m.cells = t.cells.iter().map(|c| [c.x, c.y]).collect();
+                m.safety = Some(t.safety);
+                m.violations = t.violations;
+                m.recorded_length = t.cells.len().checked_sub(1);
+                m.replanned_length = replan(map, &t.cells, threshold);
+            }
+            m
+        })
+        .collect();
+    ReplayReport { missions, track_points: rec.track.len() }
+}
+
+fn replan(map: &RiskMap, cells: &[Cell], threshold: f64) -> Option<usize> {
+    let g = &map.grid;
+    let (first, last) = (*cells.first()?, *cells.last()?);
+    let start = g.check_endpoint("start", first, &map.source).ok()?;
+    let goal = g.check_endpoint("goal", last, &map.source).ok()?;
+    let opts = SearchOptions { threshold, ..SearchOptions::default() };
+    solve(g, start, goal, &mut ExactDistance::default(), Algorithm::Asd, &opts).ok()?.route.map(|r| r.length())
+}
