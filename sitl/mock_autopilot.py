@@ -140,7 +140,9 @@ class Autopilot:
         self.mav.robust_parsing = True
         if args.signing_key:
             key = open(args.signing_key, "rb").read()
-            assert len(key) == 32, "the signing key must be 32 bytes"
+            if len(key) != 32:  # 64 hex digits, as riskplan also accepts
+                key = bytes.fromhex(key.decode().strip())
+            assert len(key) == 32, "the signing key must be 32 bytes or 64 hex digits"
             self.mav.signing.secret_key = key
             self.mav.signing.link_id = 0
             self.mav.signing.timestamp = int((time.time() - 1420070400) * 100 * 1000)

@@ -3,5 +3,6 @@
 mod util;
 
 mod cli;
+mod daemon;
 mod link;
 mod search_oracle;

@@ -190,6 +190,25 @@ fn fail(st: &State, c: &Claimed, id: &str, reason: String) -> Outcome {
     Outcome::Finished
 }
 
+/// Gives the telemetry a moment (after a (re)connect) to report where the vehicle is.
+async fn await_position(st: &mut State, s: &Session<'_>) {
+    if st.position.is_some() {
+        return;
+    }
+    let mut rx = s.link.subscribe();
+    let _ = tokio::time::timeout(Duration::from_secs(3), async {
+        while let Ok(m) = rx.recv().await {
+            if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
+                if m.system == s.ap.endpoint.system {
+                    st.position = Some(crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                    break;
+                }
+            }
+        }
+    })
+    .await;
+}
+
 async fn start_cell(st: &State, start: Option<Target>) -> Result<Cell, String> {
     match start {
         Some(t) => resolve(&st.map, t, "start"),
@@ -213,18 +232,8 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         return Outcome::Finished;
     }
     st.events.write("goal", json!({"id": id}));
-    if st.position.is_none() && goal.start.is_none() {
-        // Give the telemetry a moment after a (re)connect.
-        let mut rx = s.link.subscribe();
-        let _ = tokio::time::timeout(Duration::from_secs(3), async {
-            while let Ok(m) = rx.recv().await {
-                if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
-                    st.position = Some(crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
-                    break;
-                }
-            }
-        })
-        .await;
+    if goal.start.is_none() {
+        await_position(st, s).await;
     }
     let start = match start_cell(st, goal.start).await {
         Ok(c) => c,
@@ -286,6 +295,7 @@ pub(crate) async fn mavlink_goal(
     let id = format!("mavlink-{}-{}", super::now_ms(), st.mavlink_goals);
     let target = Target::LatLon(crate::grid::LatLon { lat: c.x as f64 / 1e7, lon: c.y as f64 / 1e7 });
     st.events.write("goal", json!({"id": id, "source": "COMMAND_INT"}));
+    await_position(st, s).await;
     let result = async {
         let start = start_cell(st, None).await?;
         let goal = resolve(&st.map, target, "goal")?;
