@@ -28,8 +28,9 @@ test: setup
 	$(CARGO) clippy --all-targets --release -- -D warnings
 	$(CARGO) test --release
 
-## Plan a route on the bundled georeferenced city map, draw it, and upload it
-## (with its fence) to the mock PX4 autopilot, verified by read-back.
+## The whole story on the bundled defaults: plan and draw a route, then run
+## the daemon against the mock PX4 autopilot, drop a goal, show the verified
+## upload and a picture of the recorded mission, stop everything.
 demo: build setup
 	@mkdir -p $(OUT)
 	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --png $(OUT)/demo-route.png

@@ -289,3 +289,24 @@ fn cancelling_an_upload_tells_the_autopilot_operation_cancelled() {
     }
     assert_eq!(ap.stored()["mission"], serde_json::json!([]));
 }
+
+#[test]
+fn replay_reads_a_tlog_written_by_pymavlinks_own_logger() {
+    let dir = tempfile::tempdir().unwrap();
+    let tlog = dir.path().join("pymavlink.tlog");
+    let mut ap = Sitl::start("pymavlink_logger.py", &["--tlog", tlog.to_str().unwrap()]);
+    assert!(ap.link.starts_with("tcpout:"), "{}", ap.link);
+    let (code, v, err) = upload_demo(&ap.link, &["--no-verify"]);
+    assert_eq!(code, 0, "{err}");
+    ap.wait_exit(); // the logger exits after one upload, closing its file
+    let out = riskplan(&["replay", tlog.to_str().unwrap(), "--map", &demo(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rep: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let m = &rep["missions"][0];
+    let xs: Vec<&Value> = m["items"].as_array().unwrap().iter().map(|i| &i["x"]).collect();
+    let want: Vec<&Value> = v["items"].as_array().unwrap().iter().map(|i| &i["x"]).collect();
+    assert_eq!(xs, want, "the replay found the uploaded mission");
+    assert_eq!(m["recorded_length"], 21);
+    assert_eq!(m["replanned_length"], 21);
+    assert_eq!(m["violations"], serde_json::json!([]));
+}

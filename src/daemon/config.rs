@@ -183,7 +183,7 @@ fn d_max_bytes() -> u64 {
     64 * 1024
 }
 fn d_poll() -> u64 {
-    100
+    50
 }
 fn d_attempts() -> u32 {
     5

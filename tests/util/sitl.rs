@@ -65,6 +65,15 @@ impl Sitl {
         Sitl::start("mock_autopilot.py", args)
     }
 
+    /// Waits (up to 10 s) for the process to exit by itself.
+    pub fn wait_exit(&mut self) {
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while self.child.try_wait().unwrap().is_none() {
+            assert!(std::time::Instant::now() < deadline, "the SITL process did not exit");
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
     /// What the autopilot stored (`mission`, `fence`, `rally`, `uploads`).
     pub fn stored(&self) -> Value {
         let text = std::fs::read_to_string(&self.store).unwrap_or_else(|_| "{}".into());
