@@ -9,6 +9,7 @@
 pub mod check;
 pub mod cli;
 pub mod daemon;
+pub mod dataset;
 pub mod eval;
 pub mod grid;
 pub mod heuristic;

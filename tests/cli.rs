@@ -287,3 +287,69 @@ fn png_pictures_are_real_pngs_of_the_grid() {
         (u32::from_be_bytes(bytes[16..20].try_into().unwrap()), u32::from_be_bytes(bytes[20..24].try_into().unwrap()));
     assert_eq!((w, h), (640, 640), "16 cells of 40 px");
 }
+
+#[test]
+fn datasets_are_npz_that_numpy_reads_and_the_same_bytes_for_the_same_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.npz");
+    let b = dir.path().join("b.npz");
+    for (out, threads) in [(&a, "1"), (&b, "2")] {
+        let o = riskplan(&[
+            "dataset",
+            "riskmap2",
+            "--size",
+            "8",
+            "--maps",
+            "12",
+            "--tasks-per-map",
+            "6",
+            "--seed",
+            "5",
+            "--threads",
+            threads,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "independent of the thread count");
+    let st = dir.path().join("s.npz");
+    let o = riskplan(&[
+        "dataset",
+        "state",
+        "--sizes",
+        "8,12",
+        "--maps",
+        "4",
+        "--labels-per-map",
+        "10",
+        "--out",
+        st.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // numpy reads both, and the first label row follows the recipe.
+    let script = r#"
+import sys, numpy as np
+d = np.load(sys.argv[1])
+n, classes, blocked, penalty = (int(v) for v in d["meta"])
+lab, m, g = d["labels"][0], d["maps"][d["map_index"][0]].reshape(-1), int(d["goal"][0])
+gx, gy = g % n, g // n
+for i in range(n * n):
+    if m[i] >= 1.0:
+        assert lab[i] == blocked, (i, lab[i])
+    else:
+        dist = abs(i % n - gx) + abs(i // n - gy)
+        assert lab[i] in (dist, dist + penalty), (i, lab[i], dist)
+on_route = sum(1 for i in range(n * n) if m[i] < 1.0 and lab[i] == abs(i % n - gx) + abs(i // n - gy))
+assert on_route >= d["length"][0] + 1, "every route cell carries its plain distance"
+s = np.load(sys.argv[2])
+assert s["maps"].shape == (8, 12, 12) and (s["maps"][0][8:, :] == 1).all(), "8 x 8 maps padded with blocked cells"
+assert ((s["target"] == -1) | (s["target"] >= 0)).all() and (s["safety"] >= 0.9).all()
+print("ok", d["labels"].shape, s["x"].shape)
+"#;
+    let o = std::process::Command::new(crate::util::sitl::python())
+        .args(["-c", script, a.to_str().unwrap(), st.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+}

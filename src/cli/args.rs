@@ -65,6 +65,8 @@ pub enum Command {
     Daemon(DaemonArgs),
     /// Reconstruct and check the missions in a recorded .tlog.
     Replay(ReplayArgs),
+    /// Generate expert datasets for the transformer heuristics (.npz).
+    Dataset(DatasetArgs),
 }
 
 /// Search algorithm names.
@@ -438,4 +440,82 @@ pub struct ReplayArgs {
     /// Draw the map, the last mission's cells and the vehicle's track.
     #[arg(long, value_name = "FILE", requires = "map")]
     pub png: Option<PathBuf>,
+}
+
+/// `riskplan dataset`.
+#[derive(Debug, Args)]
+pub struct DatasetArgs {
+    /// Which dataset.
+    #[command(subcommand)]
+    pub kind: DatasetKind,
+}
+
+/// Dataset kinds.
+#[derive(Debug, Subcommand)]
+pub enum DatasetKind {
+    /// Riskmap2.0: a heuristic class for every cell of (map, start, goal).
+    Riskmap2(Riskmap2Args),
+    /// Riskmap-state: the exact cost-to-go of labels (x, y, safety).
+    State(StateArgs),
+}
+
+/// Options shared by the datasets.
+#[derive(Debug, Clone, Args)]
+pub struct DatasetCommon {
+    /// Map kind: random (the paper's thirds) or city.
+    #[arg(long, value_enum, default_value = "random")]
+    pub kind: MapKind,
+    /// Seed; map seeds are derived from (seed, split, index).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// train, val or test: their maps never share a seed.
+    #[arg(long, default_value = "train")]
+    pub split: String,
+    /// Safety threshold epsilon.
+    #[arg(long, default_value_t = 0.9)]
+    pub threshold: f64,
+    /// Low-risk cells draw r from U(0, LOW_MAX) (random maps).
+    #[arg(long, default_value_t = 0.01)]
+    pub low_max: f64,
+    /// Worker threads (default: all cores); the output does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output .npz file.
+    #[arg(long, value_name = "FILE.npz")]
+    pub out: PathBuf,
+}
+
+/// `riskplan dataset riskmap2`.
+#[derive(Debug, Args)]
+pub struct Riskmap2Args {
+    #[command(flatten)]
+    pub common: DatasetCommon,
+    /// Map side.
+    #[arg(long, default_value_t = 16)]
+    pub size: usize,
+    /// Number of maps.
+    #[arg(long, default_value_t = 1000)]
+    pub maps: usize,
+    /// Tasks (feasible start-goal pairs) per map.
+    #[arg(long, default_value_t = 128)]
+    pub tasks_per_map: usize,
+    /// Added to the Manhattan distance of cells off the optimal route.
+    #[arg(long, default_value_t = 4)]
+    pub penalty: u32,
+}
+
+/// `riskplan dataset state`.
+#[derive(Debug, Args)]
+pub struct StateArgs {
+    #[command(flatten)]
+    pub common: DatasetCommon,
+    /// Map sides, comma-separated; maps are padded with blocked cells to the largest.
+    #[arg(long, value_delimiter = ',', default_value = "16,64")]
+    pub sizes: Vec<usize>,
+    /// Maps per size.
+    #[arg(long, default_value_t = 1000)]
+    pub maps: usize,
+    /// Labels per map (one goal per map).
+    #[arg(long, default_value_t = 128)]
+    pub labels_per_map: usize,
 }

@@ -3,6 +3,7 @@
 
 mod args;
 mod daemon;
+mod dataset;
 mod eval;
 mod genmaps;
 mod plan;
@@ -42,6 +43,7 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
         Command::Clear(a) => upload::clear(a),
         Command::Daemon(a) => daemon::daemon(a),
         Command::Replay(a) => daemon::replay(a),
+        Command::Dataset(a) => dataset::run(a),
     }
 }
 
