@@ -7,7 +7,10 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test demo bench maps eval-table clean
+.PHONY: all build setup test demo bench maps eval-table clean train-setup train-riskmap2
+
+TRAIN_VENV := .venv-train
+SIZE ?= 16
 
 all: build
 
@@ -61,6 +64,23 @@ eval-table: build
 	for search in asd-paper asd; do \
 	  $(BIN) eval --maps "$(OUT)/eval/city16/*.json" --tasks 1000 --seed 1 --heuristic manhattan,exact --search $$search; \
 	done
+
+## The training side (PyTorch, about 5.6 GB): never needed by `make test`.
+train-setup: $(TRAIN_VENV)/.installed
+
+$(TRAIN_VENV)/.installed: models/train/requirements.txt
+	$(PYTHON) -m venv $(TRAIN_VENV)
+	$(TRAIN_VENV)/bin/pip install --quiet --disable-pip-version-check -r models/train/requirements.txt
+	touch $@
+
+## Riskmap2.0 for one map size: datasets (train 1000 maps x 130 tasks, val 100 x 20), training
+## with resumable checkpoints in out/train, ONNX export, golden file and loss curve in models/.
+train-riskmap2: build train-setup
+	@mkdir -p $(OUT)/data
+	$(BIN) dataset riskmap2 --size $(SIZE) --maps 1000 --tasks-per-map 130 --seed 1 --split train --out $(OUT)/data/riskmap2-$(SIZE)-train.npz
+	$(BIN) dataset riskmap2 --size $(SIZE) --maps 100 --tasks-per-map 20 --seed 1 --split val --out $(OUT)/data/riskmap2-$(SIZE)-val.npz
+	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/riskmap2-$(SIZE)-train.npz \
+	  --val $(OUT)/data/riskmap2-$(SIZE)-val.npz --out models/riskmap2-$(SIZE) --work $(OUT)/train $(TRAIN_ARGS)
 
 clean:
 	$(CARGO) clean

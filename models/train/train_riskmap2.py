@@ -1,0 +1,184 @@
+#!/usr/bin/env python3
+"""Train Riskmap2.0 (Xiang & Chen, section IV) on a riskplan .npz dataset.
+
+Model: the start and goal tokens (y * N + x) are embedded by embedding
+tables, each cell's risk by one linear layer; the three are added per cell,
+then a transformer encoder and a per-cell linear head give a distribution
+over heuristic classes, trained with cross-entropy; argmax decodes.
+
+The paper drops positional embeddings. Without them the encoder is
+permutation-equivariant over cells and every free cell with the same risk
+gets the same output, so it cannot learn distances: we add a learned
+positional embedding per cell (said so in the model card).
+
+Checkpoints after every epoch (resumable with the same command), logs the
+loss to CSV, draws the loss curve, and exports ONNX with a dynamic batch
+axis: inputs `risk` float32 [B, N*N], `start` int64 [B], `goal` int64 [B];
+outputs `logits` float32 [B, N*N, C] and `classes` int64 [B, N*N].
+"""
+
+import argparse
+import csv
+import json
+import os
+import time
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class Riskmap2(nn.Module):
+    def __init__(self, n, classes, d=64, heads=4, layers=2, ff=128):
+        super().__init__()
+        self.n = n
+        self.start = nn.Embedding(n * n, d)
+        self.goal = nn.Embedding(n * n, d)
+        self.risk = nn.Linear(1, d)
+        self.pos = nn.Parameter(torch.randn(n * n, d) * 0.02)
+        layer = nn.TransformerEncoderLayer(d, heads, ff, dropout=0.0, batch_first=True)
+        self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.head = nn.Linear(d, classes)
+
+    def forward(self, risk, start, goal):
+        x = self.risk(risk.unsqueeze(-1)) + self.pos + self.start(start).unsqueeze(1) + self.goal(goal).unsqueeze(1)
+        logits = self.head(self.encoder(x))
+        return logits, logits.argmax(-1)
+
+
+def load(path):
+    d = np.load(path)
+    maps = torch.from_numpy(d["maps"].reshape(len(d["maps"]), -1))
+    return dict(
+        maps=maps,
+        map_index=torch.from_numpy(d["map_index"].astype(np.int64)),
+        start=torch.from_numpy(d["start"]),
+        goal=torch.from_numpy(d["goal"]),
+        labels=torch.from_numpy(d["labels"].astype(np.int64)),
+        meta=[int(v) for v in d["meta"]],
+    )
+
+
+def batches(data, idx, bs):
+    for k in range(0, len(idx), bs):
+        b = idx[k:k + bs]
+        yield data["maps"][data["map_index"][b]], data["start"][b], data["goal"][b], data["labels"][b]
+
+
+def evaluate(model, data, bs=256):
+    model.eval()
+    correct = total = loss = 0.0
+    with torch.no_grad():
+        for risk, s, g, y in batches(data, torch.arange(len(data["start"])), bs):
+            logits, pred = model(risk, s, g)
+            loss += nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), y.reshape(-1), reduction="sum").item()
+            correct += (pred == y).sum().item()
+            total += y.numel()
+    model.train()
+    return loss / total, correct / total
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--train", required=True)
+    p.add_argument("--val", required=True)
+    p.add_argument("--out", required=True, help="model stem, e.g. models/riskmap2-16")
+    p.add_argument("--work", default="out/train", help="checkpoints and logs")
+    p.add_argument("--epochs", type=int, default=6)
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--d-model", type=int, default=64)
+    p.add_argument("--layers", type=int, default=2)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--seed", type=int, default=1)
+    a = p.parse_args()
+    torch.manual_seed(a.seed)
+    torch.set_num_threads(a.threads)
+    dev = "cuda" if torch.cuda.is_available() else "cpu"
+    train, val = load(a.train), load(a.val)
+    n, classes = train["meta"][0], train["meta"][1]
+    model = Riskmap2(n, classes, d=a.d_model, layers=a.layers).to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=0.01)
+    os.makedirs(a.work, exist_ok=True)
+    name = os.path.basename(a.out)
+    ckpt = os.path.join(a.work, f"{name}.pt")
+    log_path = os.path.join(a.work, f"{name}-loss.csv")
+    epoch0, step, seconds = 0, 0, 0.0
+    if os.path.exists(ckpt):
+        st = torch.load(ckpt, map_location=dev)
+        model.load_state_dict(st["model"])
+        opt.load_state_dict(st["opt"])
+        epoch0, step, seconds = st["epoch"], st["step"], st["seconds"]
+        print(f"resumed from {ckpt} at epoch {epoch0}", flush=True)
+    total_steps = a.epochs * ((len(train["start"]) + a.batch - 1) // a.batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=a.lr, total_steps=total_steps, last_epoch=step - 1 if step else -1)
+    g = torch.Generator().manual_seed(a.seed)
+    for epoch in range(epoch0, a.epochs):
+        t0 = time.time()
+        perm = torch.randperm(len(train["start"]), generator=g)
+        running = 0.0
+        for k, (risk, s, gl, y) in enumerate(batches(train, perm, a.batch)):
+            risk, s, gl, y = risk.to(dev), s.to(dev), gl.to(dev), y.to(dev)
+            logits, _ = model(risk, s, gl)
+            loss = nn.functional.cross_entropy(logits.reshape(-1, classes), y.reshape(-1))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            step += 1
+            running += loss.item()
+            if (k + 1) % 200 == 0:
+                with open(log_path, "a", newline="") as f:
+                    csv.writer(f).writerow([step, epoch, running / 200])
+                print(f"epoch {epoch} step {step} loss {running / 200:.4f}", flush=True)
+                running = 0.0
+        seconds += time.time() - t0
+        vloss, vacc = evaluate(model.cpu() if dev == "cpu" else model, val)
+        with open(log_path, "a", newline="") as f:
+            csv.writer(f).writerow([step, epoch, "val", vloss, vacc])
+        print(f"epoch {epoch} done: val loss {vloss:.4f}, val cell accuracy {vacc:.4f}, {seconds:.0f} s", flush=True)
+        torch.save(dict(model=model.state_dict(), opt=opt.state_dict(), epoch=epoch + 1, step=step, seconds=seconds,
+                        val_loss=vloss, val_acc=vacc), ckpt)
+    export(model.cpu().eval(), n, classes, a, seconds, log_path, val)
+
+
+def export(model, n, classes, a, seconds, log_path, val):
+    risk = val["maps"][val["map_index"][:2]]
+    s, g = val["start"][:2], val["goal"][:2]
+    onnx_path = a.out + ".onnx"
+    torch.onnx.export(model, (risk, s, g), onnx_path, input_names=["risk", "start", "goal"],
+                      output_names=["logits", "classes"],
+                      dynamic_axes={"risk": {0: "batch"}, "start": {0: "batch"}, "goal": {0: "batch"},
+                                    "logits": {0: "batch"}, "classes": {0: "batch"}},
+                      opset_version=17, dynamo=False)
+    with torch.no_grad():
+        _, cls = model(risk, s, g)
+    golden = dict(risk=risk.tolist(), start=s.tolist(), goal=g.tolist(), classes=cls.tolist())
+    with open(a.out + ".golden.json", "w") as f:
+        json.dump(golden, f)
+    vloss, vacc = evaluate(model, val)
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        rows = [r for r in csv.reader(open(log_path)) if len(r) == 3]
+        plt.figure(figsize=(6, 3.5))
+        plt.plot([int(r[0]) for r in rows], [float(r[2]) for r in rows])
+        plt.xlabel("step")
+        plt.ylabel("cross-entropy")
+        plt.title(os.path.basename(a.out))
+        plt.tight_layout()
+        plt.savefig(a.out + "-loss.png", dpi=80)
+    except Exception as e:  # the curve is a convenience
+        print("no loss curve:", e)
+    with open(a.out + ".train.json", "w") as f:
+        json.dump(dict(size=n, classes=classes, epochs=a.epochs, batch=a.batch, lr=a.lr, d_model=a.d_model,
+                       layers=a.layers, seed=a.seed, seconds=seconds, threads=a.threads,
+                       device="cuda" if torch.cuda.is_available() else "cpu",
+                       val_loss=vloss, val_cell_accuracy=vacc,
+                       params=sum(p.numel() for p in model.parameters())), f, indent=1)
+    print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), val accuracy {vacc:.4f}")
+
+
+if __name__ == "__main__":
+    main()
