@@ -20,7 +20,7 @@
 //! length from above (pruning labels whose f exceeds it when the heuristic
 //! is admissible).
 
-use super::{route_risk, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
+use super::{route_risk, trace_back, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
 use crate::grid::RiskGrid;
 use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::cmp::Ordering;
@@ -187,13 +187,7 @@ pub(super) fn search(
         let l = labels[e.id as usize];
         let c = l.cell as usize;
         if c == goal {
-            let mut route = Vec::with_capacity(l.g as usize + 1);
-            let mut id = e.id;
-            while id != u32::MAX {
-                route.push(labels[id as usize].cell as usize);
-                id = labels[id as usize].parent;
-            }
-            route.reverse();
+            let route = trace_back(e.id, |id| (labels[id as usize].cell, labels[id as usize].parent));
             return finish(Some(route), stats, expansions);
         }
         if frontier.dominated(c, l.g, l.risk) {

@@ -174,6 +174,19 @@ pub fn solve(
     Solver::new().solve(grid, start, goal, heuristic, algorithm, opts)
 }
 
+/// The route to label `id`, start first, following `node(id) = (cell,
+/// parent)` back to the root (whose parent is `u32::MAX`).
+fn trace_back(mut id: u32, node: impl Fn(u32) -> (u32, u32)) -> Vec<usize> {
+    let mut cells = Vec::new();
+    while id != u32::MAX {
+        let (cell, parent) = node(id);
+        cells.push(cell as usize);
+        id = parent;
+    }
+    cells.reverse();
+    cells
+}
+
 /// Sum of `-ln(1 - r)` over the cells a route enters, in route order. This
 /// is the quantity every exact component compares with the budget, summed
 /// in the same order, so they agree to the last bit.

@@ -19,7 +19,7 @@
 //! infeasible in exact arithmetic, or a false "no path" on about 1% of
 //! queries; [`crate::check`] catches the infeasible ones.
 
-use super::{route_risk, Route, SearchError, SearchOptions, SearchResult, SearchStats};
+use super::{route_risk, trace_back, Route, SearchError, SearchOptions, SearchResult, SearchStats};
 use crate::grid::RiskGrid;
 use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::collections::{HashMap, VecDeque};
@@ -176,13 +176,8 @@ pub(super) fn search(
             stats.nodes_generated += 1;
         }
     }
-    let route = found.map(|mut id| {
-        let mut cells = Vec::new();
-        while id != u32::MAX {
-            cells.push(arena[id as usize].0 as usize);
-            id = arena[id as usize].1;
-        }
-        cells.reverse();
+    let route = found.map(|id| {
+        let cells = trace_back(id, |id| arena[id as usize]);
         Route { safety: (-route_risk(grid, &cells)).exp(), cells }
     });
     stats.total_time = t0.elapsed();
