@@ -79,7 +79,8 @@ impl Events {
 /// State shared by the supervisor and the goal worker.
 pub(crate) struct State {
     pub(crate) cfg: Config,
-    pub(crate) map: RiskMap,
+    /// Shared with the planner threads without copying.
+    pub(crate) map: Arc<RiskMap>,
     pub(crate) map_stamp: Option<(SystemTime, u64)>,
     pub(crate) inbox: Inbox,
     pub(crate) events: Events,
@@ -141,7 +142,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     let map_stamp = map_stamp(&cfg.planner.map);
     let mut st = State {
         cfg,
-        map,
+        map: Arc::new(map),
         map_stamp,
         inbox,
         events,

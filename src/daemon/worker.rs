@@ -74,7 +74,7 @@ fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String>
 }
 
 async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
-    let map = Arc::new(st.map.clone());
+    let map = Arc::clone(&st.map);
     let (name, threshold) = (st.cfg.planner.heuristic.clone(), st.cfg.planner.threshold);
     tokio::task::spawn_blocking(move || {
         if let Some(ms) = std::env::var("RISKPLAN_TEST_PLAN_DELAY_MS").ok().and_then(|v| v.parse().ok()) {
@@ -340,7 +340,7 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
             return;
         }
     };
-    st.map = map;
+    st.map = Arc::new(map);
     st.events.write("map_reloaded", json!({}));
     info!("map reloaded");
     let Some(active) = st.active.clone() else { return };
