@@ -170,8 +170,10 @@ fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_nothing_uploaded() {
         assert!(err.contains(needle), "{flags:?}: expected `{needle}` in {err}");
         assert_eq!(ap.stored()["mission"], serde_json::json!([]), "{flags:?}");
     }
-    // Nobody there at all.
-    let o = riskplan(&["clear", "--link", "udpout:127.0.0.1:9", "--discover-timeout-ms", "300"]);
+    // Nobody there at all: a socket of ours that never answers, on a free port.
+    let mute = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = format!("udpout:{}", mute.local_addr().unwrap());
+    let o = riskplan(&["clear", "--link", &addr, "--discover-timeout-ms", "300"]);
     assert_eq!(o.status.code(), Some(4));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no autopilot heartbeat"));
 }
