@@ -4,5 +4,6 @@ mod util;
 
 mod cli;
 mod daemon;
+mod learned;
 mod link;
 mod search_oracle;

@@ -8,6 +8,7 @@
 //! that for its optimality guarantee and its dominance test.
 
 pub mod exact;
+pub mod learned;
 mod manhattan;
 
 pub use exact::{DistanceTable, ExactDistance};
@@ -93,13 +94,14 @@ pub trait Heuristic {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan"];
+pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
     match name {
         "exact" => Ok(Box::new(ExactDistance::default())),
         "manhattan" => Ok(Box::new(Manhattan::default())),
+        "riskmap2" => Ok(Box::new(learned::Riskmap2::default())),
         _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
     }
 }
