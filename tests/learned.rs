@@ -69,3 +69,34 @@ fn a_size_without_a_model_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("no model for 24 x 24 maps") && err.contains("there are: 16"), "{err}");
 }
+
+#[test]
+fn focal_at_w_1_returns_the_oracles_optimal_length() {
+    use crate::util::oracle::optimal_length;
+    let mut focal = by_name("focal").unwrap();
+    assert!(focal.properties().admissible);
+    let mut checked = 0;
+    for (k, low_max) in [0.01, 0.03, 0.06].into_iter().enumerate() {
+        let p = RandomParams { size: 16, low_max, ..RandomParams::default() };
+        for i in 0..25u64 {
+            let g = random_map(&p, map_seed(500 + k as u64, i));
+            let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
+            let mut rng = riskplan::rng::Rng::new(i);
+            let (s, t) = (free[rng.below(free.len() as u64) as usize], free[rng.below(free.len() as u64) as usize]);
+            if s == t {
+                continue;
+            }
+            for shortcut in [true, false] {
+                let opts = SearchOptions { shortcut, ..SearchOptions::default() };
+                let res = solve(&g, s, t, focal.as_mut(), Algorithm::Asd, &opts).unwrap();
+                assert_eq!(res.route.as_ref().map(|r| r.length()), optimal_length(&g, s, t, 0.9), "map {k}/{i}");
+                if let Some(route) = res.route {
+                    let cells: Vec<_> = route.cells.iter().map(|&c| g.cell(c)).collect();
+                    assert!(check_route(&g, &cells, g.cell(s), g.cell(t), 0.9).ok());
+                }
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > 60);
+}

@@ -6,11 +6,13 @@
 //! first use and reused; one intra-op thread.
 //!
 //! `riskmap2`: the Riskmap2.0 model's class per cell, used as the A*
-//! heuristic as in the paper (not admissible). The model is chosen by the
+//! heuristic as in the paper (not admissible). `focal`: optimal search
+//! with the admissible `exact` distance as f, the model only ordering the
+//! labels of equal f (a FOCAL list with bound w = 1). The model is chosen by the
 //! map's size from `$RISKPLAN_MODELS` (default `models/`):
 //! `riskmap2-<size>.onnx`.
 
-use super::{Heuristic, HeuristicError, LabelRef, Properties, Query};
+use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::collections::HashMap;
@@ -153,5 +155,39 @@ impl Heuristic for Riskmap2 {
     fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         out.extend(labels.iter().map(|l| self.values[l.cell]));
         Ok(())
+    }
+}
+
+/// Exact distance for f, the Riskmap2.0 value to order equal f: optimal.
+#[derive(Default)]
+pub struct Focal {
+    exact: ExactDistance,
+    learned: Riskmap2,
+}
+
+impl Heuristic for Focal {
+    fn name(&self) -> &str {
+        "focal"
+    }
+
+    fn properties(&self) -> Properties {
+        self.exact.properties()
+    }
+
+    fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.exact.prepare(q)?;
+        self.learned.prepare(q)
+    }
+
+    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        self.exact.estimate(labels, out)
+    }
+
+    fn tiebreak(&self, cell: usize) -> f64 {
+        self.learned.values[cell]
+    }
+
+    fn distance_table(&self) -> Option<&DistanceTable> {
+        self.exact.distance_table()
     }
 }

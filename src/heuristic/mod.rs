@@ -86,6 +86,12 @@ pub trait Heuristic {
     /// Appends one estimate per label to `out` (`f64::INFINITY`: the goal
     /// cannot be reached from there).
     fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError>;
+    /// Order among labels of equal f (lower first); 0 for most heuristics.
+    /// `focal` puts the transformer's value here, so the search stays
+    /// optimal and the model only decides among equally good labels.
+    fn tiebreak(&self, _cell: usize) -> f64 {
+        0.0
+    }
     /// The exact distance table, for heuristics that compute one: lets the
     /// search settle a query in set-up when the shortest route is feasible.
     fn distance_table(&self) -> Option<&DistanceTable> {
@@ -94,7 +100,7 @@ pub trait Heuristic {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2"];
+pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "focal"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
@@ -102,6 +108,7 @@ pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
         "exact" => Ok(Box::new(ExactDistance::default())),
         "manhattan" => Ok(Box::new(Manhattan::default())),
         "riskmap2" => Ok(Box::new(learned::Riskmap2::default())),
+        "focal" => Ok(Box::new(learned::Focal::default())),
         _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
     }
 }

@@ -3,8 +3,9 @@
 //! Labels are (cell, g, risk) with risk = accumulated `-ln(1 - r)` in f64;
 //! a label is feasible while risk <= budget = `-ln(threshold)`, which is
 //! the product form `prod(1 - r) >= threshold` in log space. The open list
-//! orders by f = g + h, then larger g, then lower risk, then creation
-//! order, so runs are deterministic.
+//! orders by f = g + h, then the heuristic's tie-break (the learned value
+//! for `focal`: its FOCAL list at w = 1), then larger g, then lower risk,
+//! then creation order, so runs are deterministic.
 //!
 //! Dominance: a label is dropped when an expanded label at the same cell
 //! has no larger g and no larger risk. With a consistent heuristic labels
@@ -43,6 +44,8 @@ struct Label {
 #[derive(PartialEq)]
 struct Entry {
     f: f64,
+    /// The heuristic's order among equal f (the FOCAL list at w = 1).
+    tie: f64,
     g: u32,
     risk: f64,
     id: u32,
@@ -53,7 +56,11 @@ impl Eq for Entry {}
 impl Ord for Entry {
     // BinaryHeap is a max-heap: "greater" pops first.
     fn cmp(&self, o: &Self) -> Ordering {
-        o.f.total_cmp(&self.f).then(self.g.cmp(&o.g)).then(o.risk.total_cmp(&self.risk)).then(o.id.cmp(&self.id))
+        o.f.total_cmp(&self.f)
+            .then(o.tie.total_cmp(&self.tie))
+            .then(self.g.cmp(&o.g))
+            .then(o.risk.total_cmp(&self.risk))
+            .then(o.id.cmp(&self.id))
     }
 }
 
@@ -179,7 +186,7 @@ pub(super) fn search(
     stats.heuristic_time += th.elapsed();
     if hs[0].is_finite() {
         labels.push(Label { cell: start as u32, g: 0, risk: 0.0, parent: u32::MAX });
-        open.push(Entry { f: hs[0], g: 0, risk: 0.0, id: 0 });
+        open.push(Entry { f: hs[0], tie: h.tiebreak(start), g: 0, risk: 0.0, id: 0 });
         stats.nodes_generated += 1;
     }
 
@@ -228,7 +235,7 @@ pub(super) fn search(
             }
             let id = labels.len() as u32;
             labels.push(Label { cell: b.cell as u32, g, risk: b.risk, parent: e.id });
-            open.push(Entry { f, g, risk: b.risk, id });
+            open.push(Entry { f, tie: h.tiebreak(b.cell), g, risk: b.risk, id });
             stats.nodes_generated += 1;
         }
     }
