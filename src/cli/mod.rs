@@ -10,7 +10,6 @@ mod plan;
 mod upload;
 
 pub use args::{Cli, Command};
-pub use upload::read_signing_key;
 
 use crate::grid::GridError;
 use crate::heuristic::HeuristicError;

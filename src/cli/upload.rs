@@ -15,31 +15,7 @@ use crate::mission::{
 };
 use crate::search::{solve, Algorithm, SearchOptions};
 use serde_json::json;
-use std::path::Path;
 use std::time::Duration;
-
-/// Reads a signing key: 32 raw bytes, or 64 hex digits (whitespace ignored).
-pub fn read_signing_key(path: &Path) -> Result<[u8; 32], InputError> {
-    let bytes =
-        std::fs::read(path).map_err(|e| InputError(format!("{}: cannot read the signing key: {e}", path.display())))?;
-    if bytes.len() == 32 {
-        return Ok(bytes.try_into().expect("32 bytes"));
-    }
-    let text: String = String::from_utf8_lossy(&bytes).split_whitespace().collect();
-    if text.len() == 64 {
-        let mut key = [0u8; 32];
-        for (k, b) in key.iter_mut().enumerate() {
-            *b = u8::from_str_radix(&text[2 * k..2 * k + 2], 16)
-                .map_err(|_| InputError(format!("{}: the signing key is not 64 hex digits", path.display())))?;
-        }
-        return Ok(key);
-    }
-    Err(InputError(format!(
-        "{}: a signing key must be 32 raw bytes or 64 hex digits, found {} bytes",
-        path.display(),
-        bytes.len()
-    )))
-}
 
 fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError> {
     let mut cfg = LinkConfig::new(&a.link);
@@ -47,8 +23,10 @@ fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError>
     cfg.component_id = a.component_id;
     cfg.discover_timeout = Duration::from_millis(a.discover_timeout_ms);
     if let Some(p) = &a.signing_key {
-        cfg.signing = Some(SigningKey { key: read_signing_key(p)?, link_id: 0 });
-        warn_if_readable_by_others(p);
+        cfg.signing = Some(SigningKey::from_file(p).map_err(InputError)?);
+        if SigningKey::readable_by_others(p) {
+            eprintln!("warning: the signing key {} is readable by other users; chmod 600 it", p.display());
+        }
     }
     let t = TransferConfig {
         timeout: Duration::from_millis(a.timeout_ms),
@@ -57,19 +35,6 @@ fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError>
     };
     Ok((cfg, t))
 }
-
-#[cfg(unix)]
-fn warn_if_readable_by_others(p: &Path) {
-    use std::os::unix::fs::PermissionsExt;
-    if let Ok(m) = std::fs::metadata(p) {
-        if m.permissions().mode() & 0o077 != 0 {
-            eprintln!("warning: the signing key {} is readable by other users; chmod 600 it", p.display());
-        }
-    }
-}
-
-#[cfg(not(unix))]
-fn warn_if_readable_by_others(_: &Path) {}
 
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_current_thread().enable_all().build().expect("a tokio runtime")

@@ -16,10 +16,12 @@ mod worker;
 pub use config::{Config, ConfigError};
 
 use crate::grid::{load_map, LatLon, LoadOptions, RiskMap};
+use crate::heuristic::{by_name, Heuristic};
 use crate::link::conn::Recorder;
 use crate::link::ops::Cancel;
 use crate::link::{Link, LinkConfig, SigningKey, TransferConfig};
 use crate::replay::tlog::TlogWriter;
+use crate::search::Solver;
 use inbox::Inbox;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use serde_json::{json, Value};
@@ -89,6 +91,9 @@ pub(crate) struct State {
     pub(crate) active: Option<ActiveMission>,
     pub(crate) attempts: std::collections::HashMap<String, u32>,
     pub(crate) mavlink_goals: u32,
+    /// The search buffers and the heuristic (with its model sessions),
+    /// made once and reused by every goal on the planner thread.
+    pub(crate) planner: Arc<Mutex<(Solver, Box<dyn Heuristic>)>>,
 }
 
 fn map_stamp(p: &std::path::Path) -> Option<(SystemTime, u64)> {
@@ -102,15 +107,11 @@ fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError
     l.component_id = cfg.link.component_id;
     l.discover_timeout = Duration::from_millis(cfg.link.silence_timeout_ms.max(1000));
     if let Some(p) = &cfg.link.signing_key {
-        let key = crate::cli::read_signing_key(p).map_err(|e| DaemonError::Key(e.to_string()))?;
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            if std::fs::metadata(p).is_ok_and(|m| m.permissions().mode() & 0o077 != 0) {
-                warn!(key = %p.display(), "the signing key file is readable by other users; chmod 600 it");
-            }
+        let key = SigningKey::from_file(p).map_err(DaemonError::Key)?;
+        if SigningKey::readable_by_others(p) {
+            warn!(key = %p.display(), "the signing key file is readable by other users; chmod 600 it");
         }
-        l.signing = Some(SigningKey { key, link_id: 0 });
+        l.signing = Some(key);
     }
     let t = TransferConfig {
         timeout: Duration::from_millis(cfg.link.timeout_ms),
@@ -137,6 +138,14 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     let jsonl = std::fs::File::create(&jsonl_path).map_err(io(&jsonl_path))?;
     let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
     let (link_cfg, tcfg) = link_config(&cfg)?;
+    // Validated in Config::load; made here once, not per goal.
+    let heuristic = by_name(&cfg.planner.heuristic).map_err(|e| {
+        DaemonError::Config(ConfigError::Invalid {
+            file: "config".into(),
+            key: "planner.heuristic".into(),
+            reason: e.to_string(),
+        })
+    })?;
     events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
     info!(map = %cfg.planner.map.display(), link = %cfg.link.address, tlog = %tlog_path.display(), "daemon started");
     let map_stamp = map_stamp(&cfg.planner.map);
@@ -151,6 +160,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         active: None,
         attempts: Default::default(),
         mavlink_goals: 0,
+        planner: Arc::new(Mutex::new((Solver::new(), heuristic))),
     };
 
     let (trigger, cancel) = Cancel::new();

@@ -7,7 +7,6 @@ use super::inbox::{Claimed, Target};
 use super::State;
 use crate::check::check_route;
 use crate::grid::{Cell, RiskMap};
-use crate::heuristic::by_name;
 use crate::link::driver::DriveError;
 use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
@@ -16,7 +15,7 @@ use crate::mission::{
     fence_items, route_to_mission, trace_mission, EndAction, FenceOptions, Flavour, MissionItem, MissionOptions,
     MissionType,
 };
-use crate::search::{solve, Algorithm, SearchOptions, SearchStats};
+use crate::search::{Algorithm, SearchOptions, SearchStats};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA};
 use serde_json::{json, Value};
 use std::sync::Arc;
@@ -74,17 +73,18 @@ fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String>
 }
 
 async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
-    let map = Arc::clone(&st.map);
-    let (name, threshold) = (st.cfg.planner.heuristic.clone(), st.cfg.planner.threshold);
+    let (map, planner) = (Arc::clone(&st.map), Arc::clone(&st.planner));
+    let threshold = st.cfg.planner.threshold;
     tokio::task::spawn_blocking(move || {
         if let Some(ms) = std::env::var("RISKPLAN_TEST_PLAN_DELAY_MS").ok().and_then(|v| v.parse().ok()) {
             std::thread::sleep(Duration::from_millis(ms)); // lets tests kill the daemon while it plans
         }
         let g = &map.grid;
         let (s, t) = (g.index(start), g.index(goal));
-        let mut h = by_name(&name).map_err(|e| e.to_string())?;
+        let mut guard = planner.lock().map_err(|_| "the planner crashed earlier".to_string())?;
+        let (solver, h) = &mut *guard;
         let opts = SearchOptions { threshold, ..SearchOptions::default() };
-        let res = solve(g, s, t, h.as_mut(), Algorithm::Asd, &opts).map_err(|e| e.to_string())?;
+        let res = solver.solve(g, s, t, h.as_mut(), Algorithm::Asd, &opts).map_err(|e| e.to_string())?;
         let route = res.route.ok_or_else(|| {
             format!("no feasible route from {start} to {goal}: every route's safety is below {threshold}")
         })?;

@@ -76,7 +76,7 @@ pub enum HeuristicError {
 }
 
 /// A heuristic for ASD A*.
-pub trait Heuristic {
+pub trait Heuristic: Send {
     /// The name used on the command line and in reports.
     fn name(&self) -> &str;
     /// Its guarantees.

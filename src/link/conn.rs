@@ -28,6 +28,47 @@ pub struct SigningKey {
     pub link_id: u8,
 }
 
+impl SigningKey {
+    /// Reads a key file: 32 raw bytes, or 64 hex digits (whitespace
+    /// ignored), as link 0. The error says, in words, what is wrong.
+    pub fn from_file(path: &std::path::Path) -> Result<SigningKey, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read the signing key: {e}", path.display()))?;
+        let key = if bytes.len() == 32 {
+            bytes.try_into().expect("32 bytes")
+        } else {
+            let text: String = String::from_utf8_lossy(&bytes).split_whitespace().collect();
+            if text.len() != 64 {
+                return Err(format!(
+                    "{}: a signing key must be 32 raw bytes or 64 hex digits, found {} bytes",
+                    path.display(),
+                    bytes.len()
+                ));
+            }
+            let mut key = [0u8; 32];
+            for (k, b) in key.iter_mut().enumerate() {
+                *b = u8::from_str_radix(&text[2 * k..2 * k + 2], 16)
+                    .map_err(|_| format!("{}: the signing key is not 64 hex digits", path.display()))?;
+            }
+            key
+        };
+        Ok(SigningKey { key, link_id: 0 })
+    }
+
+    /// True when users other than the owner may read the key file.
+    pub fn readable_by_others(path: &std::path::Path) -> bool {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::metadata(path).is_ok_and(|m| m.permissions().mode() & 0o077 != 0)
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = path;
+            false
+        }
+    }
+}
+
 impl std::fmt::Debug for SigningKey {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "SigningKey(link {})", self.link_id)
