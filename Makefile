@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test demo bench maps eval-table clean train-setup train-riskmap2
+.PHONY: all build setup test demo bench maps eval-table clean train-setup train-riskmap2 train-city train-state
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -51,18 +51,20 @@ maps: build
 	rm -rf maps/city16; $(BIN) gen-maps --kind city --size 16 --count 30 --seed 1016 --out maps/city16 > /dev/null
 	$(BIN) gen-maps --kind city --size 16 --count 1 --seed 2026 --wind-dir 250 --name demo --geofence maps/city/demo-fence.geojson --out maps/city
 
-## The paper's Table I on 100 unseen maps per size (generated, not bundled).
-eval-table: build
+## The paper's Table I on 100 unseen maps per size (generated, not bundled), every heuristic,
+## both searches; tables in out/eval/*.txt, JSON next to them.
+EVAL_H ?= manhattan,exact,riskmap2,state,focal
+eval-table: build setup
 	@mkdir -p $(OUT)/eval
 	for s in 16 24 32; do \
 	  $(BIN) gen-maps --kind random --size $$s --count 100 --seed $$((9000 + s)) --out $(OUT)/eval/random$$s > /dev/null; \
-	  for search in asd-paper asd; do \
-	    $(BIN) eval --maps "$(OUT)/eval/random$$s/*.json" --tasks 1000 --seed 1 --heuristic manhattan,exact --search $$search; \
-	  done; \
 	done
 	$(BIN) gen-maps --kind city --size 16 --count 100 --seed 9116 --out $(OUT)/eval/city16 > /dev/null
-	for search in asd-paper asd; do \
-	  $(BIN) eval --maps "$(OUT)/eval/city16/*.json" --tasks 1000 --seed 1 --heuristic manhattan,exact --search $$search; \
+	for set in random16 random24 random32 city16; do \
+	  for search in asd-paper asd; do \
+	    $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic $(EVAL_H) --search $$search \
+	      --json-out $(OUT)/eval/$$set-$$search.json | tee $(OUT)/eval/$$set-$$search.txt; \
+	  done; \
 	done
 
 ## The training side (PyTorch, about 5.6 GB): never needed by `make test`.
@@ -75,12 +77,28 @@ $(TRAIN_VENV)/.installed: models/train/requirements.txt
 
 ## Riskmap2.0 for one map size: datasets (train 1000 maps x 130 tasks, val 100 x 20), training
 ## with resumable checkpoints in out/train, ONNX export, golden file and loss curve in models/.
+## KIND=city trains on the city generator's maps (models/riskmap2-city16).
+KIND ?= random
+R2NAME = riskmap2-$(if $(filter city,$(KIND)),city,)$(SIZE)
 train-riskmap2: build train-setup
 	@mkdir -p $(OUT)/data
-	$(BIN) dataset riskmap2 --size $(SIZE) --maps 1000 --tasks-per-map 130 --seed 1 --split train --out $(OUT)/data/riskmap2-$(SIZE)-train.npz
-	$(BIN) dataset riskmap2 --size $(SIZE) --maps 100 --tasks-per-map 20 --seed 1 --split val --out $(OUT)/data/riskmap2-$(SIZE)-val.npz
-	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/riskmap2-$(SIZE)-train.npz \
-	  --val $(OUT)/data/riskmap2-$(SIZE)-val.npz --out models/riskmap2-$(SIZE) --work $(OUT)/train $(TRAIN_ARGS)
+	$(BIN) dataset riskmap2 --kind $(KIND) --size $(SIZE) --maps 1000 --tasks-per-map 130 --seed 1 --split train --out $(OUT)/data/$(R2NAME)-train.npz
+	$(BIN) dataset riskmap2 --kind $(KIND) --size $(SIZE) --maps 100 --tasks-per-map 20 --seed 1 --split val --out $(OUT)/data/$(R2NAME)-val.npz
+	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/$(R2NAME)-train.npz \
+	  --val $(OUT)/data/$(R2NAME)-val.npz --out models/$(R2NAME) --work $(OUT)/train $(TRAIN_ARGS)
+
+## Riskmap-state for 16 x 16 and 64 x 64 together: datasets (train 4000 maps x 64 labels per size,
+## val 100 x 20), training with resumable checkpoints, ONNX export (full and cached pair), golden file.
+train-state: build train-setup
+	@mkdir -p $(OUT)/data
+	$(BIN) dataset state --sizes 16,64 --maps 4000 --labels-per-map 64 --seed 1 --split train --out $(OUT)/data/state-train.npz
+	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split val --out $(OUT)/data/state-val.npz
+	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state-train.npz \
+	  --val $(OUT)/data/state-val.npz --out models/riskmap-state --work $(OUT)/train $(TRAIN_ARGS)
+
+## Riskmap2.0 for 16 x 16 city maps.
+train-city:
+	$(MAKE) train-riskmap2 KIND=city SIZE=16 TRAIN_ARGS="$(TRAIN_ARGS)"
 
 clean:
 	$(CARGO) clean

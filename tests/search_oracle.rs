@@ -1,12 +1,16 @@
 //! Property tests: every exact search mode returns the oracle's optimal
 //! length on seeded random maps up to 12 x 12 under several recipes, and
-//! every route it returns passes the independent checker.
+//! every route it returns passes the independent checker; the FOCAL list
+//! with bound w returns routes at most w times the oracle's length, with
+//! any tie-break order.
 
 use crate::util::oracle::optimal_length;
 use proptest::prelude::*;
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
-use riskplan::heuristic::{by_name, Heuristic};
+use riskplan::heuristic::{
+    by_name, DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query,
+};
 use riskplan::search::{solve, Algorithm, SearchOptions};
 
 /// How the cells of a test map are drawn.
@@ -74,8 +78,76 @@ fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
     ]
 }
 
+/// The exact distance with an arbitrary (seeded, adversarial) FOCAL order,
+/// standing in for a learned one.
+struct ScrambledFocal {
+    exact: ExactDistance,
+    seed: u64,
+}
+
+impl Heuristic for ScrambledFocal {
+    fn name(&self) -> &str {
+        "scrambled"
+    }
+    fn properties(&self) -> Properties {
+        self.exact.properties()
+    }
+    fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.exact.prepare(q)
+    }
+    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        self.exact.estimate(labels, out)
+    }
+    fn tiebreak(&self, cell: usize) -> f64 {
+        let x = (cell as u64 ^ self.seed).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        (x >> 11) as f64
+    }
+    fn distance_table(&self) -> Option<&DistanceTable> {
+        self.exact.distance_table()
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 600, ..ProptestConfig::default() })]
+
+    #[test]
+    fn focal_routes_stay_within_w_of_the_oracle(
+        w in 1usize..=12,
+        h in 1usize..=12,
+        recipe in recipe(),
+        bound in prop_oneof![Just(1.0), Just(1.2), Just(1.5), Just(3.0)],
+        seed in any::<u64>(),
+        draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
+        si in 0usize..144,
+        gi in 0usize..144,
+    ) {
+        let grid = make_grid(w, h, recipe, &draws);
+        let start = free_from(&grid, si % grid.len(), None);
+        prop_assume!(start.is_some());
+        let start = start.unwrap();
+        let goal = free_from(&grid, gi % grid.len(), Some(start));
+        prop_assume!(goal.is_some());
+        let goal = goal.unwrap();
+        let expected = optimal_length(&grid, start, goal, 0.9);
+        let mut heur = ScrambledFocal { exact: ExactDistance::default(), seed };
+        for shortcut in [true, false] {
+            let opts = SearchOptions { focal_w: bound, shortcut, ..SearchOptions::default() };
+            let res = solve(&grid, start, goal, &mut heur, Algorithm::Asd, &opts).unwrap();
+            match (&res.route, expected) {
+                (None, None) => {}
+                (Some(route), Some(len)) => {
+                    prop_assert!(route.length() as f64 <= bound * len as f64 + 1e-9,
+                        "w {}: length {} vs optimal {}", bound, route.length(), len);
+                    if bound == 1.0 {
+                        prop_assert_eq!(route.length(), len);
+                    }
+                    let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+                    prop_assert!(check_route(&grid, &cells, grid.cell(start), grid.cell(goal), 0.9).ok());
+                }
+                (got, want) => prop_assert!(false, "w {}: got {:?}, oracle says {:?}", bound, got, want),
+            }
+        }
+    }
 
     #[test]
     fn exact_modes_match_the_oracle(
@@ -142,6 +214,15 @@ proptest! {
             (got, want) => prop_assert!(false, "paper search {:?}, oracle {:?}", got, want),
         }
     }
+}
+
+#[test]
+fn a_focal_bound_below_one_is_refused() {
+    let grid = RiskGrid::new(2, 1, vec![0.0, 0.0], "t").unwrap();
+    let mut heur = by_name("exact").unwrap();
+    let opts = SearchOptions { focal_w: 0.5, ..SearchOptions::default() };
+    let err = solve(&grid, 0, 1, heur.as_mut(), Algorithm::Asd, &opts).unwrap_err();
+    assert!(err.to_string().contains("FOCAL bound w = 0.5"), "{err}");
 }
 
 #[test]

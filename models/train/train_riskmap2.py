@@ -29,20 +29,73 @@ from torch import nn
 
 
 class Riskmap2(nn.Module):
-    def __init__(self, n, classes, d=64, heads=4, layers=2, ff=128):
+    """Riskmap2.0 with two documented additions (see the model card).
+
+    * Position: a learned embedding per token, plus embeddings of each
+      token's offset (dx, dy) to the start and to the goal, so that the
+      encoder can tell cells apart and relate them to the task.
+    * Structured head (`head="structured"`): every label is a cell's
+      Manhattan distance m to the goal, or m + penalty, or the blocked
+      class, so the head scores just those three per cell and places the
+      scores at classes m, m + penalty and C - 1 (every other class gets
+      -30). The output is still a distribution over the paper's classes.
+      `head="flat"` is the paper's plain per-cell linear head over C.
+
+    With `patch` > 1, each token is a patch x patch square of cells (the
+    risk values by a linear layer, the head predicting every cell of it),
+    which keeps 24 x 24 and 32 x 32 maps trainable on a CPU.
+    """
+
+    def __init__(self, n, classes, penalty=4, d=64, heads=4, layers=2, ff=128, patch=1, head="structured"):
         super().__init__()
-        self.n = n
+        assert n % patch == 0
+        self.n, self.p, self.classes, self.penalty, self.kind = n, patch, classes, penalty, head
+        t = n // patch
+        self.t = t
         self.start = nn.Embedding(n * n, d)
         self.goal = nn.Embedding(n * n, d)
-        self.risk = nn.Linear(1, d)
-        self.pos = nn.Parameter(torch.randn(n * n, d) * 0.02)
+        self.risk = nn.Linear(patch * patch, d)
+        self.pos = nn.Parameter(torch.randn(t * t, d) * 0.02)
+        self.rel = nn.ModuleList([nn.Embedding(2 * t - 1, d) for _ in range(4)])
         layer = nn.TransformerEncoderLayer(d, heads, ff, dropout=0.0, batch_first=True)
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
-        self.head = nn.Linear(d, classes)
+        per_cell = 3 if head == "structured" else classes
+        self.head = nn.Linear(d, patch * patch * per_cell)
+        ty, tx = torch.meshgrid(torch.arange(t), torch.arange(t), indexing="ij")
+        self.register_buffer("tx", tx.reshape(-1), persistent=False)
+        self.register_buffer("ty", ty.reshape(-1), persistent=False)
+        cy, cx = torch.meshgrid(torch.arange(n), torch.arange(n), indexing="ij")
+        self.register_buffer("cx", cx.reshape(-1), persistent=False)
+        self.register_buffer("cy", cy.reshape(-1), persistent=False)
+        self.register_buffer("cls", torch.arange(classes), persistent=False)
+
+    def to_tokens(self, risk):
+        b, n, p, t = risk.shape[0], self.n, self.p, self.t
+        return risk.reshape(b, t, p, t, p).permute(0, 1, 3, 2, 4).reshape(b, t * t, p * p)
+
+    def from_tokens(self, h):
+        b, n, p, t = h.shape[0], self.n, self.p, self.t
+        k = h.shape[-1] // (p * p)
+        return h.reshape(b, t, t, p, p, k).permute(0, 1, 3, 2, 4, 5).reshape(b, n * n, k)
 
     def forward(self, risk, start, goal):
-        x = self.risk(risk.unsqueeze(-1)) + self.pos + self.start(start).unsqueeze(1) + self.goal(goal).unsqueeze(1)
-        logits = self.head(self.encoder(x))
+        n, p, t = self.n, self.p, self.t
+        sx, sy, gx, gy = start % n, start // n, goal % n, goal // n
+        rel = [(self.tx.unsqueeze(0) - (sx // p).unsqueeze(1)), (self.ty.unsqueeze(0) - (sy // p).unsqueeze(1)),
+               (self.tx.unsqueeze(0) - (gx // p).unsqueeze(1)), (self.ty.unsqueeze(0) - (gy // p).unsqueeze(1))]
+        x = self.risk(self.to_tokens(risk)) + self.pos + self.start(start).unsqueeze(1) + self.goal(goal).unsqueeze(1)
+        for emb, r in zip(self.rel, rel):
+            x = x + emb(r + t - 1)
+        h = self.from_tokens(self.head(self.encoder(x)))
+        if self.kind == "structured":
+            m = (self.cx.unsqueeze(0) - gx.unsqueeze(1)).abs() + (self.cy.unsqueeze(0) - gy.unsqueeze(1)).abs()
+            on = (self.cls == m.unsqueeze(-1)).float()
+            off = (self.cls == (m + self.penalty).unsqueeze(-1)).float()
+            blk = (self.cls == self.classes - 1).float().expand_as(on)
+            rest = 1.0 - on - off - blk
+            logits = on * h[..., 0:1] + off * h[..., 1:2] + blk * h[..., 2:3] - 30.0 * rest
+        else:
+            logits = h
         return logits, logits.argmax(-1)
 
 
@@ -89,6 +142,8 @@ def main():
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--d-model", type=int, default=64)
     p.add_argument("--layers", type=int, default=2)
+    p.add_argument("--patch", type=int, default=0, help="cells per token side (default 1 up to 16 x 16, else 2)")
+    p.add_argument("--head", choices=["structured", "flat"], default="structured")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
     a = p.parse_args()
@@ -96,8 +151,9 @@ def main():
     torch.set_num_threads(a.threads)
     dev = "cuda" if torch.cuda.is_available() else "cpu"
     train, val = load(a.train), load(a.val)
-    n, classes = train["meta"][0], train["meta"][1]
-    model = Riskmap2(n, classes, d=a.d_model, layers=a.layers).to(dev)
+    n, classes, penalty = train["meta"][0], train["meta"][1], train["meta"][3]
+    a.patch = a.patch or (1 if n <= 16 else 2)
+    model = Riskmap2(n, classes, penalty, d=a.d_model, layers=a.layers, patch=a.patch, head=a.head).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=0.01)
     os.makedirs(a.work, exist_ok=True)
     name = os.path.basename(a.out)
@@ -173,7 +229,7 @@ def export(model, n, classes, a, seconds, log_path, val):
         print("no loss curve:", e)
     with open(a.out + ".train.json", "w") as f:
         json.dump(dict(size=n, classes=classes, epochs=a.epochs, batch=a.batch, lr=a.lr, d_model=a.d_model,
-                       layers=a.layers, seed=a.seed, seconds=seconds, threads=a.threads,
+                       layers=a.layers, patch=a.patch, head=a.head, seed=a.seed, seconds=seconds, threads=a.threads,
                        device="cuda" if torch.cuda.is_available() else "cpu",
                        val_loss=vloss, val_cell_accuracy=vacc,
                        params=sum(p.numel() for p in model.parameters())), f, indent=1)

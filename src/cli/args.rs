@@ -114,6 +114,11 @@ pub struct SearchArgs {
     /// Always search, even when the least-risk shortest route settles the query in set-up.
     #[arg(long)]
     pub no_shortcut: bool,
+    /// FOCAL bound w >= 1 (asd): expand the label the heuristic's learned
+    /// order ranks first among those with f <= w * f_min. With `focal`
+    /// the route is at most w times optimal; 1 keeps it optimal.
+    #[arg(long, value_name = "W", default_value_t = 1.0)]
+    pub focal_w: f64,
 }
 
 /// `riskplan plan`.
@@ -127,13 +132,18 @@ pub struct PlanArgs {
     /// Goal cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
     pub to: Cell,
-    /// Heuristic: exact (backward BFS distance, default) or manhattan.
+    /// Heuristic: exact (backward BFS distance, default, optimal), manhattan
+    /// (optimal), riskmap2 (the paper's Riskmap2.0 transformer, per cell, not
+    /// admissible), state (Riskmap-state, per label, not admissible) or focal
+    /// (exact f, the transformer orders the FOCAL list: optimal at w = 1).
+    /// Learned models come from $RISKPLAN_MODELS (default models/).
     #[arg(long, default_value = "exact")]
     pub heuristic: String,
     #[command(flatten)]
     pub search: SearchArgs,
     /// Print one JSON object: status, path, length, safety, nodes_explored,
-    /// nodes_generated, search_ms, heuristic_ms, heuristic, search.
+    /// nodes_generated, search_ms, heuristic_ms, heuristic, search, focal_w,
+    /// guarantee (optimal, at most w x optimal, or none).
     #[arg(long)]
     pub json: bool,
     /// Draw the map, the route and the labels expanded per cell to this PNG.
@@ -153,7 +163,7 @@ pub struct EvalArgs {
     /// Seed for task sampling.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated heuristics to compare.
+    /// Comma-separated heuristics to compare: exact, manhattan, riskmap2, state, focal.
     #[arg(long, default_value = "manhattan,exact", value_delimiter = ',')]
     pub heuristic: Vec<String>,
     #[command(flatten)]
@@ -164,6 +174,9 @@ pub struct EvalArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Also write the JSON report to this file (the table still prints).
+    #[arg(long, value_name = "FILE")]
+    pub json_out: Option<PathBuf>,
     /// Replace every map's origin.
     #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
     pub origin: Option<LatLon>,

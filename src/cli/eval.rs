@@ -52,6 +52,10 @@ pub(super) fn run(a: EvalArgs) -> anyhow::Result<u8> {
     bar.set_prefix(format!("eval {} maps", maps.len()));
     let report = evaluate(&maps, &cfg, || bar.inc(1))?;
     bar.finish_and_clear();
+    if let Some(path) = &a.json_out {
+        std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -6,7 +6,7 @@ use crate::check::check_route;
 use crate::grid::{load_map, Cell};
 use crate::heuristic::by_name;
 use crate::render::{render_png, Picture};
-use crate::search::{solve, Algorithm, SearchOptions};
+use crate::search::{guarantee, solve, Algorithm, SearchOptions};
 use anyhow::Context;
 use serde::Serialize;
 
@@ -14,6 +14,9 @@ use serde::Serialize;
 pub(super) fn search_settings(a: &SearchArgs, record: bool) -> Result<(Algorithm, SearchOptions), InputError> {
     if !(a.threshold > 0.0 && a.threshold <= 1.0) {
         return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)));
+    }
+    if !(a.focal_w >= 1.0 && a.focal_w.is_finite()) {
+        return Err(InputError(format!("--focal-w {} must be a number >= 1 (1 keeps routes optimal)", a.focal_w)));
     }
     let alg = match a.search {
         SearchName::Asd => Algorithm::Asd,
@@ -26,6 +29,7 @@ pub(super) fn search_settings(a: &SearchArgs, record: bool) -> Result<(Algorithm
             risk_bound: !a.no_risk_bound,
             shortcut: !a.no_shortcut,
             record_expansions: record,
+            focal_w: a.focal_w,
         },
     ))
 }
@@ -42,6 +46,10 @@ struct PlanJson<'a> {
     heuristic_ms: f64,
     heuristic: &'a str,
     search: &'a str,
+    /// The FOCAL bound w used.
+    focal_w: f64,
+    /// What the route's length is guaranteed to be.
+    guarantee: String,
 }
 
 pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
@@ -51,6 +59,7 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
     let goal = grid.check_endpoint("goal", a.to, &map.source)?;
     let (alg, opts) = search_settings(&a.search, a.png.is_some())?;
     let mut h = by_name(&a.heuristic)?;
+    h.set_map_kind(map.kind.as_deref());
     let res = solve(grid, start, goal, h.as_mut(), alg, &opts)?;
     let path: Vec<Cell> =
         res.route.as_ref().map(|r| r.cells.iter().map(|&c| grid.cell(c)).collect()).unwrap_or_default();
@@ -92,6 +101,8 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
             heuristic_ms,
             heuristic: h.name(),
             search: alg.name(),
+            focal_w: opts.focal_w,
+            guarantee: guarantee(h.properties(), alg, &opts),
         };
         println!("{}", serde_json::to_string(&out)?);
     } else {

@@ -99,6 +99,7 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     let start = g.check_endpoint("start", from, &map.source)?;
     let goal = g.check_endpoint("goal", to, &map.source)?;
     let mut h = by_name(&a.heuristic)?;
+    h.set_map_kind(map.kind.as_deref());
     let opts = SearchOptions { threshold: a.threshold, ..SearchOptions::default() };
     let res = solve(g, start, goal, h.as_mut(), Algorithm::Asd, &opts)?;
     let Some(route) = res.route else {

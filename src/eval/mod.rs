@@ -157,6 +157,7 @@ pub fn run_one(
     opts: &SearchOptions,
 ) -> Result<Run, EvalError> {
     let grid = &maps[task.map].grid;
+    h.set_map_kind(maps[task.map].kind.as_deref());
     let res = solver.solve(grid, task.start, task.goal, h, algorithm, opts)?;
     let mut run = Run {
         length: None,
@@ -192,5 +193,7 @@ pub fn evaluate(maps: &[RiskMap], cfg: &EvalConfig, mut tick: impl FnMut()) -> R
         }
         tick();
     }
-    Ok(Report::build(cfg, &refs, &runs))
+    let guarantees: Vec<String> =
+        heuristics.iter().map(|h| crate::search::guarantee(h.properties(), cfg.algorithm, &cfg.options)).collect();
+    Ok(Report::build(cfg, &guarantees, &refs, &runs))
 }

@@ -27,6 +27,8 @@ pub struct HeuristicSummary {
     pub heuristic: String,
     /// Search name.
     pub search: String,
+    /// What the search guarantees about route length with this heuristic.
+    pub guarantee: String,
     /// Tasks with a verified route.
     pub solved: usize,
     /// Mean labels expanded over all tasks.
@@ -64,6 +66,8 @@ pub struct Report {
     pub optimal_length_mean: f64,
     /// Safety threshold.
     pub threshold: f64,
+    /// The FOCAL bound w of the search.
+    pub focal_w: f64,
     /// One row per heuristic.
     pub results: Vec<HeuristicSummary>,
 }
@@ -96,18 +100,20 @@ fn subset(refs: &[Reference], runs: &[Run], keep: impl Fn(&Reference) -> bool) -
 }
 
 impl Report {
-    pub(super) fn build(cfg: &EvalConfig, refs: &[Reference], runs: &[Vec<Run>]) -> Report {
+    pub(super) fn build(cfg: &EvalConfig, guarantees: &[String], refs: &[Reference], runs: &[Vec<Run>]) -> Report {
         let feasible = refs.iter().filter(|r| r.optimal.is_some()).count();
         let binding = refs.iter().filter(|r| r.binding()).count();
         let results = cfg
             .heuristics
             .iter()
             .zip(runs)
-            .map(|(name, runs)| {
+            .zip(guarantees)
+            .map(|((name, runs), guarantee)| {
                 let all = subset(refs, runs, |_| true);
                 HeuristicSummary {
                     heuristic: name.clone(),
                     search: cfg.algorithm.name().into(),
+                    guarantee: guarantee.clone(),
                     solved: runs.iter().filter(|r| r.length.is_some()).count(),
                     nodes_explored_mean: all.nodes_explored_mean,
                     search_ms_mean: all.search_ms_mean,
@@ -132,6 +138,7 @@ impl Report {
             binding_share: if feasible == 0 { 0.0 } else { binding as f64 / feasible as f64 },
             optimal_length_mean: mean(refs.iter().filter_map(|r| r.optimal).map(|l| l as f64)),
             threshold: cfg.options.threshold,
+            focal_w: cfg.options.focal_w,
             results,
         }
     }
@@ -151,7 +158,7 @@ pub fn format_table(r: &Report) -> String {
         "{:<11} {:<10} {:>7} {:>15} {:>11} {:>13} {:>8} {:>8} {:>9}\n",
         "heuristic", "search", "solved", "nodes explored", "search ms", "heuristic ms", "SPL", "optimal", "rejected"
     );
-    s.push_str("All tasks\n");
+    s.push_str(&format!("All tasks (FOCAL bound w = {})\n", r.focal_w));
     s.push_str(&header);
     for h in &r.results {
         s.push_str(&format!(
@@ -167,6 +174,11 @@ pub fn format_table(r: &Report) -> String {
             h.rejected_routes
         ));
     }
+    s.push_str("\nGuarantee on route length:");
+    for h in &r.results {
+        s.push_str(&format!(" {}: {};", h.heuristic, h.guarantee));
+    }
+    s.push('\n');
     type Pick = fn(&HeuristicSummary) -> &SubsetSummary;
     let sections: [(&str, Pick); 2] =
         [("Tasks with a feasible route", |h| &h.feasible), ("Tasks where the constraint binds", |h| &h.binding)];

@@ -291,6 +291,9 @@ pub struct RiskMap {
     fenced_risk: Vec<(usize, f64)>,
     /// The file the map came from (for messages).
     pub source: String,
+    /// The generator's kind (`generator.kind` in the file: `random`,
+    /// `city`), when known: learned heuristics pick their model by it.
+    pub kind: Option<String>,
 }
 
 impl RiskMap {
@@ -305,6 +308,7 @@ impl RiskMap {
             fenced: vec![false; n],
             fenced_risk: Vec::new(),
             source: source.into(),
+            kind: None,
         }
     }
 

@@ -9,8 +9,15 @@
 //! heuristic as in the paper (not admissible). `focal`: optimal search
 //! with the admissible `exact` distance as f, the model only ordering the
 //! labels of equal f (a FOCAL list with bound w = 1). The model is chosen by the
-//! map's size from `$RISKPLAN_MODELS` (default `models/`):
+//! map's size and kind from `$RISKPLAN_MODELS` (default `models/`):
+//! `riskmap2-city<size>.onnx` for city maps when there is one, else
 //! `riskmap2-<size>.onnx`.
+//!
+//! `state`: Riskmap-state, the cost-to-go of each label (x, y, safety), not
+//! admissible. Its map encoder runs once per query
+//! (`riskmap-state.encoder.onnx`, the map padded with blocked cells to
+//! 64 x 64), and each batch of labels costs one small step
+//! (`riskmap-state.step.onnx`) that attends to the cached encoding.
 
 use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::Session;
@@ -63,15 +70,22 @@ pub struct Riskmap2Model {
     size: usize,
 }
 
+/// One ONNX Runtime session on `path`, one intra-op thread.
+fn session(path: &Path) -> Result<Session, HeuristicError> {
+    let env = environment()?;
+    if !path.exists() {
+        return Err(failed(format!("{} does not exist", path.display())));
+    }
+    Session::builder(env)
+        .and_then(|b| Ok(b.with_intra_threads(1)?))
+        .and_then(|mut b| b.commit_from_file(path))
+        .map_err(|e| failed(format!("{}: {e}", path.display())))
+}
+
 impl Riskmap2Model {
     /// Loads `path` (a model for `size` x `size` maps).
     pub fn load(path: &Path, size: usize) -> Result<Self, HeuristicError> {
-        let env = environment()?;
-        let session = Session::builder(env)
-            .and_then(|b| Ok(b.with_intra_threads(1)?))
-            .and_then(|mut b| b.commit_from_file(path))
-            .map_err(|e| failed(format!("{}: {e}", path.display())))?;
-        Ok(Riskmap2Model { session, size })
+        Ok(Riskmap2Model { session: session(path)?, size })
     }
 
     /// The class of every cell for one (map, start, goal).
@@ -95,10 +109,19 @@ fn model_dir() -> PathBuf {
     std::env::var_os("RISKPLAN_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("models"))
 }
 
-/// Loads `riskmap2-<n>.onnx` from the model directory, or says which sizes there are.
-fn load_for_size(n: usize) -> Result<Riskmap2Model, HeuristicError> {
+/// Loads `riskmap2-city<n>.onnx` (city maps, when present) or `riskmap2-<n>.onnx`
+/// from the model directory, or says which there are.
+fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, HeuristicError> {
     let dir = model_dir();
-    let path = dir.join(format!("riskmap2-{n}.onnx"));
+    let mut path = dir.join(format!("riskmap2-{n}.onnx"));
+    if let Some(k) = kind.filter(|k| *k != "random") {
+        let special = dir.join(format!("riskmap2-{k}{n}.onnx"));
+        if special.exists() {
+            path = special;
+        } else {
+            tracing::warn!("no {k} model {}, using {}", special.display(), path.display());
+        }
+    }
     if !path.exists() {
         let mut sizes: Vec<String> = glob::glob(&format!("{}/riskmap2-*.onnx", dir.display()))
             .map(|g| {
@@ -122,7 +145,8 @@ fn load_for_size(n: usize) -> Result<Riskmap2Model, HeuristicError> {
 /// The Riskmap2.0 heuristic (the paper's: not admissible).
 #[derive(Default)]
 pub struct Riskmap2 {
-    models: HashMap<usize, Riskmap2Model>,
+    models: HashMap<(usize, Option<String>), Riskmap2Model>,
+    kind: Option<String>,
     values: Vec<f64>,
 }
 
@@ -141,9 +165,9 @@ impl Heuristic for Riskmap2 {
             return Err(failed(format!("the model needs a square map, this one is {} x {}", g.width(), g.height())));
         }
         let n = g.width();
-        let model = match self.models.entry(n) {
+        let model = match self.models.entry((n, self.kind.clone())) {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n)?),
+            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, self.kind.as_deref())?),
         };
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
         let classes = model.classes(&risk, q.start as i64, q.goal as i64)?;
@@ -155,6 +179,10 @@ impl Heuristic for Riskmap2 {
     fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         out.extend(labels.iter().map(|l| self.values[l.cell]));
         Ok(())
+    }
+
+    fn set_map_kind(&mut self, kind: Option<&str>) {
+        self.kind = kind.map(str::to_string);
     }
 }
 
@@ -187,7 +215,153 @@ impl Heuristic for Focal {
         self.learned.values[cell]
     }
 
+    fn set_map_kind(&mut self, kind: Option<&str>) {
+        self.learned.set_map_kind(kind);
+    }
+
     fn distance_table(&self) -> Option<&DistanceTable> {
         self.exact.distance_table()
+    }
+}
+
+/// The side every Riskmap-state input is padded to.
+pub const STATE_PAD: usize = 64;
+
+/// Added to the estimate of a label the model judges to have no feasible
+/// route left: such labels go to the back of the queue, never dropped, so
+/// a wrong judgement costs time, not the route.
+pub const STATE_INFEASIBLE_PENALTY: f64 = 1000.0;
+
+/// The Riskmap-state model: a map encoder and a label step, two sessions.
+pub struct StateModel {
+    encoder: Session,
+    step: Session,
+    memory: Vec<f32>,
+    memory_shape: Vec<usize>,
+    risk: Vec<f32>,
+    goal: [f32; 2],
+}
+
+impl StateModel {
+    /// Loads `<stem>.encoder.onnx` and `<stem>.step.onnx`.
+    pub fn load(stem: &Path) -> Result<Self, HeuristicError> {
+        let with = |ext: &str| PathBuf::from(format!("{}{ext}", stem.display()));
+        Ok(StateModel {
+            encoder: session(&with(".encoder.onnx"))?,
+            step: session(&with(".step.onnx"))?,
+            memory: Vec::new(),
+            memory_shape: Vec::new(),
+            risk: Vec::new(),
+            goal: [0.0; 2],
+        })
+    }
+
+    /// Encodes one map (row-major, `STATE_PAD` squared, padded with 1.0)
+    /// and goal (x, y) once; later [`StateModel::costs`] reuse it.
+    pub fn encode(&mut self, risk: Vec<f32>, goal: [f32; 2]) -> Result<(), HeuristicError> {
+        let err = |e: ort::Error| failed_state(e.to_string());
+        let n = STATE_PAD * STATE_PAD;
+        if risk.len() != n {
+            return Err(failed_state(format!("the padded map has {} cells, expected {n}", risk.len())));
+        }
+        let inputs = ort::inputs![
+            "risk" => TensorRef::from_array_view(([1usize, n], &risk[..])).map_err(err)?,
+            "goal" => TensorRef::from_array_view(([1usize, 2], &goal[..])).map_err(err)?,
+        ];
+        let out = self.encoder.run(inputs).map_err(err)?;
+        let (shape, memory) = out["memory"].try_extract_tensor::<f32>().map_err(err)?;
+        self.memory_shape = shape.iter().map(|&d| d as usize).collect();
+        self.memory = memory.to_vec();
+        drop(out);
+        self.risk = risk;
+        self.goal = goal;
+        Ok(())
+    }
+
+    /// Cost-to-go and feasibility logit of each label (x, y, safety), in
+    /// one batched call against the cached encoding.
+    pub fn costs(&mut self, labels: &[[f32; 3]]) -> Result<(Vec<f32>, Vec<f32>), HeuristicError> {
+        let err = |e: ort::Error| failed_state(e.to_string());
+        if self.memory_shape.len() != 3 {
+            return Err(failed_state("costs asked before a map was encoded".into()));
+        }
+        let flat: Vec<f32> = labels.iter().flatten().copied().collect();
+        let n = STATE_PAD * STATE_PAD;
+        let ms = [self.memory_shape[0], self.memory_shape[1], self.memory_shape[2]];
+        let inputs = ort::inputs![
+            "memory" => TensorRef::from_array_view((ms, &self.memory[..])).map_err(err)?,
+            "risk" => TensorRef::from_array_view(([1usize, n], &self.risk[..])).map_err(err)?,
+            "goal" => TensorRef::from_array_view(([1usize, 2], &self.goal[..])).map_err(err)?,
+            "label" => TensorRef::from_array_view(([1usize, labels.len(), 3], &flat[..])).map_err(err)?,
+        ];
+        let out = self.step.run(inputs).map_err(err)?;
+        let (_, cost) = out["cost"].try_extract_tensor::<f32>().map_err(err)?;
+        let (_, logit) = out["feasible_logit"].try_extract_tensor::<f32>().map_err(err)?;
+        Ok((cost.to_vec(), logit.to_vec()))
+    }
+}
+
+fn failed_state(reason: String) -> HeuristicError {
+    HeuristicError::Failed { name: "state".into(), reason }
+}
+
+/// The Riskmap-state heuristic (the paper's: per label, not admissible).
+#[derive(Default)]
+pub struct State {
+    model: Option<StateModel>,
+    width: usize,
+    labels: Vec<[f32; 3]>,
+}
+
+impl Heuristic for State {
+    fn name(&self) -> &str {
+        "state"
+    }
+
+    fn properties(&self) -> Properties {
+        Properties { admissible: false, consistent: false }
+    }
+
+    fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        let g = q.grid;
+        if g.width() > STATE_PAD || g.height() > STATE_PAD {
+            return Err(failed_state(format!(
+                "the model takes maps up to {STATE_PAD} x {STATE_PAD}, this one is {} x {}",
+                g.width(),
+                g.height()
+            )));
+        }
+        if self.model.is_none() {
+            self.model = Some(StateModel::load(&model_dir().join("riskmap-state"))?);
+        }
+        let mut risk = vec![1.0f32; STATE_PAD * STATE_PAD];
+        for y in 0..g.height() {
+            for x in 0..g.width() {
+                risk[y * STATE_PAD + x] = g.risk(y * g.width() + x) as f32;
+            }
+        }
+        let goal = g.cell(q.goal);
+        self.width = g.width();
+        self.model.as_mut().expect("loaded above").encode(risk, [goal.x as f32, goal.y as f32])
+    }
+
+    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        let model = self.model.as_mut().ok_or_else(|| failed_state("estimate before prepare".into()))?;
+        if labels.is_empty() {
+            return Ok(());
+        }
+        let w = self.width;
+        self.labels.clear();
+        self.labels.extend(labels.iter().map(|l| [(l.cell % w) as f32, (l.cell / w) as f32, l.safety() as f32]));
+        let (cost, logit) = model.costs(&self.labels)?;
+        out.extend(cost.iter().zip(&logit).map(|(&c, &z)| {
+            let c = f64::from(c);
+            if z < 0.0 {
+                c + STATE_INFEASIBLE_PENALTY
+            } else {
+                c
+            }
+        }));
+        Ok(())
     }
 }

@@ -92,6 +92,9 @@ pub trait Heuristic: Send {
     fn tiebreak(&self, _cell: usize) -> f64 {
         0.0
     }
+    /// The map generator's kind (`random`, `city`) when the map file says;
+    /// learned heuristics prefer a model trained on that kind.
+    fn set_map_kind(&mut self, _kind: Option<&str>) {}
     /// The exact distance table, for heuristics that compute one: lets the
     /// search settle a query in set-up when the shortest route is feasible.
     fn distance_table(&self) -> Option<&DistanceTable> {
@@ -100,7 +103,7 @@ pub trait Heuristic: Send {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "focal"];
+pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
@@ -108,6 +111,7 @@ pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
         "exact" => Ok(Box::new(ExactDistance::default())),
         "manhattan" => Ok(Box::new(Manhattan::default())),
         "riskmap2" => Ok(Box::new(learned::Riskmap2::default())),
+        "state" => Ok(Box::new(learned::State::default())),
         "focal" => Ok(Box::new(learned::Focal::default())),
         _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
     }

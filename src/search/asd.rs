@@ -12,6 +12,12 @@
 //! at one cell are expanded in order of g, so the least risk expanded so
 //! far decides it in O(1); otherwise each cell keeps its Pareto set.
 //!
+//! FOCAL (`focal_w` = w > 1): the next label is the one the heuristic's
+//! tie-break ranks first among open labels with f <= w * f_min, so the
+//! learned order may pick a label of larger f; with an admissible
+//! heuristic the route is at most w times optimal. Labels then no longer
+//! pop in order of g at a cell, so dominance uses the Pareto sets.
+//!
 //! Set-up (the WC-A* recipe): if the heuristic brings an exact distance
 //! table and its least-risk shortest route is feasible, that route is
 //! optimal and the search ends before it starts. Otherwise the risk bound,
@@ -25,7 +31,7 @@ use super::{route_risk, trace_back, RiskTable, Route, SearchError, SearchOptions
 use crate::grid::RiskGrid;
 use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use std::collections::{BTreeSet, BinaryHeap};
 use std::time::Instant;
 
 /// Slack on pruning tests that compare sums made in another order (the
@@ -70,6 +76,84 @@ impl PartialOrd for Entry {
     }
 }
 
+/// A FOCAL entry: the tie-break first, then the same order as [`Entry`].
+#[derive(PartialEq, Eq)]
+struct FocalEntry(Entry);
+
+impl Ord for FocalEntry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.0.tie.total_cmp(&self.0.tie).then_with(|| self.0.cmp(&o.0))
+    }
+}
+
+impl PartialOrd for FocalEntry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// The open list: a heap by f (w = 1), or OPEN by f with a FOCAL heap by
+/// tie-break over the labels with f <= w * f_min.
+#[derive(Default)]
+struct OpenList {
+    w: f64,
+    heap: BinaryHeap<Entry>,
+    /// OPEN for w > 1: (f bits, id), f >= 0 so the bits order as f.
+    by_f: BTreeSet<(u64, u32)>,
+    focal: BinaryHeap<FocalEntry>,
+    /// Open labels not yet in FOCAL, by id.
+    entries: Vec<Option<Entry>>,
+    f_min: f64,
+}
+
+impl OpenList {
+    fn reset(&mut self, w: f64) {
+        self.w = w;
+        self.heap.clear();
+        self.by_f.clear();
+        self.focal.clear();
+        self.entries.clear();
+        self.f_min = f64::NEG_INFINITY;
+    }
+
+    fn push(&mut self, e: Entry) {
+        if self.w <= 1.0 {
+            self.heap.push(e);
+            return;
+        }
+        let id = e.id as usize;
+        if self.entries.len() <= id {
+            self.entries.resize_with(id + 1, || None);
+        }
+        self.by_f.insert((e.f.max(0.0).to_bits(), e.id));
+        if e.f <= self.w * self.f_min {
+            self.focal.push(FocalEntry(e));
+        } else {
+            self.entries[id] = Some(e);
+        }
+    }
+
+    fn pop(&mut self) -> Option<Entry> {
+        if self.w <= 1.0 {
+            return self.heap.pop();
+        }
+        let &(bits, _) = self.by_f.first()?;
+        let f_min = f64::from_bits(bits);
+        if f_min > self.f_min {
+            self.f_min = f_min;
+            let limit = (self.w * f_min).to_bits();
+            for &(_, id) in self.by_f.range(..=(limit, u32::MAX)) {
+                if let Some(e) = self.entries[id as usize].take() {
+                    self.focal.push(FocalEntry(e));
+                }
+            }
+        }
+        let FocalEntry(e) = self.focal.pop()?;
+        self.by_f.remove(&(e.f.max(0.0).to_bits(), e.id));
+        Some(e)
+    }
+}
+
 /// Expanded labels per cell, for the dominance test.
 enum Frontier<'a> {
     /// Consistent heuristic: least risk expanded at each cell.
@@ -106,7 +190,7 @@ pub(super) struct Workspace {
     least_risk: Vec<f64>,
     pareto: Vec<Vec<(u32, f64)>>,
     labels: Vec<Label>,
-    open: BinaryHeap<Entry>,
+    open: OpenList,
 }
 
 pub(super) fn search(
@@ -166,7 +250,7 @@ pub(super) fn search(
         }
     }
 
-    let mut frontier = if props.consistent {
+    let mut frontier = if props.consistent && opts.focal_w <= 1.0 {
         least_risk.clear();
         least_risk.resize(grid.len(), f64::INFINITY);
         Frontier::LeastRisk(least_risk)
@@ -176,7 +260,7 @@ pub(super) fn search(
         Frontier::Pareto(pareto)
     };
     labels.clear();
-    open.clear();
+    open.reset(opts.focal_w);
     let mut batch: Vec<LabelRef> = Vec::with_capacity(4);
     let mut hs: Vec<f64> = Vec::with_capacity(4);
 

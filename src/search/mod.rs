@@ -19,7 +19,7 @@ mod paper;
 pub use bound::RiskTable;
 
 use crate::grid::RiskGrid;
-use crate::heuristic::{Heuristic, HeuristicError};
+use crate::heuristic::{Heuristic, HeuristicError, Properties};
 use std::time::Duration;
 
 /// Which search runs.
@@ -63,11 +63,16 @@ pub struct SearchOptions {
     pub shortcut: bool,
     /// Count expansions per cell (for pictures).
     pub record_expansions: bool,
+    /// FOCAL bound w >= 1 (exact search): the next label is the one the
+    /// heuristic's tie-break ranks first among open labels with
+    /// f <= w * f_min. With an admissible heuristic the route is at most w
+    /// times the optimal length; w = 1 keeps it optimal.
+    pub focal_w: f64,
 }
 
 impl Default for SearchOptions {
     fn default() -> Self {
-        SearchOptions { threshold: 0.9, risk_bound: true, shortcut: true, record_expansions: false }
+        SearchOptions { threshold: 0.9, risk_bound: true, shortcut: true, record_expansions: false, focal_w: 1.0 }
     }
 }
 
@@ -75,6 +80,17 @@ impl SearchOptions {
     /// The risk budget `-ln(threshold)`.
     pub fn budget(&self) -> f64 {
         -self.threshold.ln()
+    }
+}
+
+/// What a search with this heuristic guarantees about the route's length,
+/// for reports: `optimal`, `at most w x optimal`, or `none` with why.
+pub fn guarantee(props: Properties, algorithm: Algorithm, opts: &SearchOptions) -> String {
+    match (algorithm, props.admissible) {
+        (Algorithm::AsdPaper, _) => "none (asd-paper rounds safety to 3 decimals)".into(),
+        (Algorithm::Asd, false) => "none (heuristic not admissible)".into(),
+        (Algorithm::Asd, true) if opts.focal_w <= 1.0 => "optimal".into(),
+        (Algorithm::Asd, true) => format!("at most {} x optimal", opts.focal_w),
     }
 }
 
@@ -124,6 +140,9 @@ pub enum SearchError {
     /// The threshold is not in (0, 1].
     #[error("safety threshold {0} is not in (0, 1]")]
     BadThreshold(f64),
+    /// The FOCAL bound is below 1 or not finite.
+    #[error("FOCAL bound w = {0} must be a finite number >= 1 (1 keeps the route optimal)")]
+    BadFocalW(f64),
     /// The heuristic failed.
     #[error(transparent)]
     Heuristic(#[from] HeuristicError),
@@ -154,6 +173,9 @@ impl Solver {
     ) -> Result<SearchResult, SearchError> {
         if !(opts.threshold > 0.0 && opts.threshold <= 1.0) {
             return Err(SearchError::BadThreshold(opts.threshold));
+        }
+        if !(opts.focal_w >= 1.0 && opts.focal_w.is_finite()) {
+            return Err(SearchError::BadFocalW(opts.focal_w));
         }
         match algorithm {
             Algorithm::Asd => asd::search(&mut self.asd, grid, start, goal, heuristic, opts),
