@@ -86,6 +86,7 @@ train-riskmap2: build train-setup
 	$(BIN) dataset riskmap2 --kind $(KIND) --size $(SIZE) --maps 100 --tasks-per-map 20 --seed 1 --split val --out $(OUT)/data/$(R2NAME)-val.npz
 	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/$(R2NAME)-train.npz \
 	  --val $(OUT)/data/$(R2NAME)-val.npz --out models/$(R2NAME) --work $(OUT)/train $(TRAIN_ARGS)
+	$(TRAIN_VENV)/bin/python models/train/card.py models/$(R2NAME) --notes models/notes/$(R2NAME).md
 
 ## Riskmap-state for 16 x 16 and 64 x 64 together: datasets (train 4000 maps x 64 labels per size,
 ## val 100 x 20), training with resumable checkpoints, ONNX export (full and cached pair), golden file.
@@ -95,6 +96,7 @@ train-state: build train-setup
 	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split val --out $(OUT)/data/state-val.npz
 	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state-train.npz \
 	  --val $(OUT)/data/state-val.npz --out models/riskmap-state --work $(OUT)/train $(TRAIN_ARGS)
+	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap-state --notes models/notes/riskmap-state.md
 
 ## Riskmap2.0 for 16 x 16 city maps.
 train-city:

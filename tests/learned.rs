@@ -7,35 +7,81 @@ use crate::util::{riskplan, root};
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
 use riskplan::heuristic::by_name;
-use riskplan::heuristic::learned::Riskmap2Model;
+use riskplan::heuristic::learned::{Riskmap2Model, StateModel};
 use riskplan::mapgen::{map_seed, random_map, RandomParams};
 use riskplan::search::{solve, Algorithm, SearchOptions};
 use serde_json::Value;
 
+fn read_json(rel: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(root().join(rel)).unwrap()).unwrap()
+}
+
+fn floats(v: &Value) -> Vec<f32> {
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect()
+}
+
 #[test]
-fn rust_inference_matches_the_golden_file() {
-    let golden: Value =
-        serde_json::from_str(&std::fs::read_to_string(root().join("models/riskmap2-16.golden.json")).unwrap()).unwrap();
-    let mut model =
-        Riskmap2Model::load(&root().join("models/riskmap2-16.onnx"), 16).expect("ONNX Runtime from .venv (make setup)");
-    for k in 0..2 {
-        let risk: Vec<f32> = golden["risk"][k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap() as f32).collect();
-        let classes =
-            model.classes(&risk, golden["start"][k].as_i64().unwrap(), golden["goal"][k].as_i64().unwrap()).unwrap();
-        let want: Vec<i64> = golden["classes"][k].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
-        assert_eq!(classes, want, "golden input {k}");
+fn rust_inference_matches_the_golden_files() {
+    for (stem, n) in [("riskmap2-16", 16), ("riskmap2-24", 24), ("riskmap2-32", 32), ("riskmap2-city16", 16)] {
+        let golden = read_json(&format!("models/{stem}.golden.json"));
+        let mut model = Riskmap2Model::load(&root().join(format!("models/{stem}.onnx")), n)
+            .expect("ONNX Runtime from .venv (make setup)");
+        for k in 0..2 {
+            let risk = floats(&golden["risk"][k]);
+            let classes = model
+                .classes(&risk, golden["start"][k].as_i64().unwrap(), golden["goal"][k].as_i64().unwrap())
+                .unwrap();
+            let want: Vec<i64> = golden["classes"][k].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
+            assert_eq!(classes, want, "{stem} golden input {k}");
+        }
     }
 }
 
 #[test]
-fn riskmap2_routes_are_feasible_on_seeded_maps() {
-    let mut h = by_name("riskmap2").unwrap();
-    let p = RandomParams { size: 16, ..RandomParams::default() };
+fn state_model_matches_its_golden_file_through_the_cached_encoding() {
+    let golden = read_json("models/riskmap-state.golden.json");
+    let mut model = StateModel::load(&root().join("models/riskmap-state")).expect("ONNX Runtime from .venv");
+    let goal = floats(&golden["goal"]);
+    model.encode(floats(&golden["risk"]), [goal[0], goal[1]]).unwrap();
+    let labels: Vec<[f32; 3]> = golden["labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            let l = floats(l);
+            [l[0], l[1], l[2]]
+        })
+        .collect();
+    // Twice: the second call reuses the cached map encoding.
+    for _ in 0..2 {
+        let (cost, logit) = model.costs(&labels).unwrap();
+        for (got, want) in
+            cost.iter().zip(floats(&golden["cost"])).chain(logit.iter().zip(floats(&golden["feasible_logit"])))
+        {
+            assert!((got - want).abs() <= 1e-4 * want.abs().max(1.0), "{got} vs {want}");
+        }
+        assert_eq!(cost.len(), labels.len());
+    }
+}
+
+#[test]
+fn learned_routes_are_feasible_on_seeded_maps() {
+    for (name, size) in [("riskmap2", 16), ("riskmap2", 24), ("riskmap2", 32), ("state", 16), ("state", 64)] {
+        learned_routes_are_feasible(name, size);
+    }
+}
+
+fn learned_routes_are_feasible(name: &str, size: usize) {
+    let mut h = by_name(name).unwrap();
+    let p = RandomParams { size, ..RandomParams::default() };
     let (mut found, mut tried) = (0, 0);
-    for i in 0..20u64 {
+    let maps = if size > 32 { 4 } else { 12 };
+    for i in 0..maps {
         let g: RiskGrid = random_map(&p, map_seed(77, i));
         let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
-        let (start, goal) = (free[0], free[free.len() - 1]);
+        // Corner to corner of the first 16 x 16 block: long enough to need a search.
+        let far = 15 * size + 15;
+        let (start, goal) = (free[0], *free.iter().rev().find(|&&c| c <= far).unwrap());
         for alg in [Algorithm::Asd, Algorithm::AsdPaper] {
             tried += 1;
             let res = solve(&g, start, goal, h.as_mut(), alg, &SearchOptions::default()).unwrap();
@@ -43,12 +89,12 @@ fn riskmap2_routes_are_feasible_on_seeded_maps() {
                 let cells: Vec<_> = route.cells.iter().map(|&c| g.cell(c)).collect();
                 let v = check_route(&g, &cells, g.cell(start), g.cell(goal), 0.9);
                 // The paper's search may return routes that fail in exact arithmetic; ours never does.
-                assert!(v.ok() || alg == Algorithm::AsdPaper, "{:?}", v.violations);
+                assert!(v.ok() || alg == Algorithm::AsdPaper, "{name} {size}: {:?}", v.violations);
                 found += 1;
             }
         }
     }
-    assert!(found > 0 && tried == 40);
+    assert!(found > 0 && tried == 2 * maps, "{name} {size}: {found} routes");
     assert!(!h.properties().admissible);
 }
 
@@ -57,17 +103,17 @@ fn a_size_without_a_model_is_a_clear_error() {
     let out = riskplan(&[
         "plan",
         "--map",
-        "maps/random24/random-24-000.json",
+        "maps/random64/random-64-000.json",
         "--from",
         "3,0",
         "--to",
-        "23,23",
+        "63,63",
         "--heuristic",
         "riskmap2",
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("no model for 24 x 24 maps") && err.contains("there are: 16"), "{err}");
+    assert!(err.contains("no model for 64 x 64 maps") && err.contains("there are: 16, 24, 32, city16"), "{err}");
 }
 
 #[test]

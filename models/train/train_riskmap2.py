@@ -94,9 +94,26 @@ class Riskmap2(nn.Module):
             blk = (self.cls == self.classes - 1).float().expand_as(on)
             rest = 1.0 - on - off - blk
             logits = on * h[..., 0:1] + off * h[..., 1:2] + blk * h[..., 2:3] - 30.0 * rest
-        else:
-            logits = h
-        return logits, logits.argmax(-1)
+            # argmax over the three classes a cell can have (every other one
+            # scores -30): decoded without the [B, N*N, C] tensor, so ONNX
+            # Runtime prunes it when only `classes` is asked for.
+            choice = h[..., :3].argmax(-1)
+            classes = torch.where(choice == 0, m, torch.where(choice == 1, m + self.penalty,
+                                                              torch.full_like(m, self.classes - 1)))
+            return logits, classes
+        return h, h.argmax(-1)
+
+
+def weighted_ce(logits, y, goal, n, on_weight):
+    """Cross-entropy with weight `on_weight` on cells whose label is "on the
+    optimal route" (the Manhattan distance itself). They are about 6% of the
+    cells; unweighted, the model calls nearly all of them off-route, which
+    makes the heuristic no better than Manhattan plus a constant."""
+    cells = torch.arange(n * n, device=y.device)
+    m = (cells % n - (goal % n).unsqueeze(1)).abs() + (cells // n - (goal // n).unsqueeze(1)).abs()
+    w = torch.where(y == m, on_weight, 1.0)
+    ce = nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), y.reshape(-1), reduction="none")
+    return (ce * w.reshape(-1)).sum() / w.sum()
 
 
 def load(path):
@@ -120,15 +137,21 @@ def batches(data, idx, bs):
 
 def evaluate(model, data, bs=256):
     model.eval()
-    correct = total = loss = 0.0
+    correct = total = loss = on_total = on_right = 0.0
+    n = model.n
+    cells = torch.arange(n * n)
     with torch.no_grad():
         for risk, s, g, y in batches(data, torch.arange(len(data["start"])), bs):
             logits, pred = model(risk, s, g)
             loss += nn.functional.cross_entropy(logits.reshape(-1, logits.shape[-1]), y.reshape(-1), reduction="sum").item()
             correct += (pred == y).sum().item()
             total += y.numel()
+            m = (cells % n - (g % n).unsqueeze(1)).abs() + (cells // n - (g // n).unsqueeze(1)).abs()
+            on = y == m
+            on_total += on.sum().item()
+            on_right += (on & (pred == y)).sum().item()
     model.train()
-    return loss / total, correct / total
+    return loss / total, correct / total, on_right / max(on_total, 1)
 
 
 def main():
@@ -144,6 +167,8 @@ def main():
     p.add_argument("--layers", type=int, default=2)
     p.add_argument("--patch", type=int, default=0, help="cells per token side (default 1 up to 16 x 16, else 2)")
     p.add_argument("--head", choices=["structured", "flat"], default="structured")
+    p.add_argument("--on-weight", type=float, default=5.0,
+                   help="cross-entropy weight of cells on the optimal route (off-route cells: 1)")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
     a = p.parse_args()
@@ -176,7 +201,7 @@ def main():
         for k, (risk, s, gl, y) in enumerate(batches(train, perm, a.batch)):
             risk, s, gl, y = risk.to(dev), s.to(dev), gl.to(dev), y.to(dev)
             logits, _ = model(risk, s, gl)
-            loss = nn.functional.cross_entropy(logits.reshape(-1, classes), y.reshape(-1))
+            loss = weighted_ce(logits, y, gl, n, a.on_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -189,10 +214,11 @@ def main():
                 print(f"epoch {epoch} step {step} loss {running / 200:.4f}", flush=True)
                 running = 0.0
         seconds += time.time() - t0
-        vloss, vacc = evaluate(model.cpu() if dev == "cpu" else model, val)
+        vloss, vacc, vrec = evaluate(model.cpu() if dev == "cpu" else model, val)
         with open(log_path, "a", newline="") as f:
-            csv.writer(f).writerow([step, epoch, "val", vloss, vacc])
-        print(f"epoch {epoch} done: val loss {vloss:.4f}, val cell accuracy {vacc:.4f}, {seconds:.0f} s", flush=True)
+            csv.writer(f).writerow([step, epoch, "val", vloss, vacc, vrec])
+        print(f"epoch {epoch} done: val loss {vloss:.4f}, val cell accuracy {vacc:.4f}, "
+              f"on-route recall {vrec:.4f}, {seconds:.0f} s", flush=True)
         torch.save(dict(model=model.state_dict(), opt=opt.state_dict(), epoch=epoch + 1, step=step, seconds=seconds,
                         val_loss=vloss, val_acc=vacc), ckpt)
     export(model.cpu().eval(), n, classes, a, seconds, log_path, val)
@@ -212,7 +238,7 @@ def export(model, n, classes, a, seconds, log_path, val):
     golden = dict(risk=risk.tolist(), start=s.tolist(), goal=g.tolist(), classes=cls.tolist())
     with open(a.out + ".golden.json", "w") as f:
         json.dump(golden, f)
-    vloss, vacc = evaluate(model, val)
+    vloss, vacc, vrec = evaluate(model, val)
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -228,10 +254,10 @@ def export(model, n, classes, a, seconds, log_path, val):
     except Exception as e:  # the curve is a convenience
         print("no loss curve:", e)
     with open(a.out + ".train.json", "w") as f:
-        json.dump(dict(size=n, classes=classes, epochs=a.epochs, batch=a.batch, lr=a.lr, d_model=a.d_model,
-                       layers=a.layers, patch=a.patch, head=a.head, seed=a.seed, seconds=seconds, threads=a.threads,
+        json.dump(dict(size=n, classes=classes, penalty=model.penalty, epochs=a.epochs, batch=a.batch, lr=a.lr, d_model=a.d_model,
+                       layers=a.layers, patch=a.patch, head=a.head, on_weight=a.on_weight, seed=a.seed, seconds=seconds, threads=a.threads,
                        device="cuda" if torch.cuda.is_available() else "cpu",
-                       val_loss=vloss, val_cell_accuracy=vacc,
+                       val_loss=vloss, val_cell_accuracy=vacc, val_on_route_recall=vrec,
                        params=sum(p.numel() for p in model.parameters())), f, indent=1)
     print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), val accuracy {vacc:.4f}")
 

@@ -20,7 +20,7 @@
 //! (`riskmap-state.step.onnx`) that attends to the cached encoding.
 
 use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
-use ort::session::Session;
+use ort::session::{HasSelectedOutputs, OutputSelector, RunOptions, Session};
 use ort::value::TensorRef;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -67,6 +67,8 @@ fn environment() -> Result<&'static ort::environment::Environment, HeuristicErro
 /// One Riskmap2.0 model session.
 pub struct Riskmap2Model {
     session: Session,
+    /// Asks for `classes` only, so the runtime skips the logits.
+    only_classes: RunOptions<HasSelectedOutputs>,
     size: usize,
 }
 
@@ -85,7 +87,11 @@ fn session(path: &Path) -> Result<Session, HeuristicError> {
 impl Riskmap2Model {
     /// Loads `path` (a model for `size` x `size` maps).
     pub fn load(path: &Path, size: usize) -> Result<Self, HeuristicError> {
-        Ok(Riskmap2Model { session: session(path)?, size })
+        let session = session(path)?; // loads the runtime first: RunOptions need it
+        let only_classes = RunOptions::new()
+            .map_err(|e| failed(e.to_string()))?
+            .with_outputs(OutputSelector::no_default().with("classes"));
+        Ok(Riskmap2Model { session, only_classes, size })
     }
 
     /// The class of every cell for one (map, start, goal).
@@ -98,7 +104,7 @@ impl Riskmap2Model {
             "start" => TensorRef::from_array_view(([1usize], &s[..])).map_err(err)?,
             "goal" => TensorRef::from_array_view(([1usize], &g[..])).map_err(err)?,
         ];
-        let out = self.session.run(inputs).map_err(err)?;
+        let out = self.session.run_with_options(inputs, &self.only_classes).map_err(err)?;
         let (_, classes) = out["classes"].try_extract_tensor::<i64>().map_err(err)?;
         Ok(classes.to_vec())
     }
@@ -148,6 +154,9 @@ pub struct Riskmap2 {
     models: HashMap<(usize, Option<String>), Riskmap2Model>,
     kind: Option<String>,
     values: Vec<f64>,
+    /// Per cell, the model's value less the cell's Manhattan distance to the
+    /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
+    off_route: Vec<f64>,
 }
 
 impl Heuristic for Riskmap2 {
@@ -173,6 +182,12 @@ impl Heuristic for Riskmap2 {
         let classes = model.classes(&risk, q.start as i64, q.goal as i64)?;
         self.values.clear();
         self.values.extend((0..g.len()).map(|i| if g.is_blocked(i) { f64::INFINITY } else { classes[i] as f64 }));
+        let goal = g.cell(q.goal);
+        self.off_route.clear();
+        self.off_route.extend(self.values.iter().enumerate().map(|(i, v)| {
+            let c = g.cell(i);
+            v - f64::from(c.x.abs_diff(goal.x) + c.y.abs_diff(goal.y))
+        }));
         Ok(())
     }
 
@@ -212,7 +227,9 @@ impl Heuristic for Focal {
     }
 
     fn tiebreak(&self, cell: usize) -> f64 {
-        self.learned.values[cell]
+        // Among equal f the Manhattan part of the class says nothing new;
+        // whether the model puts the cell on the route does.
+        self.learned.off_route[cell]
     }
 
     fn set_map_kind(&mut self, kind: Option<&str>) {

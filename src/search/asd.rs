@@ -3,9 +3,13 @@
 //! Labels are (cell, g, risk) with risk = accumulated `-ln(1 - r)` in f64;
 //! a label is feasible while risk <= budget = `-ln(threshold)`, which is
 //! the product form `prod(1 - r) >= threshold` in log space. The open list
-//! orders by f = g + h, then the heuristic's tie-break (the learned value
-//! for `focal`: its FOCAL list at w = 1), then larger g, then lower risk,
-//! then creation order, so runs are deterministic.
+//! orders by f = g + h, then larger g (deepest first), then the heuristic's
+//! tie-break (for `focal`, whether the transformer puts the cell on the
+//! route: its FOCAL list at w = 1), then lower risk, then creation order,
+//! so runs are deterministic. Deepest-first among equal f comes before the
+//! learned order because it alone already walks a shortest route without
+//! detours when the constraint does not bind (measured: the other order
+//! expanded 66% more labels on city maps).
 //!
 //! Dominance: a label is dropped when an expanded label at the same cell
 //! has no larger g and no larger risk. With a consistent heuristic labels
@@ -63,8 +67,8 @@ impl Ord for Entry {
     // BinaryHeap is a max-heap: "greater" pops first.
     fn cmp(&self, o: &Self) -> Ordering {
         o.f.total_cmp(&self.f)
-            .then(o.tie.total_cmp(&self.tie))
             .then(self.g.cmp(&o.g))
+            .then(o.tie.total_cmp(&self.tie))
             .then(o.risk.total_cmp(&self.risk))
             .then(o.id.cmp(&self.id))
     }
