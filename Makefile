@@ -41,9 +41,10 @@ demo: build setup
 	@echo "route JSON: $(OUT)/demo-route.json; picture: $(OUT)/demo-route.png"
 	BIN=$(BIN) OUT=$(OUT) MAP=$(DEMO_MAP) sitl/demo.sh
 
-## Criterion benches and the per-task timing table.
-bench:
+## Criterion benches and the per-task timing table; transformer inference through ONNX Runtime.
+bench: setup
 	$(CARGO) bench --bench search
+	$(CARGO) bench --bench inference
 
 ## Regenerate the bundled map sets (the same bytes for the same seeds).
 maps: build

@@ -146,3 +146,23 @@ fn focal_at_w_1_returns_the_oracles_optimal_length() {
     }
     assert!(checked > 60);
 }
+
+#[test]
+fn a_missing_runtime_library_is_a_clear_error() {
+    let out = riskplan(&[
+        "plan",
+        "--map",
+        "maps/random16/random-16-000.json",
+        "--from",
+        "0,0",
+        "--to",
+        "5,5",
+        "--heuristic",
+        "riskmap2",
+        "--ort-lib",
+        "/nonexistent/libonnxruntime.so",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot load /nonexistent/libonnxruntime.so"), "{err}");
+}

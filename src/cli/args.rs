@@ -26,6 +26,15 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// The ONNX Runtime library for the learned heuristics (default: $ORT_DYLIB_PATH, else the one `make setup` puts in .venv).
+    #[arg(long, global = true, value_name = "FILE")]
+    pub ort_lib: Option<PathBuf>,
+    /// Intra-op threads per ONNX Runtime session.
+    #[arg(long, global = true, value_name = "N", default_value_t = 1)]
+    pub ort_threads: usize,
+    /// Directory of the ONNX models (default: $RISKPLAN_MODELS, else models/).
+    #[arg(long, global = true, value_name = "DIR")]
+    pub models: Option<PathBuf>,
 }
 
 /// Subcommands.

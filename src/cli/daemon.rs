@@ -28,8 +28,10 @@ pub(super) fn daemon(a: DaemonArgs) -> anyhow::Result<u8> {
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
     let cfg = Config::load(&a.config)?;
     if let Some(dir) = &cfg.planner.models {
-        // Read by the learned heuristics; set before any other thread starts.
-        std::env::set_var("RISKPLAN_MODELS", dir);
+        crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
+            models: Some(dir.clone()),
+            ..crate::heuristic::learned::settings_now()
+        });
     }
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     rt.block_on(daemon::run(cfg, shutdown_signal()))?;

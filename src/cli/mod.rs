@@ -32,6 +32,14 @@ pub struct InputError(pub String);
 
 /// Runs a parsed command line, returning the exit code.
 pub fn run(cli: Cli) -> anyhow::Result<u8> {
+    if cli.ort_threads == 0 {
+        return Err(InputError("--ort-threads must be at least 1".into()).into());
+    }
+    crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
+        library: cli.ort_lib.clone(),
+        models: cli.models.clone(),
+        intra_threads: Some(cli.ort_threads),
+    });
     match cli.command {
         Command::Plan(a) => plan::run(a),
         Command::Eval(a) => eval::run(a),

@@ -1,9 +1,10 @@
 //! Learned heuristics through ONNX Runtime (`ort`, loaded dynamically).
 //!
-//! The runtime library is looked up from `RISKPLAN_ORT_LIB`, then
-//! `ORT_DYLIB_PATH`, then the project's `.venv` (the PyPI `onnxruntime`
-//! wheel that `make setup` installs). One session per model, created on
-//! first use and reused; one intra-op thread.
+//! The runtime library is looked up from [`configure`] (the `--ort-lib`
+//! flag), then `RISKPLAN_ORT_LIB`, then `ORT_DYLIB_PATH`, then the
+//! project's `.venv` (the PyPI `onnxruntime` wheel that `make setup`
+//! installs). One session per model, created on first use and reused;
+//! intra-op threads from [`configure`] (`--ort-threads`), default 1.
 //!
 //! `riskmap2`: the Riskmap2.0 model's class per cell, used as the A*
 //! heuristic as in the paper (not admissible). `focal`: optimal search
@@ -30,8 +31,41 @@ fn failed(reason: String) -> HeuristicError {
     HeuristicError::Failed { name: "riskmap2".into(), reason }
 }
 
+/// Where the learned heuristics find their runtime and models, and how
+/// many threads each inference uses. Unset fields fall back to the
+/// environment and the defaults.
+#[derive(Debug, Clone, Default)]
+pub struct RuntimeSettings {
+    /// `libonnxruntime.so` to load.
+    pub library: Option<PathBuf>,
+    /// The model directory (else `$RISKPLAN_MODELS`, else `models/`).
+    pub models: Option<PathBuf>,
+    /// Intra-op threads per session (default 1).
+    pub intra_threads: Option<usize>,
+}
+
+static SETTINGS: std::sync::Mutex<RuntimeSettings> =
+    std::sync::Mutex::new(RuntimeSettings { library: None, models: None, intra_threads: None });
+
+/// Sets the runtime settings; call before the first learned heuristic is used.
+pub fn configure(settings: RuntimeSettings) {
+    *SETTINGS.lock().unwrap_or_else(|e| e.into_inner()) = settings;
+}
+
+/// The settings in force.
+pub fn settings_now() -> RuntimeSettings {
+    settings()
+}
+
+fn settings() -> RuntimeSettings {
+    SETTINGS.lock().unwrap_or_else(|e| e.into_inner()).clone()
+}
+
 /// Finds `libonnxruntime` (see the module docs for the order).
 pub fn find_runtime() -> Result<PathBuf, HeuristicError> {
+    if let Some(p) = settings().library {
+        return Ok(p);
+    }
     for var in ["RISKPLAN_ORT_LIB", "ORT_DYLIB_PATH"] {
         if let Some(p) = std::env::var_os(var) {
             return Ok(PathBuf::from(p));
@@ -46,7 +80,7 @@ pub fn find_runtime() -> Result<PathBuf, HeuristicError> {
     }
     Err(failed(
         "the ONNX Runtime library was not found: run `make setup` (it installs the PyPI wheel onnxruntime==1.31.1 into .venv), \
-         or set ORT_DYLIB_PATH to libonnxruntime.so.1.31.1"
+         or pass --ort-lib / set ORT_DYLIB_PATH to libonnxruntime.so.1.31.1"
             .into(),
     ))
 }
@@ -72,14 +106,15 @@ pub struct Riskmap2Model {
     size: usize,
 }
 
-/// One ONNX Runtime session on `path`, one intra-op thread.
+/// One ONNX Runtime session on `path` (intra-op threads from the settings).
 fn session(path: &Path) -> Result<Session, HeuristicError> {
     let env = environment()?;
     if !path.exists() {
         return Err(failed(format!("{} does not exist", path.display())));
     }
+    let threads = settings().intra_threads.unwrap_or(1).max(1);
     Session::builder(env)
-        .and_then(|b| Ok(b.with_intra_threads(1)?))
+        .and_then(|b| Ok(b.with_intra_threads(threads)?))
         .and_then(|mut b| b.commit_from_file(path))
         .map_err(|e| failed(format!("{}: {e}", path.display())))
 }
@@ -112,7 +147,10 @@ impl Riskmap2Model {
 
 /// The models there are, by size.
 fn model_dir() -> PathBuf {
-    std::env::var_os("RISKPLAN_MODELS").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("models"))
+    settings()
+        .models
+        .or_else(|| std::env::var_os("RISKPLAN_MODELS").map(PathBuf::from))
+        .unwrap_or_else(|| PathBuf::from("models"))
 }
 
 /// Loads `riskmap2-city<n>.onnx` (city maps, when present) or `riskmap2-<n>.onnx`
