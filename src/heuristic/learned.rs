@@ -282,11 +282,6 @@ impl Heuristic for Focal {
 /// The side every Riskmap-state input is padded to.
 pub const STATE_PAD: usize = 64;
 
-/// Added to the estimate of a label the model judges to have no feasible
-/// route left: such labels go to the back of the queue, never dropped, so
-/// a wrong judgement costs time, not the route.
-pub const STATE_INFEASIBLE_PENALTY: f64 = 1000.0;
-
 /// The Riskmap-state model: a map encoder and a label step, two sessions.
 pub struct StateModel {
     encoder: Session,
@@ -408,15 +403,10 @@ impl Heuristic for State {
         let w = self.width;
         self.labels.clear();
         self.labels.extend(labels.iter().map(|l| [(l.cell % w) as f32, (l.cell / w) as f32, l.safety() as f32]));
-        let (cost, logit) = model.costs(&self.labels)?;
-        out.extend(cost.iter().zip(&logit).map(|(&c, &z)| {
-            let c = f64::from(c);
-            if z < 0.0 {
-                c + STATE_INFEASIBLE_PENALTY
-            } else {
-                c
-            }
-        }));
+        // The feasibility output is not used: at 62% accuracy on 16 x 16 maps
+        // it misled the search (61.4 labels against 50.4 without it).
+        let (cost, _feasible) = model.costs(&self.labels)?;
+        out.extend(cost.iter().map(|&c| f64::from(c)));
         Ok(())
     }
 }
