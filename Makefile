@@ -66,6 +66,8 @@ eval-table: build setup
 	    $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic $(EVAL_H) --search $$search \
 	      --json-out $(OUT)/eval/$$set-$$search.json | tee $(OUT)/eval/$$set-$$search.txt; \
 	  done; \
+	  $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic exact,focal --no-shortcut \
+	    --json-out $(OUT)/eval/$$set-asd-noshortcut.json | tee $(OUT)/eval/$$set-asd-noshortcut.txt; \
 	done
 
 ## The training side (PyTorch, about 5.6 GB): never needed by `make test`.

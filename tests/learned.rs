@@ -7,7 +7,7 @@ use crate::util::{riskplan, root};
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
 use riskplan::heuristic::by_name;
-use riskplan::heuristic::learned::{Riskmap2Model, StateModel};
+use riskplan::heuristic::learned::{riskmap2_file, Riskmap2Model, StateModel};
 use riskplan::mapgen::{map_seed, random_map, RandomParams};
 use riskplan::search::{solve, Algorithm, SearchOptions};
 use serde_json::Value;
@@ -165,4 +165,17 @@ fn a_missing_runtime_library_is_a_clear_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("cannot load /nonexistent/libonnxruntime.so"), "{err}");
+}
+
+#[test]
+fn the_model_is_chosen_by_size_and_kind() {
+    let dir = root().join("models");
+    let name = |n, kind| riskmap2_file(&dir, n, kind).file_name().unwrap().to_string_lossy().to_string();
+    assert_eq!(name(16, Some("city")), "riskmap2-city16.onnx");
+    assert_eq!(name(16, Some("random")), "riskmap2-16.onnx");
+    assert_eq!(name(16, None), "riskmap2-16.onnx");
+    assert_eq!(name(24, Some("city")), "riskmap2-24.onnx", "no city model at 24: the size's model");
+    // And the map files say their kind.
+    let map = riskplan::grid::load_map(&root().join("maps/city16/city-16-000.json"), &Default::default()).unwrap();
+    assert_eq!(map.kind.as_deref(), Some("city"));
 }

@@ -30,7 +30,7 @@ pub(super) fn daemon(a: DaemonArgs) -> anyhow::Result<u8> {
     if let Some(dir) = &cfg.planner.models {
         crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
             models: Some(dir.clone()),
-            ..crate::heuristic::learned::settings_now()
+            ..crate::heuristic::learned::settings()
         });
     }
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;

@@ -53,11 +53,7 @@ pub fn configure(settings: RuntimeSettings) {
 }
 
 /// The settings in force.
-pub fn settings_now() -> RuntimeSettings {
-    settings()
-}
-
-fn settings() -> RuntimeSettings {
+pub fn settings() -> RuntimeSettings {
     SETTINGS.lock().unwrap_or_else(|e| e.into_inner()).clone()
 }
 
@@ -153,19 +149,26 @@ fn model_dir() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("models"))
 }
 
+/// The Riskmap2.0 file for `n` x `n` maps of generator `kind` in `dir`:
+/// `riskmap2-<kind><n>.onnx` when the kind is not `random` and that file
+/// exists, else `riskmap2-<n>.onnx`.
+pub fn riskmap2_file(dir: &Path, n: usize, kind: Option<&str>) -> PathBuf {
+    let general = dir.join(format!("riskmap2-{n}.onnx"));
+    if let Some(k) = kind.filter(|k| *k != "random") {
+        let special = dir.join(format!("riskmap2-{k}{n}.onnx"));
+        if special.exists() {
+            return special;
+        }
+        tracing::warn!("no {k} model {}, using {}", special.display(), general.display());
+    }
+    general
+}
+
 /// Loads `riskmap2-city<n>.onnx` (city maps, when present) or `riskmap2-<n>.onnx`
 /// from the model directory, or says which there are.
 fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, HeuristicError> {
     let dir = model_dir();
-    let mut path = dir.join(format!("riskmap2-{n}.onnx"));
-    if let Some(k) = kind.filter(|k| *k != "random") {
-        let special = dir.join(format!("riskmap2-{k}{n}.onnx"));
-        if special.exists() {
-            path = special;
-        } else {
-            tracing::warn!("no {k} model {}, using {}", special.display(), path.display());
-        }
-    }
+    let path = riskmap2_file(&dir, n, kind);
     if !path.exists() {
         let mut sizes: Vec<String> = glob::glob(&format!("{}/riskmap2-*.onnx", dir.display()))
             .map(|g| {
