@@ -37,6 +37,8 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
         assert_eq!(
             keys,
             [
+                "focal_w",
+                "guarantee",
                 "heuristic",
                 "heuristic_ms",
                 "length",
@@ -51,6 +53,9 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
         );
         assert_eq!(v["status"], "ok");
         assert_eq!((v["heuristic"].as_str(), v["search"].as_str()), (Some(heur), Some(search)));
+        assert_eq!(v["focal_w"], 1.0);
+        let want = if search == "asd" { "optimal" } else { "none (asd-paper rounds safety to 3 decimals)" };
+        assert_eq!(v["guarantee"], want);
         let m = load_map(Path::new(&map), &LoadOptions::default()).unwrap();
         let path: Vec<Cell> = v["path"]
             .as_array()

@@ -126,6 +126,9 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
             search_ms,
             heuristic_ms
         );
+        if res.route.is_some() {
+            println!("length guarantee: {}", guarantee(h.properties(), alg, &opts));
+        }
         if let Some(png) = &a.png {
             println!("picture: {}", png.display());
         }
