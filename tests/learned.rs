@@ -105,7 +105,7 @@ fn a_size_without_a_model_is_a_clear_error() {
         "--map",
         "maps/random64/random-64-000.json",
         "--from",
-        "3,0",
+        "0,0",
         "--to",
         "63,63",
         "--heuristic",
