@@ -71,8 +71,8 @@ def riskmap2(stem, t):
     lines += [
         f"  - cross-entropy weighted {t.get('on_weight', 1)}x on on-route cells (about 6% of cells;",
         "    unweighted, the model calls nearly all of them off-route).",
-        f"- **Training:** `make train-{'city' if kind == 'city' else 'riskmap2 SIZE=' + str(n)}` with",
-        f"  `--epochs {t['epochs']}`: AdamW, one-cycle schedule peaking at lr {t['lr']}, weight decay",
+        f"- **Training:** `make train-{'city' if kind == 'city' else 'riskmap2 SIZE=' + str(n)}` (its defaults:",
+        f"  {t['epochs']} epochs): AdamW, one-cycle schedule peaking at lr {t['lr']}, weight decay",
         f"  0.01, batch {t['batch']}, seed {t['seed']}. {t['seconds']:.0f} s ({t['seconds'] / 60:.0f} min) on"
         f" {t['threads']} CPU threads ({t['device']}),",
         "  with other work on the same 2-core machine.",
@@ -109,7 +109,7 @@ def state(stem, t):
         "  last an addition) attends to that memory through 2 cross-attention blocks; a",
         "  linear head gives cost = Manhattan distance + 4 softplus(detour) and a feasibility",
         f"  logit. {t['params']:,} parameters. Loss: MSE on feasible labels + BCE on feasibility.",
-        f"- **Training:** `make train-state` with `--epochs {t['epochs']}`: AdamW, one-cycle to lr"
+        f"- **Training:** `make train-state` (its defaults: {t['epochs']} epochs): AdamW, one-cycle to lr"
         f" {t['lr']}, {t['maps_per_batch']} maps",
         f"  (all their labels) per step, seed {t['seed']}. {t['seconds']:.0f} s ({t['seconds'] / 60:.0f} min) on"
         f" {t['threads']} CPU threads.",

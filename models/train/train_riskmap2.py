@@ -160,7 +160,7 @@ def main():
     p.add_argument("--val", required=True)
     p.add_argument("--out", required=True, help="model stem, e.g. models/riskmap2-16")
     p.add_argument("--work", default="out/train", help="checkpoints and logs")
-    p.add_argument("--epochs", type=int, default=6)
+    p.add_argument("--epochs", type=int, default=2)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--d-model", type=int, default=64)

@@ -212,7 +212,7 @@ def main():
     p.add_argument("--val", required=True)
     p.add_argument("--out", default="models/riskmap-state", help="model stem")
     p.add_argument("--work", default="out/train", help="checkpoints and logs")
-    p.add_argument("--epochs", type=int, default=12)
+    p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--maps-per-batch", type=int, default=16)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--d-model", type=int, default=64)
