@@ -102,11 +102,16 @@ pub struct Riskmap2Model {
     size: usize,
 }
 
-/// One ONNX Runtime session on `path` (intra-op threads from the settings).
-fn session(path: &Path) -> Result<Session, HeuristicError> {
-    let env = environment()?;
+/// One ONNX Runtime session on `path` (intra-op threads from the settings);
+/// errors name the heuristic `name`.
+fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
+    let failed = |reason: String| HeuristicError::Failed { name: name.into(), reason };
+    let env = environment().map_err(|e| match e {
+        HeuristicError::Failed { reason, .. } => failed(reason),
+        other => other,
+    })?;
     if !path.exists() {
-        return Err(failed(format!("{} does not exist", path.display())));
+        return Err(failed(format!("{} does not exist (see models/README.md to train it)", path.display())));
     }
     let threads = settings().intra_threads.unwrap_or(1).max(1);
     Session::builder(env)
@@ -118,7 +123,7 @@ fn session(path: &Path) -> Result<Session, HeuristicError> {
 impl Riskmap2Model {
     /// Loads `path` (a model for `size` x `size` maps).
     pub fn load(path: &Path, size: usize) -> Result<Self, HeuristicError> {
-        let session = session(path)?; // loads the runtime first: RunOptions need it
+        let session = session(path, "riskmap2")?; // loads the runtime first: RunOptions need it
         let only_classes = RunOptions::new()
             .map_err(|e| failed(e.to_string()))?
             .with_outputs(OutputSelector::no_default().with("classes"));
@@ -300,8 +305,8 @@ impl StateModel {
     pub fn load(stem: &Path) -> Result<Self, HeuristicError> {
         let with = |ext: &str| PathBuf::from(format!("{}{ext}", stem.display()));
         Ok(StateModel {
-            encoder: session(&with(".encoder.onnx"))?,
-            step: session(&with(".step.onnx"))?,
+            encoder: session(&with(".encoder.onnx"), "state")?,
+            step: session(&with(".step.onnx"), "state")?,
             memory: Vec::new(),
             memory_shape: Vec::new(),
             risk: Vec::new(),
