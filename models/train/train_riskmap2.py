@@ -247,7 +247,7 @@ def export(model, n, classes, a, seconds, log_path, val):
         plt.figure(figsize=(6, 3.5))
         plt.plot([int(r[0]) for r in rows], [float(r[2]) for r in rows])
         plt.xlabel("step")
-        plt.ylabel("cross-entropy")
+        plt.ylabel("training loss (weighted cross-entropy)")
         plt.title(os.path.basename(a.out))
         plt.tight_layout()
         plt.savefig(a.out + "-loss.png", dpi=80)
