@@ -66,6 +66,11 @@ impl Verdict {
     pub fn ok(&self) -> bool {
         self.violations.is_empty()
     }
+
+    /// The violations in words, joined by "; " (for error messages).
+    pub fn explain(&self) -> String {
+        self.violations.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+    }
 }
 
 /// Checks `route` (cells from start to goal) on `grid` against `threshold`.

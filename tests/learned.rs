@@ -86,7 +86,7 @@ fn learned_routes_are_feasible(name: &str, size: usize) {
             tried += 1;
             let res = solve(&g, start, goal, h.as_mut(), alg, &SearchOptions::default()).unwrap();
             if let Some(route) = res.route {
-                let cells: Vec<_> = route.cells.iter().map(|&c| g.cell(c)).collect();
+                let cells = route.to_cells(&g);
                 let v = check_route(&g, &cells, g.cell(start), g.cell(goal), 0.9);
                 // The paper's search may return routes that fail in exact arithmetic; ours never does.
                 assert!(v.ok() || alg == Algorithm::AsdPaper, "{name} {size}: {:?}", v.violations);
@@ -137,7 +137,7 @@ fn focal_at_w_1_returns_the_oracles_optimal_length() {
                 let res = solve(&g, s, t, focal.as_mut(), Algorithm::Asd, &opts).unwrap();
                 assert_eq!(res.route.as_ref().map(|r| r.length()), optimal_length(&g, s, t, 0.9), "map {k}/{i}");
                 if let Some(route) = res.route {
-                    let cells: Vec<_> = route.cells.iter().map(|&c| g.cell(c)).collect();
+                    let cells = route.to_cells(&g);
                     assert!(check_route(&g, &cells, g.cell(s), g.cell(t), 0.9).ok());
                 }
             }
@@ -177,5 +177,5 @@ fn the_model_is_chosen_by_size_and_kind() {
     assert_eq!(name(24, Some("city")), "riskmap2-24.onnx", "no city model at 24: the size's model");
     // And the map files say their kind.
     let map = riskplan::grid::load_map(&root().join("maps/city16/city-16-000.json"), &Default::default()).unwrap();
-    assert_eq!(map.kind.as_deref(), Some("city"));
+    assert_eq!(map.grid.kind(), Some("city"));
 }

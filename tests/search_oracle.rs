@@ -67,6 +67,12 @@ fn free_from(g: &RiskGrid, i: usize, not: Option<usize>) -> Option<usize> {
     (0..g.len()).map(|k| (i + k) % g.len()).find(|&c| !g.is_blocked(c) && Some(c) != not)
 }
 
+/// A drawn task's free start and a different free goal, if the grid has two.
+fn endpoints(grid: &RiskGrid, si: usize, gi: usize) -> Option<(usize, usize)> {
+    let start = free_from(grid, si % grid.len(), None)?;
+    Some((start, free_from(grid, gi % grid.len(), Some(start))?))
+}
+
 fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
     let d = SearchOptions::default();
     vec![
@@ -122,12 +128,9 @@ proptest! {
         gi in 0usize..144,
     ) {
         let grid = make_grid(w, h, recipe, &draws);
-        let start = free_from(&grid, si % grid.len(), None);
-        prop_assume!(start.is_some());
-        let start = start.unwrap();
-        let goal = free_from(&grid, gi % grid.len(), Some(start));
-        prop_assume!(goal.is_some());
-        let goal = goal.unwrap();
+        let ends = endpoints(&grid, si, gi);
+        prop_assume!(ends.is_some());
+        let (start, goal) = ends.unwrap();
         let expected = optimal_length(&grid, start, goal, 0.9);
         let mut heur = ScrambledFocal { exact: ExactDistance::default(), seed };
         for shortcut in [true, false] {
@@ -141,7 +144,7 @@ proptest! {
                     if bound == 1.0 {
                         prop_assert_eq!(route.length(), len);
                     }
-                    let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+                    let cells = route.to_cells(&grid);
                     prop_assert!(check_route(&grid, &cells, grid.cell(start), grid.cell(goal), 0.9).ok());
                 }
                 (got, want) => prop_assert!(false, "w {}: got {:?}, oracle says {:?}", bound, got, want),
@@ -160,12 +163,9 @@ proptest! {
         gi in 0usize..144,
     ) {
         let grid = make_grid(w, h, recipe, &draws);
-        let start = free_from(&grid, si % grid.len(), None);
-        prop_assume!(start.is_some());
-        let start = start.unwrap();
-        let goal = free_from(&grid, gi % grid.len(), Some(start));
-        prop_assume!(goal.is_some());
-        let goal = goal.unwrap();
+        let ends = endpoints(&grid, si, gi);
+        prop_assume!(ends.is_some());
+        let (start, goal) = ends.unwrap();
         let expected = optimal_length(&grid, start, goal, threshold);
         for (name, opts) in exact_modes() {
             let opts = SearchOptions { threshold, ..opts };
@@ -175,7 +175,7 @@ proptest! {
                 (None, None) => {}
                 (Some(route), Some(len)) => {
                     prop_assert_eq!(route.length(), len, "{} {:?}", name, opts);
-                    let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+                    let cells = route.to_cells(&grid);
                     let v = check_route(&grid, &cells, grid.cell(start), grid.cell(goal), threshold);
                     prop_assert!(v.ok(), "{} {:?}: {:?}", name, opts, v.violations);
                 }
@@ -208,7 +208,7 @@ proptest! {
             (None, None) => {}
             (Some(route), Some(best)) => {
                 prop_assert!(route.length() >= best);
-                let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
+                let cells = route.to_cells(&grid);
                 prop_assert!(check_route(&grid, &cells, grid.cell(start), grid.cell(goal), 0.9).ok());
             }
             (got, want) => prop_assert!(false, "paper search {:?}, oracle {:?}", got, want),

@@ -17,7 +17,6 @@ axis: inputs `risk` float32 [B, N*N], `start` int64 [B], `goal` int64 [B];
 outputs `logits` float32 [B, N*N, C] and `classes` int64 [B, N*N].
 """
 
-import argparse
 import csv
 import json
 import os
@@ -26,6 +25,8 @@ import time
 import numpy as np
 import torch
 from torch import nn
+
+from common import base_parser, plot_loss
 
 
 class Riskmap2(nn.Module):
@@ -155,22 +156,13 @@ def evaluate(model, data, bs=256):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--train", required=True)
-    p.add_argument("--val", required=True)
-    p.add_argument("--out", required=True, help="model stem, e.g. models/riskmap2-16")
-    p.add_argument("--work", default="out/train", help="checkpoints and logs")
-    p.add_argument("--epochs", type=int, default=2)
+    p = base_parser(__doc__, epochs=2)
     p.add_argument("--batch", type=int, default=64)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--d-model", type=int, default=64)
     p.add_argument("--layers", type=int, default=2)
     p.add_argument("--patch", type=int, default=0, help="cells per token side (default 1 up to 16 x 16, else 2)")
     p.add_argument("--head", choices=["structured", "flat"], default="structured")
     p.add_argument("--on-weight", type=float, default=5.0,
                    help="cross-entropy weight of cells on the optimal route (off-route cells: 1)")
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--seed", type=int, default=1)
     a = p.parse_args()
     torch.manual_seed(a.seed)
     torch.set_num_threads(a.threads)
@@ -239,20 +231,7 @@ def export(model, n, classes, a, seconds, log_path, val):
     with open(a.out + ".golden.json", "w") as f:
         json.dump(golden, f)
     vloss, vacc, vrec = evaluate(model, val)
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        rows = [r for r in csv.reader(open(log_path)) if len(r) == 3]
-        plt.figure(figsize=(6, 3.5))
-        plt.plot([int(r[0]) for r in rows], [float(r[2]) for r in rows])
-        plt.xlabel("step")
-        plt.ylabel("training loss (weighted cross-entropy)")
-        plt.title(os.path.basename(a.out))
-        plt.tight_layout()
-        plt.savefig(a.out + "-loss.png", dpi=80)
-    except Exception as e:  # the curve is a convenience
-        print("no loss curve:", e)
+    plot_loss(log_path, 3, [(2, None)], a.out, ylabel="training loss (weighted cross-entropy)")
     with open(a.out + ".train.json", "w") as f:
         json.dump(dict(size=n, classes=classes, penalty=model.penalty, epochs=a.epochs, batch=a.batch, lr=a.lr, d_model=a.d_model,
                        layers=a.layers, patch=a.patch, head=a.head, on_weight=a.on_weight, seed=a.seed, seconds=seconds, threads=a.threads,

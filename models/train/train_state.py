@@ -32,7 +32,6 @@ loss to CSV, draws the loss curve, exports ONNX with dynamic batch axes
 and writes a golden file.
 """
 
-import argparse
 import csv
 import json
 import math
@@ -42,6 +41,8 @@ import time
 import numpy as np
 import torch
 from torch import nn
+
+from common import base_parser, plot_loss
 
 PATCH = 4
 WIN = 3  # the label sees cells within 3 in x and y: a 7 x 7 window
@@ -207,17 +208,8 @@ def evaluate(enc, step, data, groups, bs=32):
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--train", required=True)
-    p.add_argument("--val", required=True)
-    p.add_argument("--out", default="models/riskmap-state", help="model stem")
-    p.add_argument("--work", default="out/train", help="checkpoints and logs")
-    p.add_argument("--epochs", type=int, default=8)
+    p = base_parser(__doc__, out_default="models/riskmap-state", epochs=8)
     p.add_argument("--maps-per-batch", type=int, default=16)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--d-model", type=int, default=64)
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--seed", type=int, default=1)
     a = p.parse_args()
     torch.manual_seed(a.seed)
     torch.set_num_threads(a.threads)
@@ -301,21 +293,7 @@ def export(enc, step, val, a, seconds, history, log_path):
     with open(a.out + ".golden.json", "w") as f:
         json.dump(dict(pad=int(val["pad"]), risk=risk[0].tolist(), goal=goal[0].tolist(), labels=label.tolist(),
                        cost=cost[0].tolist(), feasible_logit=logit[0].tolist()), f)
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        rows = [r for r in csv.reader(open(log_path)) if len(r) == 4]
-        plt.figure(figsize=(6, 3.5))
-        plt.semilogy([int(r[0]) for r in rows], [float(r[2]) for r in rows], label="MSE (feasible)")
-        plt.semilogy([int(r[0]) for r in rows], [float(r[3]) for r in rows], label="feasibility BCE")
-        plt.xlabel("step")
-        plt.legend()
-        plt.title(os.path.basename(a.out))
-        plt.tight_layout()
-        plt.savefig(a.out + "-loss.png", dpi=80)
-    except Exception as e:  # the curve is a convenience
-        print("no loss curve:", e)
+    plot_loss(log_path, 4, [(2, "MSE (feasible)"), (3, "feasibility BCE")], a.out, log=True)
     with open(a.out + ".train.json", "w") as f:
         json.dump(dict(pad=int(val["pad"]), epochs=a.epochs, maps_per_batch=a.maps_per_batch, lr=a.lr,
                        d_model=a.d_model, seed=a.seed, seconds=seconds, threads=a.threads,

@@ -59,19 +59,16 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
     let goal = grid.check_endpoint("goal", a.to, &map.source)?;
     let (alg, opts) = search_settings(&a.search, a.png.is_some())?;
     let mut h = by_name(&a.heuristic)?;
-    h.set_map_kind(map.kind.as_deref());
     let res = solve(grid, start, goal, h.as_mut(), alg, &opts)?;
-    let path: Vec<Cell> =
-        res.route.as_ref().map(|r| r.cells.iter().map(|&c| grid.cell(c)).collect()).unwrap_or_default();
+    let path: Vec<Cell> = res.route.as_ref().map(|r| r.to_cells(grid)).unwrap_or_default();
     if res.route.is_some() {
         let verdict = check_route(grid, &path, a.from, a.to, opts.threshold);
         if !verdict.ok() {
-            let why: Vec<String> = verdict.violations.iter().map(|v| v.to_string()).collect();
             anyhow::bail!(
                 "the {} search returned a route that fails the independent check ({}); it was discarded. \
                  Use --search asd for an exact answer",
                 alg.name(),
-                why.join("; ")
+                verdict.explain()
             );
         }
     }

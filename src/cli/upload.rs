@@ -99,18 +99,16 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     let start = g.check_endpoint("start", from, &map.source)?;
     let goal = g.check_endpoint("goal", to, &map.source)?;
     let mut h = by_name(&a.heuristic)?;
-    h.set_map_kind(map.kind.as_deref());
     let opts = SearchOptions { threshold: a.threshold, ..SearchOptions::default() };
     let res = solve(g, start, goal, h.as_mut(), Algorithm::Asd, &opts)?;
     let Some(route) = res.route else {
         eprintln!("no feasible route from {from} to {to} at threshold {}; nothing uploaded", a.threshold);
         return Ok(Err(EXIT_INFEASIBLE));
     };
-    let cells: Vec<Cell> = route.cells.iter().map(|&c| g.cell(c)).collect();
+    let cells = route.to_cells(g);
     let verdict = check_route(g, &cells, from, to, a.threshold);
     if !verdict.ok() {
-        let why: Vec<String> = verdict.violations.iter().map(ToString::to_string).collect();
-        anyhow::bail!("the route failed the independent safety check ({}); nothing uploaded", why.join("; "));
+        anyhow::bail!("the route failed the independent safety check ({}); nothing uploaded", verdict.explain());
     }
     let fence =
         if a.fence { Some(fence_items(&map, &FenceOptions { max_vertices: a.fence_max_vertices })?) } else { None };
@@ -162,11 +160,7 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
             ops::set_current(&link, &ap, seq, tcfg).await?;
         }
         if a.json {
-            let items: Vec<_> = report
-                .items
-                .iter()
-                .map(|i| json!({"seq": i.seq, "command": i.command, "frame": i.frame, "x": i.x, "y": i.y, "z": i.z}))
-                .collect();
+            let items: Vec<_> = report.items.iter().map(MissionItem::summary_json).collect();
             let out = json!({
                 "status": "uploaded",
                 "target_system": ap.endpoint.system,

@@ -139,14 +139,13 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
     let (link_cfg, tcfg) = link_config(&cfg)?;
     // Validated in Config::load; made here once, not per goal.
-    let mut heuristic = by_name(&cfg.planner.heuristic).map_err(|e| {
+    let heuristic = by_name(&cfg.planner.heuristic).map_err(|e| {
         DaemonError::Config(ConfigError::Invalid {
             file: "config".into(),
             key: "planner.heuristic".into(),
             reason: e.to_string(),
         })
     })?;
-    heuristic.set_map_kind(map.kind.as_deref());
     events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
     info!(map = %cfg.planner.map.display(), link = %cfg.link.address, tlog = %tlog_path.display(), "daemon started");
     let map_stamp = map_stamp(&cfg.planner.map);

@@ -88,11 +88,10 @@ async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
         let route = res.route.ok_or_else(|| {
             format!("no feasible route from {start} to {goal}: every route's safety is below {threshold}")
         })?;
-        let cells: Vec<Cell> = route.cells.iter().map(|&c| g.cell(c)).collect();
+        let cells = route.to_cells(g);
         let verdict = check_route(g, &cells, start, goal, threshold);
         if !verdict.ok() {
-            let why: Vec<String> = verdict.violations.iter().map(ToString::to_string).collect();
-            return Err(format!("the route failed the independent safety check: {}", why.join("; ")));
+            return Err(format!("the route failed the independent safety check: {}", verdict.explain()));
         }
         Ok(Planned { start, goal, route: cells, safety: route.safety, stats: res.stats })
     })
@@ -151,10 +150,7 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
     let first = u16::from(s.ap.flavour == Flavour::ArduPilot);
     ops::set_current(s.link, &s.ap, first, s.tcfg).await.map_err(classify)?;
     st.active = Some(ActiveMission { id: id.into(), goal: p.goal, start: p.start, items: items.clone() });
-    let waypoints: Vec<Value> = items
-        .iter()
-        .map(|i| json!({"seq": i.seq, "command": i.command, "frame": i.frame, "x": i.x, "y": i.y, "z": i.z}))
-        .collect();
+    let waypoints: Vec<Value> = items.iter().map(MissionItem::summary_json).collect();
     Ok(json!({
         "id": id,
         "status": "done",

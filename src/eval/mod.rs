@@ -157,7 +157,6 @@ pub fn run_one(
     opts: &SearchOptions,
 ) -> Result<Run, EvalError> {
     let grid = &maps[task.map].grid;
-    h.set_map_kind(maps[task.map].kind.as_deref());
     let res = solver.solve(grid, task.start, task.goal, h, algorithm, opts)?;
     let mut run = Run {
         length: None,
@@ -167,8 +166,8 @@ pub fn run_one(
         heuristic_ms: res.stats.heuristic_time.as_secs_f64() * 1e3,
     };
     if let Some(route) = res.route {
-        let cells: Vec<_> = route.cells.iter().map(|&c| grid.cell(c)).collect();
-        let verdict = check_route(grid, &cells, grid.cell(task.start), grid.cell(task.goal), opts.threshold);
+        let verdict =
+            check_route(grid, &route.to_cells(grid), grid.cell(task.start), grid.cell(task.goal), opts.threshold);
         if verdict.ok() {
             run.length = Some(route.length());
         } else {

@@ -145,10 +145,10 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
             risk.push(r);
         }
     }
-    let grid = RiskGrid::new(width, height, risk, file)?;
+    let kind = obj.get("generator").and_then(|g| g.get("kind")).and_then(Value::as_str);
+    let grid = RiskGrid::new(width, height, risk, file)?.with_kind(kind);
     let georef = GeoRef { origin: LatLon { lat, lon }, cell_size_m };
     let mut map = RiskMap::new(grid, georef, flight_alt_m, file);
-    map.kind = obj.get("generator").and_then(|g| g.get("kind")).and_then(Value::as_str).map(str::to_string);
     map.geofence = match obj.get("geofence") {
         None | Some(Value::Null) => None,
         Some(Value::String(rel)) => {

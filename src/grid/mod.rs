@@ -55,6 +55,9 @@ pub struct RiskGrid {
     /// instead of recomputing coordinates.
     adjacent: Vec<[u32; 4]>,
     degree: Vec<u8>,
+    /// The generator's kind (`random`, `city`) when known: learned
+    /// heuristics pick their model by it.
+    kind: Option<String>,
 }
 
 impl RiskGrid {
@@ -75,9 +78,21 @@ impl RiskGrid {
             check_risk(r, source, i / width, i % width)?;
         }
         let cost = risk.iter().map(|&r| step_cost(r)).collect();
-        let mut g = RiskGrid { width, height, risk, cost, adjacent: Vec::new(), degree: Vec::new() };
+        let mut g = RiskGrid { width, height, risk, cost, adjacent: Vec::new(), degree: Vec::new(), kind: None };
         g.build_adjacency();
         Ok(g)
+    }
+
+    /// The same grid, tagged with the generator's kind (`random`, `city`).
+    pub fn with_kind(mut self, kind: Option<&str>) -> Self {
+        self.kind = kind.map(str::to_string);
+        self
+    }
+
+    /// The generator's kind, when the map says (`generator.kind` in a map
+    /// file, or the generator that made it).
+    pub fn kind(&self) -> Option<&str> {
+        self.kind.as_deref()
     }
 
     fn build_adjacency(&mut self) {
@@ -291,9 +306,6 @@ pub struct RiskMap {
     fenced_risk: Vec<(usize, f64)>,
     /// The file the map came from (for messages).
     pub source: String,
-    /// The generator's kind (`generator.kind` in the file: `random`,
-    /// `city`), when known: learned heuristics pick their model by it.
-    pub kind: Option<String>,
 }
 
 impl RiskMap {
@@ -308,7 +320,6 @@ impl RiskMap {
             fenced: vec![false; n],
             fenced_risk: Vec::new(),
             source: source.into(),
-            kind: None,
         }
     }
 

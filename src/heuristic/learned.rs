@@ -28,7 +28,15 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 fn failed(reason: String) -> HeuristicError {
-    HeuristicError::Failed { name: "riskmap2".into(), reason }
+    failed_as("riskmap2", reason)
+}
+
+fn failed_state(reason: String) -> HeuristicError {
+    failed_as("state", reason)
+}
+
+fn failed_as(name: &str, reason: String) -> HeuristicError {
+    HeuristicError::Failed { name: name.into(), reason }
 }
 
 /// Where the learned heuristics find their runtime and models, and how
@@ -198,11 +206,7 @@ fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, Heuristi
 #[derive(Default)]
 pub struct Riskmap2 {
     models: HashMap<(usize, Option<String>), Riskmap2Model>,
-    kind: Option<String>,
     values: Vec<f64>,
-    /// Per cell, the model's value less the cell's Manhattan distance to the
-    /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
-    off_route: Vec<f64>,
 }
 
 impl Heuristic for Riskmap2 {
@@ -220,30 +224,20 @@ impl Heuristic for Riskmap2 {
             return Err(failed(format!("the model needs a square map, this one is {} x {}", g.width(), g.height())));
         }
         let n = g.width();
-        let model = match self.models.entry((n, self.kind.clone())) {
+        let model = match self.models.entry((n, g.kind().map(str::to_string))) {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, self.kind.as_deref())?),
+            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, g.kind())?),
         };
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
         let classes = model.classes(&risk, q.start as i64, q.goal as i64)?;
         self.values.clear();
         self.values.extend((0..g.len()).map(|i| if g.is_blocked(i) { f64::INFINITY } else { classes[i] as f64 }));
-        let goal = g.cell(q.goal);
-        self.off_route.clear();
-        self.off_route.extend(self.values.iter().enumerate().map(|(i, v)| {
-            let c = g.cell(i);
-            v - f64::from(c.x.abs_diff(goal.x) + c.y.abs_diff(goal.y))
-        }));
         Ok(())
     }
 
     fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         out.extend(labels.iter().map(|l| self.values[l.cell]));
         Ok(())
-    }
-
-    fn set_map_kind(&mut self, kind: Option<&str>) {
-        self.kind = kind.map(str::to_string);
     }
 }
 
@@ -252,6 +246,9 @@ impl Heuristic for Riskmap2 {
 pub struct Focal {
     exact: ExactDistance,
     learned: Riskmap2,
+    /// Per cell, the model's value less the cell's Manhattan distance to the
+    /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
+    off_route: Vec<f64>,
 }
 
 impl Heuristic for Focal {
@@ -265,7 +262,16 @@ impl Heuristic for Focal {
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         self.exact.prepare(q)?;
-        self.learned.prepare(q)
+        self.learned.prepare(q)?;
+        // Among equal f the Manhattan part of the class says nothing new;
+        // whether the model puts the cell on the route does.
+        let (g, goal) = (q.grid, q.grid.cell(q.goal));
+        self.off_route.clear();
+        self.off_route.extend(self.learned.values.iter().enumerate().map(|(i, v)| {
+            let c = g.cell(i);
+            v - f64::from(c.x.abs_diff(goal.x) + c.y.abs_diff(goal.y))
+        }));
+        Ok(())
     }
 
     fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
@@ -273,13 +279,7 @@ impl Heuristic for Focal {
     }
 
     fn tiebreak(&self, cell: usize) -> f64 {
-        // Among equal f the Manhattan part of the class says nothing new;
-        // whether the model puts the cell on the route does.
-        self.learned.off_route[cell]
-    }
-
-    fn set_map_kind(&mut self, kind: Option<&str>) {
-        self.learned.set_map_kind(kind);
+        self.off_route[cell]
     }
 
     fn distance_table(&self) -> Option<&DistanceTable> {
@@ -357,10 +357,6 @@ impl StateModel {
         let (_, logit) = out["feasible_logit"].try_extract_tensor::<f32>().map_err(err)?;
         Ok((cost.to_vec(), logit.to_vec()))
     }
-}
-
-fn failed_state(reason: String) -> HeuristicError {
-    HeuristicError::Failed { name: "state".into(), reason }
 }
 
 /// The Riskmap-state heuristic (the paper's: per label, not admissible).

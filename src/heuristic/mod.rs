@@ -92,9 +92,6 @@ pub trait Heuristic: Send {
     fn tiebreak(&self, _cell: usize) -> f64 {
         0.0
     }
-    /// The map generator's kind (`random`, `city`) when the map file says;
-    /// learned heuristics prefer a model trained on that kind.
-    fn set_map_kind(&mut self, _kind: Option<&str>) {}
     /// The exact distance table, for heuristics that compute one: lets the
     /// search settle a query in set-up when the shortest route is feasible.
     fn distance_table(&self) -> Option<&DistanceTable> {

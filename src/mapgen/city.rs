@@ -215,7 +215,7 @@ fn downsample(p: &CityParams, survive: &[f64], blocked: &[bool]) -> RiskGrid {
             risk[cy * p.size + cx] = if any_blocked && !p.pure_mean { 1.0 } else { (mean * 1e6).round() / 1e6 };
         }
     }
-    RiskGrid::new(p.size, p.size, risk, "generated").expect("generated risks are valid")
+    RiskGrid::new(p.size, p.size, risk, "generated").expect("generated risks are valid").with_kind(Some("city"))
 }
 
 /// Places non-overlapping buildings with at least one street (8 m) between them.

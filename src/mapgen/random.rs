@@ -40,7 +40,7 @@ pub fn random_map(p: &RandomParams, seed: u64) -> RiskGrid {
         risk.push(rng.uniform(0.0, p.low_max));
     }
     rng.shuffle(&mut risk);
-    RiskGrid::new(p.size, p.size, risk, "generated").expect("generated risks are valid")
+    RiskGrid::new(p.size, p.size, risk, "generated").expect("generated risks are valid").with_kind(Some("random"))
 }
 
 #[cfg(test)]

@@ -112,6 +112,12 @@ pub struct MissionItem {
 }
 
 impl MissionItem {
+    /// The fields a report shows (seq, command, frame, x, y, z), as the
+    /// `upload --json` and daemon JSON lines print them.
+    pub fn summary_json(&self) -> serde_json::Value {
+        serde_json::json!({"seq": self.seq, "command": self.command, "frame": self.frame, "x": self.x, "y": self.y, "z": self.z})
+    }
+
     /// An item with a position in degrees and metres.
     pub fn at(command: u16, frame: u8, lat: f64, lon: f64, alt: f32, mission_type: MissionType) -> Self {
         MissionItem {

@@ -18,7 +18,7 @@ mod paper;
 
 pub use bound::RiskTable;
 
-use crate::grid::RiskGrid;
+use crate::grid::{Cell, RiskGrid};
 use crate::heuristic::{Heuristic, HeuristicError, Properties};
 use std::time::Duration;
 
@@ -107,6 +107,12 @@ impl Route {
     /// Number of moves.
     pub fn length(&self) -> usize {
         self.cells.len() - 1
+    }
+
+    /// The route as grid cells (x, y), start first: what the checker and
+    /// the mission builder take.
+    pub fn to_cells(&self, grid: &RiskGrid) -> Vec<Cell> {
+        self.cells.iter().map(|&c| grid.cell(c)).collect()
     }
 }
 
