@@ -65,13 +65,18 @@ pub fn settings() -> RuntimeSettings {
     SETTINGS.lock().unwrap_or_else(|e| e.into_inner()).clone()
 }
 
-/// Finds `libonnxruntime` (see the module docs for the order).
+/// Finds `libonnxruntime` (see the module docs for the order; an empty
+/// variable counts as unset).
 pub fn find_runtime() -> Result<PathBuf, HeuristicError> {
+    runtime_path().map_err(failed)
+}
+
+fn runtime_path() -> Result<PathBuf, String> {
     if let Some(p) = settings().library {
         return Ok(p);
     }
     for var in ["RISKPLAN_ORT_LIB", "ORT_DYLIB_PATH"] {
-        if let Some(p) = std::env::var_os(var) {
+        if let Some(p) = std::env::var_os(var).filter(|p| !p.is_empty()) {
             return Ok(PathBuf::from(p));
         }
     }
@@ -82,24 +87,23 @@ pub fn find_runtime() -> Result<PathBuf, HeuristicError> {
             return Ok(p);
         }
     }
-    Err(failed(
-        "the ONNX Runtime library was not found: run `make setup` (it installs the PyPI wheel onnxruntime==1.31.1 into .venv), \
+    Err("the ONNX Runtime library was not found: run `make setup` (it installs the PyPI wheel onnxruntime==1.31.1 into .venv), \
          or pass --ort-lib / set ORT_DYLIB_PATH to libonnxruntime.so.1.31.1"
-            .into(),
-    ))
+        .into())
 }
 
 static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
 
-fn environment() -> Result<&'static ort::environment::Environment, HeuristicError> {
+/// The runtime, loaded once; the error is the reason, for the caller to name.
+fn environment() -> Result<&'static ort::environment::Environment, String> {
     let env = ENV.get_or_init(|| {
-        let lib = find_runtime().map_err(|e| e.to_string())?;
+        let lib = runtime_path()?;
         ort::init_from(&lib)
             .map_err(|e| format!("cannot load {}: {e}", lib.display()))?
             .build()
             .map_err(|e| format!("cannot start ONNX Runtime: {e}"))
     });
-    env.as_ref().map_err(|e| failed(e.clone()))
+    env.as_ref().map_err(Clone::clone)
 }
 
 /// One Riskmap2.0 model session.
@@ -113,11 +117,8 @@ pub struct Riskmap2Model {
 /// One ONNX Runtime session on `path` (intra-op threads from the settings);
 /// errors name the heuristic `name`.
 fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
-    let failed = |reason: String| HeuristicError::Failed { name: name.into(), reason };
-    let env = environment().map_err(|e| match e {
-        HeuristicError::Failed { reason, .. } => failed(reason),
-        other => other,
-    })?;
+    let failed = |reason: String| failed_as(name, reason);
+    let env = environment().map_err(failed)?;
     if !path.exists() {
         return Err(failed(format!("{} does not exist (see models/README.md to train it)", path.display())));
     }
