@@ -24,6 +24,9 @@ pub const EXIT_INVALID: u8 = 2;
 pub const EXIT_INFEASIBLE: u8 = 3;
 /// Exit code: the link or the autopilot failed (timeout, NACK, mismatch).
 pub const EXIT_LINK: u8 = 4;
+/// Exit code: something failed after the autopilot accepted a change; the
+/// message (and `vehicle_state` in `--json`) says what it holds now.
+pub const EXIT_VEHICLE_CHANGED: u8 = 5;
 
 /// Invalid input that is not about a map file (a flag's value).
 #[derive(Debug, thiserror::Error)]
@@ -72,6 +75,9 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
         }
         if cause.is::<crate::daemon::ConfigError>() {
             return EXIT_INVALID;
+        }
+        if let Some(e) = cause.downcast_ref::<crate::link::UploadError>() {
+            return if e.state.changed() { EXIT_VEHICLE_CHANGED } else { EXIT_LINK };
         }
         if cause.is::<crate::link::OpsError>() || cause.is::<crate::link::LinkError>() {
             return EXIT_LINK;

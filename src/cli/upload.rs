@@ -8,10 +8,10 @@ use crate::grid::{load_map, Cell, LoadOptions, RiskMap};
 use crate::heuristic::by_name;
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
-use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
+use crate::link::{ops, Autopilot, Link, LinkConfig, Lists, SigningKey, TransferConfig, UploadError};
 use crate::mission::{
-    fence_items, read_plan_file, route_to_mission, trace_mission, write_plan_file, EndAction, FenceOptions, Flavour,
-    MissionItem, MissionOptions, MissionType, PlanFile,
+    fence_items, read_plan_file, route_to_mission, trace_mission, write_plan_file, EndAction, FenceCapacity,
+    FenceOptions, Flavour, MissionItem, MissionOptions, MissionType, PlanFile,
 };
 use crate::search::{solve, Algorithm, SearchOptions};
 use serde_json::json;
@@ -67,8 +67,8 @@ fn check_mission(
     }
 }
 
-/// What to upload and the fence, or the exit code when there is nothing to upload.
-type Prepared = Result<(Source, Option<Vec<MissionItem>>), u8>;
+/// What to upload, or the exit code when there is nothing to upload.
+type Prepared = Result<Source, u8>;
 
 fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     let end = match a.end {
@@ -85,8 +85,7 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
             Some(m) => Some(Box::new(load_map(m, &LoadOptions::default())?)),
             None => None,
         };
-        let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
-        return Ok(Ok((Source::Plan(plan, map), fence)));
+        return Ok(Ok(Source::Plan(plan, map)));
     }
     let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
         return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
@@ -110,8 +109,6 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     if !verdict.ok() {
         anyhow::bail!("the route failed the independent safety check ({}); nothing uploaded", verdict.explain());
     }
-    let fence =
-        if a.fence { Some(fence_items(&map, &FenceOptions { max_vertices: a.fence_max_vertices })?) } else { None };
     let options = MissionOptions {
         altitude_m: a.alt.unwrap_or(map.flight_alt_m as f32),
         end,
@@ -119,62 +116,134 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
         flavour: crate::mission::Flavour::Px4,
         home: None,
     };
-    Ok(Ok((Source::Route { map: Box::new(map), route: cells, options }, fence)))
+    Ok(Ok(Source::Route { map: Box::new(map), route: cells, options }))
+}
+
+/// The lists to send to this autopilot, built and checked: the mission
+/// (its home item depends on the flavour), the fence sized to the
+/// autopilot's storage, and the rally points of a plan file.
+struct Built {
+    mission: Vec<MissionItem>,
+    fence: Option<Vec<MissionItem>>,
+    rally: Option<Vec<MissionItem>>,
+}
+
+fn build(a: &UploadArgs, source: &Source, flavour: Flavour) -> anyhow::Result<Built> {
+    let capacity = FenceCapacity::of(flavour);
+    match source {
+        Source::Plan(plan, map) => {
+            let mission = plan.mission_for(flavour);
+            if let Some(map) = map {
+                check_mission(&mission, flavour, map, a.threshold, "the plan")?;
+            }
+            let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
+            if let Some(f) = &fence {
+                check_fence_fits(f, capacity, a.fence_max_vertices)?;
+            }
+            let rally = (!plan.rally.is_empty()).then(|| plan.rally.clone());
+            Ok(Built { mission, fence, rally })
+        }
+        Source::Route { map, route, options } => {
+            let mission = route_to_mission(route, &map.georef, &MissionOptions { flavour, ..*options })?;
+            check_mission(&mission, flavour, map, a.threshold, "the mission built from the route")?;
+            let fence = if a.fence {
+                let opts = FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.clone() };
+                let f = fence_items(map, &opts)?;
+                if let Some(note) = f.merge_note() {
+                    eprintln!("note: {note}");
+                }
+                Some(f.items)
+            } else {
+                None
+            };
+            Ok(Built { mission, fence, rally: None })
+        }
+    }
+}
+
+/// A fence from a file is sent as it is: refuse it when the autopilot cannot hold it.
+fn check_fence_fits(fence: &[MissionItem], capacity: FenceCapacity, max_vertices: usize) -> Result<(), InputError> {
+    let mut polygons = Vec::new();
+    let mut k = 0;
+    while k < fence.len() {
+        let n = (fence[k].params[0].max(1.0) as usize).min(fence.len() - k);
+        polygons.push(n);
+        k += n;
+    }
+    let used = capacity.used(polygons.iter().copied());
+    if used > capacity.limit() || fence.len() > max_vertices {
+        return Err(InputError(format!(
+            "the plan's fence has {} items ({used} {}), more than the autopilot holds ({} {}) or --fence-max-vertices {max_vertices}; nothing uploaded",
+            fence.len(),
+            capacity.unit(),
+            capacity.limit(),
+            capacity.unit()
+        )));
+    }
+    Ok(())
 }
 
 pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
     let (link_cfg, tcfg) = link_config(&a.link)?;
-    let (source, fence) = match prepare(&a)? {
+    let source = match prepare(&a)? {
         Ok(x) => x,
         Err(code) => return Ok(code),
     };
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
-        let mission = match &source {
-            Source::Plan(plan, map) => {
-                let m = plan.mission_for(ap.flavour);
-                if let Some(map) = map {
-                    check_mission(&m, ap.flavour, map, a.threshold, "the plan")?;
-                }
-                m
-            }
-            Source::Route { map, route, options } => {
-                let m = route_to_mission(route, &map.georef, &MissionOptions { flavour: ap.flavour, ..*options })?;
-                check_mission(&m, ap.flavour, map, a.threshold, "the mission built from the route")?;
-                m
-            }
-        };
+        let built = build(&a, &source, ap.flavour)?;
         let (trigger, cancel) = Cancel::new();
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {
                 trigger.cancel();
             }
         });
-        let report = ops::upload(&link, &ap, &mission, fence.as_deref(), !a.no_verify, tcfg, &cancel).await?;
-        if let Source::Plan(plan, _) = &source {
-            if !plan.rally.is_empty() {
-                ops::upload_list(&link, &ap, &plan.rally, MissionType::Rally, !a.no_verify, tcfg, &cancel).await?;
+        let lists = Lists { mission: &built.mission, fence: built.fence.as_deref(), rally: built.rally.as_deref() };
+        let report = match ops::upload(&link, &ap, lists, !a.no_verify, tcfg, &cancel).await {
+            Ok(r) => r,
+            Err(e) => {
+                if a.json {
+                    let out = json!({
+                        "status": "failed",
+                        "error": e.cause.to_string(),
+                        "vehicle_changed": e.state.changed(),
+                        "vehicle_state": e.state.to_json(),
+                    });
+                    println!("{out}");
+                }
+                return Err(e.into());
             }
-        }
+        };
         if let Some(seq) = a.set_current {
-            ops::set_current(&link, &ap, seq, tcfg).await?;
+            if let Err(e) = ops::set_current(&link, &ap, seq, tcfg).await {
+                return Err(UploadError { cause: e, state: report.state }.into());
+            }
         }
         if a.json {
             let items: Vec<_> = report.items.iter().map(MissionItem::summary_json).collect();
             let out = json!({
                 "status": "uploaded",
                 "target_system": ap.endpoint.system,
+                "autopilot": ap.flavour,
                 "items": items,
                 "fence_items": report.fence_items,
+                "rally_items": report.rally_items,
                 "verified": report.verified,
+                "vehicle_state": report.state.to_json(),
                 "duration_ms": report.duration.as_secs_f64() * 1e3,
             });
             println!("{out}");
         } else {
+            let mut parts = vec![format!("{} mission items", report.items.len())];
+            if report.fence_items > 0 {
+                parts.push(format!("{} fence items", report.fence_items));
+            }
+            if report.rally_items > 0 {
+                parts.push(format!("{} rally points", report.rally_items));
+            }
             println!(
-                "uploaded {} mission items{} to system {} ({:?}){} in {:.0} ms",
-                report.items.len(),
-                if report.fence_items > 0 { format!(" and {} fence items", report.fence_items) } else { String::new() },
+                "uploaded {} to system {} ({:?}){} in {:.0} ms",
+                parts.join(" and "),
                 ap.endpoint.system,
                 ap.flavour,
                 if report.verified { ", verified by read-back" } else { ", not verified" },

@@ -10,10 +10,10 @@ use crate::grid::{Cell, RiskMap};
 use crate::link::driver::DriveError;
 use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
-use crate::link::{Autopilot, Link, TransferConfig};
+use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError};
 use crate::mission::{
-    fence_items, route_to_mission, trace_mission, EndAction, FenceOptions, Flavour, MissionItem, MissionOptions,
-    MissionType,
+    fence_items, route_to_mission, trace_mission, EndAction, FenceCapacity, FenceOptions, Flavour, MissionItem,
+    MissionOptions, MissionType,
 };
 use crate::search::{Algorithm, SearchOptions, SearchStats};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA};
@@ -106,11 +106,19 @@ enum DeliverError {
 }
 
 fn classify(e: OpsError) -> DeliverError {
-    match e {
+    classify_upload(UploadError { cause: e, state: Default::default() })
+}
+
+/// Link trouble is retried after a reconnect; anything else fails the goal,
+/// saying what the vehicle now holds when that is not its previous mission.
+fn classify_upload(e: UploadError) -> DeliverError {
+    let said = if e.state.changed() { format!("{e}") } else { e.cause.to_string() };
+    match e.cause {
         OpsError::Drive(DriveError::Transfer(TransferError::Cancelled)) => DeliverError::Cancelled,
-        OpsError::Drive(DriveError::Link(l)) => DeliverError::Link(l.to_string()),
-        OpsError::Drive(DriveError::Transfer(t @ TransferError::Timeout { .. })) => DeliverError::Link(t.to_string()),
-        other => DeliverError::Refused(other.to_string()),
+        OpsError::Drive(DriveError::Link(_)) | OpsError::Drive(DriveError::Transfer(TransferError::Timeout { .. })) => {
+            DeliverError::Link(said)
+        }
+        _ => DeliverError::Refused(said),
     }
 }
 
@@ -137,16 +145,22 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         )));
     }
     let fence = if c.fence {
-        Some(
-            fence_items(&st.map, &FenceOptions { max_vertices: c.fence_max_vertices })
-                .map_err(|e| DeliverError::Refused(e.to_string()))?,
-        )
+        let opts = FenceOptions {
+            max_vertices: c.fence_max_vertices,
+            capacity: FenceCapacity::of(s.ap.flavour),
+            protect: p.route.clone(),
+        };
+        let f = fence_items(&st.map, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
+        if let Some(note) = f.merge_note() {
+            info!(goal = id, "{note}");
+        }
+        Some(f.items)
     } else {
         None
     };
     st.events.write("uploading", json!({"id": id, "items": items.len()}));
-    let report =
-        ops::upload(s.link, &s.ap, &items, fence.as_deref(), true, s.tcfg, s.cancel).await.map_err(classify)?;
+    let lists = Lists { mission: &items, fence: fence.as_deref(), rally: None };
+    let report = ops::upload(s.link, &s.ap, lists, true, s.tcfg, s.cancel).await.map_err(classify_upload)?;
     let first = u16::from(s.ap.flavour == Flavour::ArduPilot);
     ops::set_current(s.link, &s.ap, first, s.tcfg).await.map_err(classify)?;
     st.active = Some(ActiveMission { id: id.into(), goal: p.goal, start: p.start, items: items.clone() });
@@ -383,6 +397,6 @@ pub(crate) async fn reverify_active(st: &mut State, s: &Session<'_>) {
         return;
     }
     warn!(goal = %active.id, "the rebooted autopilot lost the mission; uploading it again");
-    let r = ops::upload(s.link, &s.ap, &active.items, None, true, s.tcfg, s.cancel).await;
+    let r = ops::upload(s.link, &s.ap, Lists::mission(&active.items), true, s.tcfg, s.cancel).await;
     st.events.write("reuploaded", json!({"id": active.id, "ok": r.is_ok()}));
 }

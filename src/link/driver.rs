@@ -23,7 +23,7 @@ pub enum DriveError {
 /// Runs `transfer` to its end; `cancel` resolving cancels it.
 pub async fn drive(
     link: &Link,
-    mut transfer: Transfer,
+    transfer: &mut Transfer,
     cancel: impl Future<Output = ()>,
 ) -> Result<Outcome, DriveError> {
     let mut rx = link.subscribe();

@@ -2,16 +2,18 @@
 //! ([`transfer`]), conversions to and from rust-mavlink messages
 //! ([`codec`]), connections ([`conn`]), the async driver that runs a
 //! transfer over a connection ([`driver`]) and the mission operations
-//! built on them ([`ops`]).
+//! built on them ([`ops`]), and what each autopilot may change in a
+//! read-back ([`readback`]).
 
 pub mod codec;
 pub mod conn;
 pub mod driver;
 pub mod ops;
+pub mod readback;
 pub mod transfer;
 
 pub use conn::{Autopilot, Link, LinkConfig, LinkError, SigningKey};
-pub use ops::{OpsError, UploadReport};
+pub use ops::{Held, Lists, OpsError, UploadError, UploadReport, VehicleState};
 pub use transfer::{Endpoint, TransferConfig};
 
 #[cfg(test)]

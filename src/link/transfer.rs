@@ -381,6 +381,11 @@ impl Transfer {
         }
     }
 
+    /// How many distinct items the autopilot has requested so far (uploads).
+    pub fn items_requested(&self) -> usize {
+        self.requested.iter().filter(|&&r| r).count()
+    }
+
     /// Handles a message from the link.
     pub fn on_message(&mut self, env: &Envelope) -> Vec<Action> {
         if self.state == State::Done || self.state == State::Idle || !self.for_us(env) {
@@ -405,7 +410,7 @@ impl Transfer {
                 self.send(Outgoing::Item(item), self.cfg.timeout)
             }
             (State::Sending, Incoming::Ack { result, .. }) => {
-                let sent = self.requested.iter().filter(|&&r| r).count();
+                let sent = self.items_requested();
                 if *result != MISSION_ACCEPTED {
                     let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(*result) };
                     return self.finish(Err(e));

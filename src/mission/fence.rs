@@ -1,4 +1,4 @@
-//! A geofence for the autopilot, from the map.
+//! A geofence for the autopilot, from the map, sized to fit the autopilot.
 //!
 //! The inclusion polygon is the map's own, or else the grid's boundary.
 //! Exclusion polygons are the map's own plus rectangles covering every
@@ -7,23 +7,107 @@
 //! rectangle. On the wire a polygon is one item per vertex
 //! (`NAV_FENCE_POLYGON_VERTEX_INCLUSION` 5001 / `_EXCLUSION` 5002) with
 //! param1 = the polygon's vertex count, in mission type fence.
+//!
+//! Autopilots store few vertices ([`FenceCapacity`]). When the exact
+//! rectangles do not fit, they are merged conservatively: two rectangles
+//! become their bounding box (which covers more than the blocked cells,
+//! never less), choosing each time the merge that covers the fewest free
+//! cells, and never covering a protected cell (the route's). When no merge
+//! is left and the fence still does not fit, it is refused before anything
+//! is sent.
 
 use super::{
-    renumber, MissionError, MissionItem, MissionType, CMD_FENCE_POLYGON_EXCLUSION, CMD_FENCE_POLYGON_INCLUSION,
-    FRAME_GLOBAL,
+    renumber, Flavour, MissionError, MissionItem, MissionType, CMD_FENCE_POLYGON_EXCLUSION,
+    CMD_FENCE_POLYGON_INCLUSION, FRAME_GLOBAL,
 };
-use crate::grid::{LatLon, RiskMap};
+use crate::grid::{Cell, LatLon, RiskMap};
+
+/// How much fence an autopilot can store.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FenceCapacity {
+    /// At most this many fence items (vertices and circles): PX4 keeps 64.
+    Items(usize),
+    /// ArduPilot's fence storage: each polygon takes 2 bytes plus 8 per
+    /// vertex, each circle 14, and all of them at most this many bytes
+    /// (554 measured on the ArduCopter SITL: one 69-vertex polygon fits,
+    /// one of 70 does not; 21 triangles fit, 22 do not; 16 quadrilaterals
+    /// fit, 17 do not).
+    Bytes(usize),
+}
+
+impl FenceCapacity {
+    /// What `flavour`'s SITL was measured to hold.
+    pub fn of(flavour: Flavour) -> FenceCapacity {
+        match flavour {
+            Flavour::Px4 => FenceCapacity::Items(64),
+            Flavour::ArduPilot => FenceCapacity::Bytes(554),
+        }
+    }
+
+    /// The space polygons of these vertex counts take, in this capacity's unit.
+    pub fn used(&self, polygons: impl IntoIterator<Item = usize>) -> usize {
+        match self {
+            FenceCapacity::Items(_) => polygons.into_iter().sum(),
+            FenceCapacity::Bytes(_) => polygons.into_iter().map(|n| 2 + 8 * n).sum(),
+        }
+    }
+
+    /// The limit, in this capacity's unit.
+    pub fn limit(&self) -> usize {
+        match *self {
+            FenceCapacity::Items(n) | FenceCapacity::Bytes(n) => n,
+        }
+    }
+
+    /// The unit, for messages.
+    pub fn unit(&self) -> &'static str {
+        match self {
+            FenceCapacity::Items(_) => "fence items",
+            FenceCapacity::Bytes(_) => "bytes of fence storage",
+        }
+    }
+}
 
 /// Fence settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FenceOptions {
-    /// Most vertices the fence may have (autopilots keep a few hundred).
+    /// Most vertices the fence may have, whatever the autopilot holds (`--fence-max-vertices`).
     pub max_vertices: usize,
+    /// What the autopilot can store.
+    pub capacity: FenceCapacity,
+    /// Cells no merged rectangle may cover (the route's).
+    pub protect: Vec<Cell>,
 }
 
 impl Default for FenceOptions {
     fn default() -> Self {
-        FenceOptions { max_vertices: 256 }
+        FenceOptions { max_vertices: 256, capacity: FenceCapacity::Items(usize::MAX), protect: Vec::new() }
+    }
+}
+
+/// A fence and how it was made to fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fence {
+    /// The fence items, numbered from 0.
+    pub items: Vec<MissionItem>,
+    /// Rectangles over the blocked cells before merging.
+    pub exact_rectangles: usize,
+    /// Rectangles after merging (equal when nothing was merged).
+    pub rectangles: usize,
+    /// Free cells the merged rectangles cover (no-fly in the fence, off the route).
+    pub free_cells_covered: usize,
+}
+
+impl Fence {
+    /// One line on what merging did, if anything.
+    pub fn merge_note(&self) -> Option<String> {
+        (self.rectangles < self.exact_rectangles).then(|| {
+            format!(
+                "fence simplified to fit the autopilot: {} blocked-cell rectangles merged into {}, \
+                 which also cover {} free cells off the route",
+                self.exact_rectangles, self.rectangles, self.free_cells_covered
+            )
+        })
     }
 }
 
@@ -67,8 +151,79 @@ pub fn blocked_rectangles(blocked: &[bool], width: usize, height: usize) -> Vec<
     done
 }
 
-/// The fence items for `map`.
-pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Vec<MissionItem>, MissionError> {
+/// Summed-area table: `count(x0, y0, x1, y1)` of true cells, O(1).
+struct Counts {
+    w: usize,
+    sum: Vec<usize>,
+}
+
+impl Counts {
+    fn new(mask: impl Fn(usize) -> bool, w: usize, h: usize) -> Counts {
+        let mut sum = vec![0; (w + 1) * (h + 1)];
+        for y in 0..h {
+            for x in 0..w {
+                let v = usize::from(mask(y * w + x));
+                sum[(y + 1) * (w + 1) + x + 1] =
+                    v + sum[y * (w + 1) + x + 1] + sum[(y + 1) * (w + 1) + x] - sum[y * (w + 1) + x];
+            }
+        }
+        Counts { w, sum }
+    }
+
+    fn count(&self, (x0, y0, x1, y1): Rect) -> usize {
+        let s = |x: usize, y: usize| self.sum[y * (self.w + 1) + x];
+        s(x1 + 1, y1 + 1) + s(x0, y0) - s(x0, y1 + 1) - s(x1 + 1, y0)
+    }
+}
+
+type Rect = (usize, usize, usize, usize);
+
+fn bbox(a: Rect, b: Rect) -> Rect {
+    (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3))
+}
+
+fn area(r: Rect) -> usize {
+    (r.2 - r.0 + 1) * (r.3 - r.1 + 1)
+}
+
+fn inside(a: Rect, b: Rect) -> bool {
+    a.0 >= b.0 && a.1 >= b.1 && a.2 <= b.2 && a.3 <= b.3
+}
+
+/// Merges rectangles into bounding boxes until `fits` holds: each time the
+/// pair whose box covers the fewest cells that are neither blocked nor
+/// already covered, never a box with a protected cell; rectangles inside a
+/// new box are absorbed. None when no merge is left.
+fn merge_until(
+    mut rects: Vec<Rect>,
+    blocked: &Counts,
+    protected: &Counts,
+    fits: impl Fn(usize) -> bool,
+) -> Option<Vec<Rect>> {
+    while !fits(rects.len()) {
+        let mut best: Option<(usize, usize, usize)> = None;
+        for i in 0..rects.len() {
+            for j in i + 1..rects.len() {
+                let b = bbox(rects[i], rects[j]);
+                if protected.count(b) > 0 {
+                    continue;
+                }
+                let extra = area(b) - blocked.count(b);
+                if best.is_none_or(|(e, _, _)| extra < e) {
+                    best = Some((extra, i, j));
+                }
+            }
+        }
+        let (_, i, j) = best?;
+        let b = bbox(rects[i], rects[j]);
+        rects.retain(|&r| !inside(r, b));
+        rects.push(b);
+    }
+    Some(rects)
+}
+
+/// The fence for `map`, within the vertex limit and the autopilot's capacity.
+pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Fence, MissionError> {
     let g = &map.grid;
     let (w, h) = (g.width(), g.height());
     let corner = |x: usize, y: usize| map.georef.grid_to_latlon(x as f64, y as f64);
@@ -76,17 +231,47 @@ pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Vec<MissionItem
         Some(p) => p,
         None => vec![corner(0, 0), corner(w, 0), corner(w, h), corner(0, h)],
     };
-    let mut exclusions: Vec<Vec<LatLon>> = map.geofence.as_ref().map(|f| f.exclusions.clone()).unwrap_or_default();
+    let own: Vec<Vec<LatLon>> = map.geofence.as_ref().map(|f| f.exclusions.clone()).unwrap_or_default();
     // Cells blocked by their own risk (fenced cells are covered by the map's polygons).
     let blocked: Vec<bool> = (0..g.len()).map(|i| g.is_blocked(i) && !map.fenced[i]).collect();
-    for (x0, y0, x1, y1) in blocked_rectangles(&blocked, w, h) {
+    let exact = blocked_rectangles(&blocked, w, h);
+    let fixed: Vec<usize> = std::iter::once(inclusion.len()).chain(own.iter().map(Vec::len)).collect();
+    let cap = opts.capacity;
+    let fits = |rects: usize| {
+        let vertices = fixed.iter().sum::<usize>() + 4 * rects;
+        vertices <= opts.max_vertices
+            && cap.used(fixed.iter().copied().chain(std::iter::repeat_n(4, rects))) <= cap.limit()
+    };
+    // Any cell blocked or fenced may be covered without cost.
+    let covered = Counts::new(|i| g.is_blocked(i) || map.fenced[i], w, h);
+    let mut protect = vec![false; g.len()];
+    for c in &opts.protect {
+        if (c.x as usize) < w && (c.y as usize) < h {
+            protect[g.index(*c)] = true;
+        }
+    }
+    let protected = Counts::new(|i| protect[i], w, h);
+    let Some(rects) = merge_until(exact.clone(), &covered, &protected, fits) else {
+        let vertices = fixed.iter().sum::<usize>() + 4 * exact.len();
+        return Err(MissionError::FenceTooLarge {
+            needed: vertices,
+            limit: opts.max_vertices,
+            capacity: format!("{} {}", cap.limit(), cap.unit()),
+        });
+    };
+    let mut free_cells = vec![false; g.len()];
+    for &(x0, y0, x1, y1) in &rects {
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                free_cells[y * w + x] = !g.is_blocked(y * w + x) && !map.fenced[y * w + x];
+            }
+        }
+    }
+    let mut exclusions = own;
+    for &(x0, y0, x1, y1) in &rects {
         exclusions.push(vec![corner(x0, y0), corner(x1 + 1, y0), corner(x1 + 1, y1 + 1), corner(x0, y1 + 1)]);
     }
-    let needed = inclusion.len() + exclusions.iter().map(Vec::len).sum::<usize>();
-    if needed > opts.max_vertices {
-        return Err(MissionError::FenceTooLarge { needed, limit: opts.max_vertices });
-    }
-    let mut items = Vec::with_capacity(needed);
+    let mut items = Vec::new();
     let mut polygon = |cmd: u16, ring: &[LatLon]| {
         for p in ring {
             let mut it = MissionItem::at(cmd, FRAME_GLOBAL, p.lat, p.lon, 0.0, MissionType::Fence);
@@ -99,7 +284,12 @@ pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Vec<MissionItem
         polygon(CMD_FENCE_POLYGON_EXCLUSION, ring);
     }
     renumber(&mut items);
-    Ok(items)
+    Ok(Fence {
+        items,
+        exact_rectangles: exact.len(),
+        rectangles: rects.len(),
+        free_cells_covered: free_cells.iter().filter(|&&f| f).count(),
+    })
 }
 
 #[cfg(test)]

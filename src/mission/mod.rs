@@ -11,7 +11,7 @@ pub mod plan_file;
 pub mod trace;
 pub mod waypoints;
 
-pub use fence::{fence_items, FenceOptions};
+pub use fence::{fence_items, Fence, FenceCapacity, FenceOptions};
 pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
 pub use trace::{trace_mission, MissionTrace};
 pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};
@@ -177,13 +177,15 @@ pub enum MissionError {
     /// The route is too short to fly.
     #[error("the route has {0} cells; a mission needs at least a start and a goal")]
     RouteTooShort(usize),
-    /// The fence would need more vertices than allowed.
-    #[error("the fence needs {needed} vertices to cover the blocked cells, more than the limit of {limit} (raise --fence-max-vertices, or simplify the map)")]
+    /// The fence does not fit, even with every conservative merge.
+    #[error("the fence needs {needed} vertices to cover the blocked cells exactly, and even merged as far as possible without covering the route it does not fit the limit of {limit} vertices and the autopilot's {capacity}; nothing uploaded (fly without --fence, raise --fence-max-vertices, or simplify the map)")]
     FenceTooLarge {
-        /// Vertices needed.
+        /// Vertices the exact fence needs.
         needed: usize,
-        /// The limit.
+        /// The vertex limit.
         limit: usize,
+        /// The autopilot's capacity, in words.
+        capacity: String,
     },
     /// A plan file could not be read or written.
     #[error("{file}: {source}")]
