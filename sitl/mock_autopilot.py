@@ -9,6 +9,18 @@ does: PX4 re-requests every 250 ms and gives up after 5 s; ArduPilot
 re-requests every second, gives up after 8 s, asks with the legacy
 MISSION_REQUEST and keeps the home position as mission item 0.
 
+It reads lists back the way the real SITLs do (measured against
+ArduCopter and PX4 SIH; the same table as riskplan's `link::readback`,
+kept honest by the differential test in `tests/real_sitl.rs`): frames
+in their INT or non-INT twin, fence items without autocontinue,
+ArduPilot's filled-in LAND param4 and its home at mission seq 0. It
+holds as much fence as they do (PX4 64 items; ArduPilot 554 bytes, 2 per
+polygon plus 8 per vertex, NO_SPACE at the count beyond 69 items and
+MAV_MISSION_ERROR at the end when the polygons do not fit). Like ArduPilot
+on a SITL link, the ArduPilot flavour streams no GLOBAL_POSITION_INT or
+HOME_POSITION until asked with MAV_CMD_SET_MESSAGE_INTERVAL; PX4 streams
+them unasked.
+
 What it stores is written as JSON to --store after every change, for the
 tests to compare with what they sent. Faults can be injected: packet loss
 in each direction, duplicates, reordering, delay, a NACK code at item k,
@@ -30,6 +42,40 @@ import time
 import tty
 
 PX4, ARDUPILOT = "px4", "ardupilot"
+
+# What each autopilot changes in what it stores, per list (0 mission, 1 fence, 2 rally):
+# frames sent -> frames read back, lists without autocontinue, parameters filled in.
+FRAMES = {
+    ARDUPILOT: {0: {6: 3, 5: 0, 2: 0}, 1: {3: 0, 5: 0, 6: 0}, 2: {6: 3, 5: 0}},
+    PX4: {0: {3: 6, 0: 5}, 1: {0: 5, 3: 5, 6: 5}, 2: {3: 6, 0: 5}},
+}
+NO_AUTOCONTINUE = {ARDUPILOT: (1, 2), PX4: (1,)}
+PARAM_FILLED = {ARDUPILOT: {(21, "param4"): (0.0, 1.0), (19, "param3"): (0.0, 1.0)}, PX4: {}}
+
+
+def stored_form(flavour, item):
+    """The item as the autopilot keeps it and reports it on download."""
+    it = dict(item)
+    mtype = it["mission_type"]
+    it["frame"] = FRAMES[flavour][mtype].get(it["frame"], it["frame"])
+    if mtype in NO_AUTOCONTINUE[flavour]:
+        it["autocontinue"] = 0
+    for (command, param), (sent, back) in PARAM_FILLED[flavour].items():
+        if it["command"] == command and it[param] == sent:
+            it[param] = back
+    return it
+
+
+def fence_fits(flavour, items):
+    """Whether the fence polygons fit the autopilot's storage."""
+    if flavour == PX4:
+        return len(items) <= 64
+    used, k = 0, 0
+    while k < len(items):
+        n = max(1, int(items[k]["param1"])) if items[k]["command"] in (5001, 5002) else 1
+        used += 2 + 8 * n if items[k]["command"] in (5001, 5002) else 14
+        k += n
+    return used <= 554
 
 
 def parse_args():
@@ -162,6 +208,10 @@ class Autopilot:
         self.give_up = 5.0 if args.flavour == PX4 else 8.0
         self.last_beat = 0.0
         self.signed_rejected = 0
+        # Stream intervals in seconds by message id (0: off), as MAV_CMD_SET_MESSAGE_INTERVAL sets them.
+        self.intervals = {33: 1.0, 242: 1.0} if args.flavour == PX4 else {}
+        self.last_sent = {}
+        self.interval_requests = []
         self.save()
 
     # -- output --------------------------------------------------------
@@ -171,11 +221,22 @@ class Autopilot:
     def heartbeat(self):
         ap = mavlink.MAV_AUTOPILOT_PX4 if args.flavour == PX4 else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_QUADROTOR, ap, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, mavlink.MAV_STATE_STANDBY))
+        self.last_beat = time.monotonic()
+
+    def telemetry(self, now):
+        """GLOBAL_POSITION_INT and HOME_POSITION at their stream intervals (ArduPilot: none until asked)."""
         lat, lon, alt = int(HOME[0] * 1e7), int(HOME[1] * 1e7), int(HOME[2] * 1000)
         boot_ms = int(time.monotonic() * 1000) & 0xFFFFFFFF
-        self.send(self.mav.global_position_int_encode(boot_ms, lat, lon, alt, 0, 0, 0, 0, 0))
-        self.send(self.mav.home_position_encode(lat, lon, alt, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0))
-        self.last_beat = time.monotonic()
+        for msg_id, interval in self.intervals.items():
+            if interval <= 0 or now - self.last_sent.get(msg_id, 0.0) < interval:
+                continue
+            self.last_sent[msg_id] = now
+            if msg_id == 33:
+                self.send(self.mav.global_position_int_encode(boot_ms, lat, lon, alt, 0, 0, 0, 0, 0))
+            elif msg_id == 242:
+                self.send(self.mav.home_position_encode(lat, lon, alt, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0))
+            elif msg_id == 42 and not args.mavlink1:
+                self.send(self.mav.mission_current_encode(self.current, len(self.lists[0]), 0, 0))
 
     def ack(self, target, mission_type, result):
         if args.mavlink1:
@@ -201,6 +262,7 @@ class Autopilot:
         doc["uploads"] = self.uploads_done
         doc["cancelled"] = self.cancelled
         doc["command_acks"] = self.command_acks
+        doc["interval_requests"] = self.interval_requests
         tmp = args.store + ".tmp"
         with open(tmp, "w") as f:
             json.dump(doc, f)
@@ -217,6 +279,9 @@ class Autopilot:
         if kind == "MISSION_COUNT":
             if args.nack is not None and args.nack_at < 0:
                 self.ack(src, mtype, args.nack)
+                return
+            if mtype == 1 and m.count > (64 if args.flavour == PX4 else 69):
+                self.ack(src, mtype, mavlink.MAV_MISSION_NO_SPACE)
                 return
             if m.count == 0:
                 self.lists[mtype] = []
@@ -254,7 +319,11 @@ class Autopilot:
             up["expect"] += 1
             up["last_progress"] = up["last_request"] = time.monotonic()
             if up["expect"] == up["count"]:
-                self.lists[mtype] = up["items"]
+                if mtype == 1 and not fence_fits(args.flavour, up["items"]):
+                    self.upload = None
+                    self.ack(src, mtype, mavlink.MAV_MISSION_ERROR)
+                    return
+                self.lists[mtype] = [stored_form(args.flavour, it) for it in up["items"]]
                 self.finished = (mtype, up["count"], src)
                 self.upload = None
                 self.uploads_done += 1
@@ -275,13 +344,20 @@ class Autopilot:
                 return
             it = dict(items[m.seq])
             if args.flavour == ARDUPILOT and mtype == 0 and m.seq == 0:
-                # ArduPilot reports its real home as item 0.
-                it.update(x=int(HOME[0] * 1e7), y=int(HOME[1] * 1e7), z=HOME[2])
+                # ArduPilot reports its real home as item 0, in frame GLOBAL.
+                it.update(x=int(HOME[0] * 1e7), y=int(HOME[1] * 1e7), z=HOME[2], frame=0)
             args_ = [src[0], src[1], it["seq"], it["frame"], it["command"], int(m.seq == self.current), it["autocontinue"],
                      it["param1"], it["param2"], it["param3"], it["param4"], it["x"], it["y"], it["z"]]
             if not args.mavlink1:
                 args_.append(mtype)
             self.send(self.mav.mission_item_int_encode(*args_))
+        elif kind == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id, us = int(m.param1), m.param2
+            self.intervals[msg_id] = 0 if us < 0 else (us / 1e6 if us > 0 else 1.0)
+            self.interval_requests.append(dict(message=msg_id, interval_us=us))
+            self.save()
+            self.send(self.mav.command_ack_encode(m.command, mavlink.MAV_RESULT_ACCEPTED) if args.mavlink1 else
+                      self.mav.command_ack_encode(m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, src[0], src[1]))
         elif kind == "COMMAND_ACK":
             self.command_acks.append(dict(command=m.command, result=m.result))
             self.save()
@@ -309,6 +385,8 @@ class Autopilot:
         self.upload = None
         self.finished = None
         self.current = 0
+        if args.flavour == ARDUPILOT:
+            self.intervals = {}  # stream rates start at 0 again
         self.save()
         args.reboot_at = None  # reboot once
 
@@ -322,6 +400,7 @@ class Autopilot:
         if self.t.peer is not None or args.pty:
             if now - self.last_beat >= 1.0:
                 self.heartbeat()
+            self.telemetry(now)
         up = self.upload
         if up is not None:
             if now - up["last_progress"] > self.give_up:

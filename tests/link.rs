@@ -4,8 +4,11 @@
 
 use crate::util::sitl::Sitl;
 use crate::util::{riskplan, root};
+use riskplan::link::readback::expected_readback;
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
-use riskplan::mission::{read_plan_file, MissionItem, MissionType, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
+use riskplan::mission::{
+    read_plan_file, Flavour, MissionItem, MissionType, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT,
+};
 use serde_json::Value;
 use std::time::Duration;
 
@@ -22,15 +25,28 @@ fn upload_demo(link: &str, extra: &[&str]) -> (i32, Value, String) {
     (out.status.code().unwrap(), v, String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
-/// The items the autopilot stored equal the items riskplan reported sending.
-fn assert_stored_matches(sent: &Value, stored: &Value) {
+/// The items the autopilot stored equal the items riskplan reported
+/// sending, in the frame the autopilot's flavour stores them in.
+fn assert_stored_matches(sent: &Value, stored: &Value, flavour: Flavour) {
     let sent = sent.as_array().unwrap();
     let stored = stored.as_array().unwrap();
     assert_eq!(sent.len(), stored.len());
     for (a, b) in sent.iter().zip(stored) {
-        for k in ["seq", "command", "frame", "x", "y"] {
+        for k in ["seq", "command", "x", "y"] {
             assert_eq!(a[k], b[k], "{k}: {a} vs {b}");
         }
+        let mut item = MissionItem::at(
+            a["command"].as_u64().unwrap() as u16,
+            a["frame"].as_u64().unwrap() as u8,
+            0.0,
+            0.0,
+            0.0,
+            MissionType::Mission,
+        );
+        item.seq = a["seq"].as_u64().unwrap() as u16;
+        let frame =
+            if flavour == Flavour::ArduPilot && item.seq == 0 { 0 } else { expected_readback(&item, flavour).frame };
+        assert_eq!(b["frame"], frame, "frame: {a} vs {b}");
         assert!((a["z"].as_f64().unwrap() - b["z"].as_f64().unwrap()).abs() < 1e-6);
     }
 }
@@ -45,7 +61,7 @@ fn px4_round_trip_over_udp_with_fence_and_plan_files() {
     assert_eq!(v["verified"], true);
     assert_eq!(v["target_system"], 1);
     let stored = ap.stored();
-    assert_stored_matches(&v["items"], &stored["mission"]);
+    assert_stored_matches(&v["items"], &stored["mission"], Flavour::Px4);
     assert_eq!(stored["fence"].as_array().unwrap().len() as u64, v["fence_items"].as_u64().unwrap());
     assert_eq!(v["items"][0]["command"], 22, "takeoff first");
     assert_eq!(v["items"].as_array().unwrap().last().unwrap()["command"], 20, "RTL last");
@@ -80,7 +96,7 @@ fn ardupilot_round_trip_with_home_at_seq_zero_and_legacy_requests() {
     assert_eq!(items[0]["command"], 16, "ArduPilot: home at seq 0");
     assert_eq!(items[1]["command"], 22);
     assert_eq!(items.last().unwrap()["command"], 21, "LAND last");
-    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::ArduPilot);
     assert_eq!(v["verified"], true, "verified although ArduPilot rewrites its home item");
 }
 
@@ -90,7 +106,7 @@ fn upload_over_a_serial_pty() {
     assert!(ap.link.starts_with("serial:/dev/"), "{}", ap.link);
     let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
     assert_eq!(code, 0, "{err}");
-    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
     let fence = ap.stored()["fence"].as_array().map_or(0, Vec::len);
     assert_eq!(fence as u64, v["fence_items"].as_u64().unwrap());
 }
@@ -101,7 +117,7 @@ fn mavlink1_only_and_legacy_request_autopilots() {
         let ap = Sitl::mock(flags);
         let (code, v, err) = upload_demo(&ap.link, &[]);
         assert_eq!(code, 0, "{flags:?}: {err}");
-        assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+        assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
     }
 }
 
@@ -142,7 +158,7 @@ fn twenty_uploads_of_fifty_items_survive_twenty_percent_loss_each_way() {
         };
         for k in 0..20 {
             let items = fifty_items(k);
-            let report = ops::upload(&link, &autopilot, &items, None, true, t, &ops::Cancel::never())
+            let report = ops::upload(&link, &autopilot, ops::Lists::mission(&items), true, t, &ops::Cancel::never())
                 .await
                 .unwrap_or_else(|e| panic!("upload {k}: {e}"));
             assert!(report.verified);
@@ -154,7 +170,7 @@ fn twenty_uploads_of_fifty_items_survive_twenty_percent_loss_each_way() {
 }
 
 #[test]
-fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_nothing_uploaded() {
+fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_the_previous_mission_held() {
     let fast = ["--timeout-ms", "200", "--retries", "2", "--discover-timeout-ms", "3000"];
     let cases: [(&[&str], &str); 4] = [
         (&["--nack", "4", "--nack-at", "-1"], "MAV_MISSION_NO_SPACE"),
@@ -166,7 +182,9 @@ fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_nothing_uploaded() {
         let ap = Sitl::mock(flags);
         let (code, v, err) = upload_demo(&ap.link, &fast);
         assert_eq!(code, 4, "{flags:?}: {err}");
-        assert_eq!(v, Value::Null, "{flags:?}: nothing printed as uploaded");
+        assert_eq!(v["status"], "failed", "{flags:?}: nothing printed as uploaded");
+        assert_eq!(v["vehicle_state"], serde_json::json!({"mission": "previous"}), "{flags:?}");
+        assert!(err.contains("the autopilot holds its previous mission"), "{flags:?}: {err}");
         assert!(err.contains(needle), "{flags:?}: expected `{needle}` in {err}");
         assert_eq!(ap.stored()["mission"], serde_json::json!([]), "{flags:?}");
     }
@@ -187,11 +205,12 @@ fn mavsdk_mission_raw_server_accepts_and_returns_our_mission_and_fence() {
     assert!(v["fence_items"].as_u64().unwrap() > 4);
     // MAVSDK reports the mission it received to its own subscriber.
     let deadline = std::time::Instant::now() + Duration::from_secs(5);
-    while ap.stored()["fence"].as_array().is_none_or(|m| m.is_empty()) {
+    let empty = |list: &str| ap.stored()[list].as_array().is_none_or(|m| m.is_empty());
+    while empty("fence") || empty("mission") {
         assert!(std::time::Instant::now() < deadline, "MAVSDK never reported the mission");
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
     let fence = ap.stored()["fence"].as_array().map_or(0, Vec::len);
     assert_eq!(fence as u64, v["fence_items"].as_u64().unwrap());
 }
@@ -211,7 +230,7 @@ fn signing_mock_accepts_signed_uploads_and_ignores_unsigned_ones() {
     let (code, v, err) = upload_demo(&ap.link, &["--signing-key", k]);
     assert_eq!(code, 0, "{err}");
     assert!(!err.contains("readable by other users"), "{err}");
-    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
 
     // Unsigned: the autopilot ignores us, nothing is stored anew.
     let before = ap.stored()["uploads"].clone();
@@ -231,7 +250,7 @@ fn duplicates_reordering_and_delay_do_not_break_the_transfer() {
     let ap = Sitl::mock(&["--dup", "0.3", "--reorder", "0.2", "--delay-ms", "5", "--seed", "3"]);
     let (code, v, err) = upload_demo(&ap.link, &["--fence", "--set-current", "2"]);
     assert_eq!(code, 0, "{err}");
-    assert_stored_matches(&v["items"], &ap.stored()["mission"]);
+    assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
     assert_eq!(ap.stored()["current"], 2, "--set-current reached the autopilot");
 }
 
@@ -280,7 +299,15 @@ fn cancelling_an_upload_tells_the_autopilot_operation_cancelled() {
         let (link, autopilot) = Link::connect(&LinkConfig::new(&ap.link)).await.unwrap();
         let (trigger, cancel) = ops::Cancel::new();
         trigger.cancel();
-        let r = ops::upload(&link, &autopilot, &fifty_items(0), None, true, TransferConfig::default(), &cancel).await;
+        let r = ops::upload(
+            &link,
+            &autopilot,
+            ops::Lists::mission(&fifty_items(0)),
+            true,
+            TransferConfig::default(),
+            &cancel,
+        )
+        .await;
         let err = r.expect_err("cancelled").to_string();
         assert!(err.contains("cancelled"), "{err}");
     });

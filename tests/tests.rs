@@ -6,4 +6,5 @@ mod cli;
 mod daemon;
 mod learned;
 mod link;
+mod real_sitl;
 mod search_oracle;

@@ -274,6 +274,14 @@ pub(super) fn download(a: DownloadArgs) -> anyhow::Result<u8> {
         return Err(InputError(format!("--out {}: use a .plan or .waypoints file", a.out.display())).into());
     }
     let t = mission_type(a.kind);
+    if ext == "waypoints" && t != MissionType::Mission {
+        return Err(InputError(format!(
+            "--out {}: a QGC WPL .waypoints file holds only a mission, not a {} list; use a .plan file",
+            a.out.display(),
+            t.name()
+        ))
+        .into());
+    }
     runtime().block_on(async {
         let (link, ap, tcfg) = connect(&a.link).await?;
         let items = ops::download(&link, &ap, t, tcfg).await?;

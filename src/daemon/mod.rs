@@ -11,6 +11,7 @@
 
 pub mod config;
 pub mod inbox;
+pub mod streams;
 mod worker;
 
 pub use config::{Config, ConfigError};
@@ -30,8 +31,12 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use streams::Streams;
 use tokio::sync::broadcast::error::TryRecvError;
 use tracing::{info, warn};
+
+/// How long a wanted telemetry message may be missing before the daemon asks for it.
+const STREAM_GRACE: Duration = Duration::from_millis(1500);
 use worker::{ActiveMission, Outcome, Session};
 
 /// Why the daemon could not run.
@@ -193,6 +198,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": format!("{:?}", ap.flavour)}));
         let mut rx = link.subscribe();
         let mut tick = tokio::time::interval(poll);
+        let mut streams = Streams::new(std::time::Instant::now(), STREAM_GRACE);
         let session = Session { link: &link, ap, tcfg, cancel: &cancel };
         loop {
             tokio::select! {
@@ -204,13 +210,21 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                 match rx.try_recv() {
                     Ok(m) => match &m.msg {
                         MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
+                            streams.seen(streams::GLOBAL_POSITION_INT, std::time::Instant::now());
                             if st.boot_ms.is_some_and(|b| p.time_boot_ms + 1000 < b) {
                                 warn!(system = m.system, "the autopilot rebooted");
                                 st.events.write("autopilot_rebooted", json!({"system": m.system}));
+                                streams.reset(std::time::Instant::now());
                                 worker::reverify_active(&mut st, &session).await;
                             }
                             st.boot_ms = Some(p.time_boot_ms);
                             st.position = Some(LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                        }
+                        MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {
+                            streams.seen(streams::HOME_POSITION, std::time::Instant::now());
+                        }
+                        MavMessage::MISSION_CURRENT(_) if m.system == ap.endpoint.system => {
+                            streams.seen(streams::MISSION_CURRENT, std::time::Instant::now());
                         }
                         MavMessage::COMMAND_INT(c) => {
                             worker::mavlink_goal(&mut st, &session, m.system, m.component, c).await;
@@ -220,6 +234,10 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                     Err(TryRecvError::Lagged(_)) => {}
                     Err(_) => break,
                 }
+            }
+            for (id, us) in streams.due(std::time::Instant::now()) {
+                info!(message = id, interval_us = us, "asking the autopilot for a telemetry stream it does not send");
+                let _ = link.request_interval(&ap, id, us).await;
             }
             if !link.is_alive() || link.silence() > Duration::from_millis(st.cfg.link.silence_timeout_ms) {
                 warn!(

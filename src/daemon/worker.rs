@@ -206,6 +206,9 @@ async fn await_position(st: &mut State, s: &Session<'_>) {
         return;
     }
     let mut rx = s.link.subscribe();
+    // ArduPilot streams nothing on a link whose rates are 0: ask at once.
+    let (id, us) = super::streams::WANTED[0];
+    let _ = s.link.request_interval(&s.ap, id, us).await;
     let _ = tokio::time::timeout(Duration::from_secs(3), async {
         while let Ok(m) = rx.recv().await {
             if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {

@@ -7,7 +7,9 @@
 use super::transfer::Endpoint;
 use crate::mission::Flavour;
 use crate::replay::tlog::TlogWriter;
-use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+use mavlink::dialects::ardupilotmega::{
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA, HEARTBEAT_DATA,
+};
 use mavlink::{AsyncConnection, AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -339,6 +341,25 @@ impl Link {
     /// A receiver of every message from now on.
     pub fn subscribe(&self) -> broadcast::Receiver<Arc<Received>> {
         self.tx.subscribe()
+    }
+
+    /// Asks the autopilot to send message `id` every `interval_us` µs
+    /// (`MAV_CMD_SET_MESSAGE_INTERVAL`).
+    pub async fn request_interval(&self, ap: &Autopilot, id: u32, interval_us: u32) -> Result<(), LinkError> {
+        let cmd = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: id as f32,
+            param2: interval_us as f32,
+            param3: 0.0,
+            param4: 0.0,
+            param5: 0.0,
+            param6: 0.0,
+            param7: 0.0,
+            command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            target_system: ap.endpoint.system,
+            target_component: ap.endpoint.component,
+            confirmation: 0,
+        });
+        self.send(&cmd).await
     }
 
     /// Sends a message from us.

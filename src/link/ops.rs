@@ -129,8 +129,7 @@ impl std::fmt::Display for VehicleState {
 #[derive(Debug, thiserror::Error)]
 #[error("{cause}; {state}")]
 pub struct UploadError {
-    /// What failed.
-    #[source]
+    /// What failed (its message is part of this error's, so it is not a `source`).
     pub cause: OpsError,
     /// What the autopilot holds now.
     pub state: VehicleState,

@@ -94,6 +94,14 @@ pub fn write_plan_file(plan: &PlanFile, path: &Path, flavour: Flavour) -> Result
     let file = path.display().to_string();
     let text = match extension(path).as_deref() {
         Some("plan") => to_qgc_plan(plan, flavour),
+        Some("waypoints") | Some("txt") if !plan.fence.is_empty() || !plan.rally.is_empty() => {
+            return Err(MissionError::Format {
+                file,
+                reason:
+                    "a QGC WPL .waypoints file holds only a mission, not a fence or rally points; write a .plan file"
+                        .into(),
+            })
+        }
         Some("waypoints") | Some("txt") => to_wpl(plan),
         _ => return Err(MissionError::Format { file, reason: "unknown plan format (use .plan or .waypoints)".into() }),
     };
@@ -380,7 +388,12 @@ mod tests {
     fn waypoints_round_trip_with_home_on_line_zero() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("m.waypoints");
-        let plan = sample();
+        let with_fence = sample();
+        assert!(!with_fence.fence.is_empty());
+        let e = write_plan_file(&with_fence, &p, Flavour::ArduPilot).unwrap_err().to_string();
+        assert!(e.contains("holds only a mission"), "{e}");
+        assert!(!p.exists(), "nothing written");
+        let plan = PlanFile { fence: Vec::new(), rally: Vec::new(), ..with_fence };
         write_plan_file(&plan, &p, Flavour::ArduPilot).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
         assert!(text.starts_with("QGC WPL 110\n0\t1\t0\t16\t"));

@@ -2,6 +2,7 @@
 //! mock autopilots, and a runner for the real `riskplan` executable.
 
 pub mod oracle;
+pub mod real;
 pub mod sitl;
 
 use std::path::PathBuf;

@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""Fly the mission an autopilot holds and record its track (pymavlink).
+
+Used by the tests against the real SITLs (`tests/real_sitl.rs`): it takes
+the autopilot's link after riskplan uploaded a mission, asks for
+GLOBAL_POSITION_INT and FENCE_STATUS, enables the fence, arms, starts the
+mission (ArduPilot: GUIDED, arm, MAV_CMD_MISSION_START; PX4: AUTO.MISSION,
+arm) and records every position until the vehicle has landed and
+disarmed. It writes JSON: {"track": [[lat, lon, relative_alt_m], ...],
+"fence_breaches": N, "landed": bool, "seconds": wall time}.
+
+  fly.py --link tcp:127.0.0.1:5760 --flavour ardupilot --out track.json
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+p.add_argument("--link", required=True, help="pymavlink address, e.g. tcp:127.0.0.1:5760 or udpin:127.0.0.1:14540")
+p.add_argument("--flavour", choices=["ardupilot", "px4"], required=True)
+p.add_argument("--out", required=True)
+p.add_argument("--timeout", type=float, default=240.0, help="wall seconds before giving up")
+p.add_argument("--param", action="append", default=[], help="NAME=VALUE to set before the flight (ArduPilot)")
+args = p.parse_args()
+
+m = mavutil.mavlink_connection(args.link, source_system=246, source_component=190)
+m.wait_heartbeat(timeout=20)
+ts, tc = m.target_system, m.target_component
+mav = m.mav
+
+
+def command(cmd, *params, wait=True):
+    params = list(params) + [0] * (7 - len(params))
+    for _ in range(10):
+        mav.command_long_send(ts, tc, cmd, 0, *params)
+        if not wait:
+            return True
+        deadline = time.time() + 1.0
+        while time.time() < deadline:
+            ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+            if ack is not None and ack.command == cmd:
+                if ack.result == 0:
+                    return True
+                break
+        time.sleep(0.5)
+    return False
+
+
+def fail(msg):
+    print("fly.py: " + msg, file=sys.stderr)
+    sys.exit(1)
+
+
+for spec in args.param:
+    name, value = spec.split("=")
+    mav.param_set_send(ts, tc, name.encode(), float(value), mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+    time.sleep(0.05)
+for msg_id, us in ((33, 100000), (162, 200000)):  # GLOBAL_POSITION_INT 10 Hz, FENCE_STATUS 5 Hz
+    command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, us)
+
+t0 = time.time()
+track, breaches, armed_seen, landed = [], 0, False, False
+if args.flavour == "ardupilot":
+    command(mavutil.mavlink.MAV_CMD_DO_FENCE_ENABLE, 1)
+    if not command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4):  # GUIDED
+        fail("GUIDED refused")
+    deadline = time.time() + 60
+    while not command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1):
+        if time.time() > deadline:
+            fail("arming refused")
+    if not command(mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0):
+        fail("MISSION_START refused")
+else:
+    deadline = time.time() + 60
+    # AUTO (4), MISSION (4): PX4's custom main and sub mode.
+    while not command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4):
+        if time.time() > deadline:
+            fail("AUTO.MISSION refused")
+    while not command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1):
+        if time.time() > deadline:
+            fail("arming refused")
+
+while time.time() - t0 < args.timeout:
+    msg = m.recv_match(type=["GLOBAL_POSITION_INT", "FENCE_STATUS", "HEARTBEAT"], blocking=True, timeout=1.0)
+    if msg is None:
+        continue
+    kind = msg.get_type()
+    if kind == "GLOBAL_POSITION_INT":
+        track.append([msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0])
+    elif kind == "FENCE_STATUS":
+        breaches = max(breaches, msg.breach_count)
+    elif kind == "HEARTBEAT" and msg.get_srcSystem() == ts and msg.autopilot != mavutil.mavlink.MAV_AUTOPILOT_INVALID:
+        if os.environ.get("FLY_DEBUG"):
+            print("mode", msg.custom_mode, "armed", msg.base_mode & 128, "points", len(track), track[-1:] , file=sys.stderr)
+        armed = bool(msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        if armed:
+            armed_seen = True
+        elif armed_seen and track and max(t[2] for t in track) > 2.0:
+            landed = True
+            break
+
+with open(args.out, "w") as f:
+    json.dump({"track": track, "fence_breaches": breaches, "landed": landed, "seconds": time.time() - t0}, f)

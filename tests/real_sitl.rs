@@ -1,0 +1,337 @@
+//! End-to-end tests against the real autopilots: ArduPilot's ArduCopter
+//! SITL and PX4's SIH SITL (`../shared/sitl/`, or `$ARDUPILOT_SITL` and
+//! `$PX4_SITL`). They are ignored by `cargo test`; `make test-sitl` runs
+//! them. Each test starts its own SITL instance (its own ports) and stops
+//! it by its process id, so they run in parallel.
+//!
+//! What they show: `riskplan upload --fence` verifies on both; download,
+//! clear and WPL refusal; the mocks' read-backs agree item by item with
+//! the real ones (the differential test that keeps the mocks honest); the
+//! daemon completes goals with and without a start; a flown mission stays
+//! inside its route's cells at 20 m and at 5 m cells.
+
+use crate::util::real::{runtime, Kind, RealSitl, HOME};
+use crate::util::sitl::{python, Sitl};
+use crate::util::{riskplan, root};
+use riskplan::grid::{Cell, GeoRef, LatLon};
+use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
+use riskplan::mission::{MissionItem, MissionType};
+use serde_json::{json, Value};
+use std::path::Path;
+use std::process::Command;
+
+const DEMO: &str = "maps/city/demo.json";
+
+fn run_json(args: &[&str]) -> (i32, Value) {
+    let out = riskplan(args);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let v = serde_json::from_str(text.trim()).unwrap_or(Value::Null);
+    assert!(out.status.code().is_some(), "riskplan {args:?} was killed: {}", String::from_utf8_lossy(&out.stderr));
+    if v.is_null() {
+        eprintln!("riskplan {args:?}: stdout {text}, stderr {}", String::from_utf8_lossy(&out.stderr));
+    }
+    (out.status.code().unwrap(), v)
+}
+
+fn upload_demo(s: &RealSitl, extra: &[&str]) -> Value {
+    let mut args =
+        vec!["upload", "--link", &s.link, "--map", DEMO, "--from", "2,15", "--to", "11,7", "--fence", "--json"];
+    args.extend_from_slice(extra);
+    let (code, v) = run_json(&args);
+    assert_eq!(code, 0, "{:?} upload {extra:?}: {v}", s.kind);
+    assert_eq!(v["status"], "uploaded");
+    assert_eq!(v["verified"], true, "{v}");
+    assert_eq!(v["vehicle_state"], json!({"fence": "new", "mission": "new"}));
+    v
+}
+
+fn plan_with_rally(dir: &Path) -> std::path::PathBuf {
+    let p = dir.join("rally.plan");
+    let plan = json!({
+        "fileType": "Plan", "version": 1, "groundStation": "riskplan tests",
+        "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 5, "hoverSpeed": 5,
+            "plannedHomePosition": [HOME.0, HOME.1, HOME.2],
+            "items": [
+                {"type": "SimpleItem", "autoContinue": true, "command": 22, "doJumpId": 1, "frame": 3,
+                 "params": [0, 0, 0, null, HOME.0, HOME.1, 30]},
+                {"type": "SimpleItem", "autoContinue": true, "command": 16, "doJumpId": 2, "frame": 3,
+                 "params": [0, 0, 0, null, HOME.0 + 0.0003, HOME.1, 30]}
+            ]},
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": [[HOME.0 + 0.0002, HOME.1 + 0.0002, 40.0], [HOME.0 - 0.0002, HOME.1, 35.0]]}
+    });
+    std::fs::write(&p, plan.to_string()).unwrap();
+    p
+}
+
+fn lists_round_trip(kind: Kind) {
+    let s = match kind {
+        Kind::ArduPilot => RealSitl::ardupilot("", 1),
+        Kind::Px4 => RealSitl::px4(),
+    };
+    upload_demo(&s, &[]);
+    upload_demo(&s, &["--speed", "4", "--end", "rtl"]);
+    let dir = tempfile::tempdir().unwrap();
+    let plan = plan_with_rally(dir.path());
+    let (code, v) = run_json(&["upload", "--link", &s.link, "--plan", plan.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["rally_items"], 2);
+    assert_eq!(v["vehicle_state"], json!({"rally": "new", "mission": "new"}));
+    for (t, n) in [("mission", if kind == Kind::ArduPilot { 3 } else { 2 }), ("rally", 2)] {
+        let out = dir.path().join(format!("{t}.plan"));
+        let o = riskplan(&["download", "--link", &s.link, "--type", t, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let said = String::from_utf8_lossy(&o.stdout);
+        assert!(said.contains(&format!("downloaded {n} {t} items")), "{said}");
+    }
+    let wpl = dir.path().join("f.waypoints");
+    let o = riskplan(&["download", "--link", &s.link, "--type", "fence", "--out", wpl.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "a fence cannot be written as WPL");
+    assert!(!wpl.exists());
+    for t in ["mission", "fence", "rally"] {
+        let o = riskplan(&["clear", "--link", &s.link, "--type", t]);
+        assert!(o.status.success(), "clear {t}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let rt = runtime();
+    rt.block_on(async {
+        let (link, ap) = Link::connect(&LinkConfig::new(&s.link)).await.unwrap();
+        for t in [MissionType::Fence, MissionType::Rally] {
+            let back = ops::download(&link, &ap, t, TransferConfig::default()).await.unwrap();
+            assert!(back.is_empty(), "{t:?} cleared: {back:?}");
+        }
+    });
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_upload_download_clear_every_list() {
+    lists_round_trip(Kind::ArduPilot);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_upload_download_clear_every_list() {
+    lists_round_trip(Kind::Px4);
+}
+
+/// Every command and frame riskplan sends, in every list.
+fn differential_lists(kind: Kind) -> Vec<(MissionType, Vec<MissionItem>)> {
+    let at = |cmd: u16, frame: u8, dlat: f64, alt: f32, t: MissionType| {
+        MissionItem::at(cmd, frame, HOME.0 + dlat, HOME.1, alt, t)
+    };
+    use MissionType::*;
+    let mut mission = Vec::new();
+    if kind == Kind::ArduPilot {
+        mission.push(at(16, 0, 0.0, 0.0, Mission));
+    }
+    mission.push(at(22, 6, 0.0, 30.0, Mission));
+    let mut speed = at(178, 2, 0.0, 0.0, Mission);
+    (speed.x, speed.y, speed.params) = (0, 0, [1.0, 4.0, -1.0, 0.0]);
+    mission.push(speed);
+    mission.push(at(16, 6, 2e-4, 30.0, Mission));
+    mission.push(at(16, 3, 3e-4, 30.0, Mission));
+    mission.push(at(16, 5, 4e-4, 50.0, Mission));
+    mission.push(at(21, 6, 5e-4, 0.0, Mission));
+    let mut rtl = at(20, 2, 0.0, 0.0, Mission);
+    (rtl.x, rtl.y) = (0, 0);
+    mission.push(rtl);
+    let mut fence = Vec::new();
+    for (k, (dlat, dlon)) in [(-1e-3, -1e-3), (1e-3, -1e-3), (1e-3, 1e-3), (-1e-3, 1e-3)].iter().enumerate() {
+        let mut v = MissionItem::at(5001, if k == 0 { 0 } else { 5 }, HOME.0 + dlat, HOME.1 + dlon, 0.0, Fence);
+        v.params[0] = 4.0;
+        fence.push(v);
+    }
+    for (dlat, dlon) in [(2e-4, 2e-4), (3e-4, 2e-4), (3e-4, 3e-4)] {
+        let mut v = MissionItem::at(5002, 0, HOME.0 + dlat, HOME.1 + dlon, 0.0, Fence);
+        v.params[0] = 3.0;
+        fence.push(v);
+    }
+    let rally = vec![at(5100, 0, 1e-4, 40.0, Rally), at(5100, 6, 2e-4, 40.0, Rally), at(5100, 3, 3e-4, 45.0, Rally)];
+    let mut lists = vec![(Mission, mission), (Fence, fence), (Rally, rally)];
+    for (_, l) in &mut lists {
+        riskplan::mission::renumber(l);
+    }
+    lists
+}
+
+fn read_back(link_addr: &str, lists: &[(MissionType, Vec<MissionItem>)]) -> Vec<Vec<MissionItem>> {
+    runtime().block_on(async {
+        let (link, ap) = Link::connect(&LinkConfig::new(link_addr)).await.unwrap();
+        let t = TransferConfig::default();
+        let mut out = Vec::new();
+        for (mt, items) in lists {
+            let r = ops::upload_list(&link, &ap, items, *mt, false, t, &ops::Cancel::never()).await;
+            assert!(r.is_ok(), "{link_addr} {mt:?}: {:?}", r.err());
+            let back = ops::download(&link, &ap, *mt, t).await.unwrap();
+            // And riskplan's own verification accepts it.
+            ops::compare(items, &back, *mt, ap.flavour).unwrap_or_else(|e| panic!("{link_addr}: {e}"));
+            out.push(back);
+        }
+        out
+    })
+}
+
+fn differential(kind: Kind) {
+    let real = match kind {
+        Kind::ArduPilot => RealSitl::ardupilot("", 1),
+        Kind::Px4 => RealSitl::px4(),
+    };
+    let flavour = if kind == Kind::ArduPilot { "ardupilot" } else { "px4" };
+    let home = format!("{},{},{}", HOME.0, HOME.1, HOME.2);
+    let mock = Sitl::mock(&["--flavour", flavour, "--home", &home]);
+    let lists = differential_lists(kind);
+    let from_real = read_back(&real.link, &lists);
+    let from_mock = read_back(&mock.link, &lists);
+    for (((t, _), r), m) in lists.iter().zip(&from_real).zip(&from_mock) {
+        assert_eq!(r.len(), m.len(), "{kind:?} {t:?}");
+        for (a, b) in r.iter().zip(m) {
+            if kind == Kind::ArduPilot && *t == MissionType::Mission && a.seq == 0 {
+                // Home: the real one is where the simulated GPS puts it.
+                assert_eq!((a.command, a.frame), (b.command, b.frame), "home item");
+                continue;
+            }
+            assert_eq!(a, b, "{kind:?} {t:?} item {}: the real SITL (left) and the mock (right) differ", a.seq);
+        }
+    }
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_mock_reads_back_as_the_real_one() {
+    differential(Kind::ArduPilot);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_mock_reads_back_as_the_real_one() {
+    differential(Kind::Px4);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn a_fence_too_large_for_the_autopilot_is_merged_to_fit() {
+    let s = RealSitl::ardupilot("", 1);
+    // 54 blocked-cell rectangles on this map: 220 vertices, four times what ArduPilot stores.
+    let map = "maps/random16/random-16-001.json";
+    let args = ["upload", "--link", &s.link, "--map", map, "--from", "3,0", "--to", "12,15", "--fence", "--json"];
+    let out = riskplan(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["verified"], true);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("merged into"), "says what was merged");
+}
+
+/// The demo map at another cell size, georeferenced so that the start cell
+/// (2, 15) is centred on the SITL's home; no geofence polygons (they are
+/// drawn for 20 m cells).
+fn demo_at(cell_m: f64, dir: &Path) -> std::path::PathBuf {
+    let mut map: Value = serde_json::from_str(&std::fs::read_to_string(root().join(DEMO)).unwrap()).unwrap();
+    let at_home = GeoRef { origin: LatLon { lat: HOME.0, lon: HOME.1 }, cell_size_m: cell_m };
+    let origin = at_home.grid_to_latlon(-2.5, -15.5);
+    map["cell_size_m"] = json!(cell_m);
+    map["origin"] = json!({"lat": origin.lat, "lon": origin.lon});
+    map["flight_alt_m"] = json!(if cell_m < 10.0 { 10.0 } else { 30.0 });
+    map.as_object_mut().unwrap().remove("geofence");
+    let p = dir.join(format!("demo-{cell_m}m.json"));
+    std::fs::write(&p, map.to_string()).unwrap();
+    p
+}
+
+/// The largest distance (m) of a tracked point from the route's cells (0 inside them).
+fn distance_outside(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 {
+    let (gx, gy) = georef.latlon_to_grid(p);
+    route
+        .iter()
+        .map(|c| {
+            let dx = (c.x as f64 - gx).max(gx - (c.x as f64 + 1.0)).max(0.0);
+            let dy = (c.y as f64 - gy).max(gy - (c.y as f64 + 1.0)).max(0.0);
+            dx.hypot(dy) * georef.cell_size_m
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The distance (m) of a tracked point from the route's centre line (cell centre to cell centre).
+fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 {
+    let (gx, gy) = georef.latlon_to_grid(p);
+    let centre = |c: &Cell| (c.x as f64 + 0.5, c.y as f64 + 0.5);
+    route
+        .windows(2)
+        .map(|w| {
+            let ((ax, ay), (bx, by)) = (centre(&w[0]), centre(&w[1]));
+            let (dx, dy) = (bx - ax, by - ay);
+            let t = (((gx - ax) * dx + (gy - ay) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+            (gx - ax - t * dx).hypot(gy - ay - t * dy) * georef.cell_size_m
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn fly(kind: Kind, cell_m: f64) {
+    let s = match kind {
+        Kind::ArduPilot => RealSitl::ardupilot("", 10),
+        Kind::Px4 => RealSitl::px4(),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let map_path = demo_at(cell_m, dir.path());
+    let map_arg = map_path.to_str().unwrap();
+    let (code, plan) = run_json(&["plan", "--map", map_arg, "--from", "2,15", "--to", "11,7", "--json"]);
+    assert_eq!(code, 0, "{plan}");
+    let route: Vec<Cell> = plan["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| Cell::new(c[0].as_u64().unwrap() as u32, c[1].as_u64().unwrap() as u32))
+        .collect();
+    let (code, v) = run_json(&[
+        "upload", "--link", &s.link, "--map", map_arg, "--from", "2,15", "--to", "11,7", "--fence", "--json",
+    ]);
+    assert_eq!(code, 0, "{v}");
+    let track_path = dir.path().join("track.json");
+    let py_link = s.link.replace("tcpout:", "tcp:");
+    let flavour = if kind == Kind::ArduPilot { "ardupilot" } else { "px4" };
+    let st = Command::new(python())
+        .arg(root().join("sitl/fly.py"))
+        .args(["--link", &py_link, "--flavour", flavour, "--out", track_path.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(st.success(), "the flight did not run: {}", s.log().lines().rev().take(20).collect::<Vec<_>>().join("\n"));
+    let flight: Value = serde_json::from_str(&std::fs::read_to_string(&track_path).unwrap()).unwrap();
+    assert_eq!(flight["landed"], true, "{kind:?} at {cell_m} m cells did not land and disarm");
+    assert_eq!(flight["fence_breaches"], 0);
+    let georef =
+        GeoRef { origin: LatLon { lat: plan_origin(&map_path).0, lon: plan_origin(&map_path).1 }, cell_size_m: cell_m };
+    let track = flight["track"].as_array().unwrap();
+    let (mut worst, mut off_line) = (0.0f64, 0.0f64);
+    for p in track {
+        let (lat, lon, alt) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap());
+        if alt > 1.0 {
+            worst = worst.max(distance_outside(&georef, &route, LatLon { lat, lon }));
+            off_line = off_line.max(distance_from_centre_line(&georef, &route, LatLon { lat, lon }));
+        }
+    }
+    let last = track.last().unwrap();
+    let (gx, gy) = georef.latlon_to_grid(LatLon { lat: last[0].as_f64().unwrap(), lon: last[1].as_f64().unwrap() });
+    eprintln!(
+        "{kind:?}, {cell_m} m cells: {} points, at most {off_line:.2} m from the centre line, {worst:.2} m outside the route's cells, landed at grid ({gx:.2}, {gy:.2}), {:.0} s",
+        track.len(),
+        flight["seconds"].as_f64().unwrap()
+    );
+    assert_eq!(worst, 0.0, "{kind:?} at {cell_m} m cells left the route's cells by {worst:.2} m");
+    assert_eq!((gx.floor(), gy.floor()), (11.0, 7.0), "landed on the goal cell");
+}
+
+fn plan_origin(map: &Path) -> (f64, f64) {
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(map).unwrap()).unwrap();
+    (v["origin"]["lat"].as_f64().unwrap(), v["origin"]["lon"].as_f64().unwrap())
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_flies_inside_the_route_at_20_m_cells() {
+    fly(Kind::ArduPilot, 20.0);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_flies_inside_the_route_at_5_m_cells() {
+    fly(Kind::ArduPilot, 5.0);
+}

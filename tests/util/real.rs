@@ -1,0 +1,242 @@
+//! The real autopilots: ArduPilot's ArduCopter SITL and PX4's SIH SITL,
+//! built from their own source (`../shared/sitl/`), each started as its
+//! own instance (its own ports) in its own directory, ready when it
+//! accepts a mission, and stopped by its process id when dropped.
+
+use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
+use riskplan::mission::{MissionItem, MissionType, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
+use std::net::{TcpListener, TcpStream, UdpSocket};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Home of every SITL here: the centre of the demo map's start cell (2, 15).
+pub const HOME: (f64, f64, f64) = (32.7129047, -117.1605667, 20.0);
+
+/// Which real autopilot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// ArduCopter SITL.
+    ArduPilot,
+    /// PX4 SITL with SIH.
+    Px4,
+}
+
+fn binary(var: &str, default: &str) -> PathBuf {
+    let p = std::env::var_os(var).map(PathBuf::from).unwrap_or_else(|| super::root().join(default));
+    assert!(
+        p.exists(),
+        "{} is missing (set ${var}): the real SITL builds live in ../shared/sitl/ (see their READMEs); `make test-sitl` needs them",
+        p.display()
+    );
+    p
+}
+
+/// `$ARDUPILOT_SITL`, or `../shared/sitl/ardupilot/arducopter`.
+pub fn arducopter() -> PathBuf {
+    binary("ARDUPILOT_SITL", "../shared/sitl/ardupilot/arducopter")
+}
+
+/// `$PX4_SITL`, or `../shared/sitl/px4/px4-sitl`.
+pub fn px4_sitl() -> PathBuf {
+    binary("PX4_SITL", "../shared/sitl/px4/px4-sitl")
+}
+
+fn tcp_free(port: u16) -> bool {
+    TcpListener::bind(("127.0.0.1", port)).is_ok() && TcpListener::bind(("0.0.0.0", port)).is_ok()
+}
+
+fn udp_free(port: u16) -> bool {
+    UdpSocket::bind(("0.0.0.0", port)).is_ok()
+}
+
+/// An instance number whose ports are all free, distinct across the tests
+/// of this process (the autopilots shift every port by the instance).
+fn instance(kind: Kind) -> u16 {
+    use std::sync::atomic::{AtomicU16, Ordering};
+    static NEXT: AtomicU16 = AtomicU16::new(1);
+    loop {
+        let n = NEXT.fetch_add(1, Ordering::SeqCst);
+        assert!(n < 200, "no free SITL instance");
+        let free = match kind {
+            Kind::ArduPilot => {
+                (0..4).all(|k| tcp_free(5760 + 10 * n + k)) && (0..3).all(|k| udp_free(5501 + 10 * n + k))
+            }
+            Kind::Px4 => {
+                [14540 + n, 14580 + n, 18570 + n, 19410 + n].iter().all(|&p| udp_free(p))
+                    && !std::env::temp_dir().join(format!("px4_lock-{n}")).exists()
+            }
+        };
+        if free {
+            return n;
+        }
+    }
+}
+
+/// A running real SITL; stopped by its process id when dropped.
+pub struct RealSitl {
+    /// Which autopilot.
+    pub kind: Kind,
+    child: Child,
+    /// The address `riskplan --link` takes to reach its companion port.
+    pub link: String,
+    /// Its working directory (logs, parameters).
+    pub dir: tempfile::TempDir,
+}
+
+impl RealSitl {
+    /// Starts ArduCopter with extra parameters (`NAME VALUE` lines) at `speedup`.
+    pub fn ardupilot(extra_params: &str, speedup: u32) -> RealSitl {
+        let bin = arducopter();
+        let defaults = bin.parent().unwrap().join("copter.parm");
+        let dir = tempfile::tempdir().unwrap();
+        let extra = dir.path().join("extra.parm");
+        std::fs::write(&extra, format!("ARMING_CHECK 0\nFENCE_TYPE 4\n{extra_params}\n")).unwrap();
+        let n = instance(Kind::ArduPilot);
+        let log = std::fs::File::create(dir.path().join("sitl.log")).unwrap();
+        let child = Command::new(&bin)
+            .args(["--model", "+", "--speedup", &speedup.to_string(), "-w", "-I", &n.to_string()])
+            .arg("--defaults")
+            .arg(format!("{},{}", defaults.display(), extra.display()))
+            .arg("--home")
+            .arg(format!("{},{},{},0", HOME.0, HOME.1, HOME.2))
+            .args(["--serial0", "tcp:0"])
+            .current_dir(dir.path())
+            .stdout(Stdio::from(log.try_clone().unwrap()))
+            .stderr(Stdio::from(log))
+            .spawn()
+            .expect("start arducopter");
+        let port = 5760 + 10 * n;
+        let mut s = RealSitl { kind: Kind::ArduPilot, child, link: format!("tcpout:127.0.0.1:{port}"), dir };
+        s.wait_until(|| TcpStream::connect(("127.0.0.1", port)).is_ok(), "its TCP port");
+        s.wait_ready();
+        s
+    }
+
+    /// Starts PX4 (SIH).
+    pub fn px4() -> RealSitl {
+        let bin = px4_sitl();
+        let dir = tempfile::tempdir().unwrap();
+        let n = instance(Kind::Px4);
+        let log_path = dir.path().join("px4.log");
+        let log = std::fs::File::create(&log_path).unwrap();
+        let child = Command::new(&bin)
+            .arg(dir.path().join("work"))
+            .arg(n.to_string())
+            .env("PX4_HOME_LAT", HOME.0.to_string())
+            .env("PX4_HOME_LON", HOME.1.to_string())
+            .env("PX4_HOME_ALT", HOME.2.to_string())
+            .stdin(Stdio::null())
+            .stdout(Stdio::from(log.try_clone().unwrap()))
+            .stderr(Stdio::from(log))
+            .process_group(0)
+            .spawn()
+            .expect("start px4-sitl");
+        let mut s = RealSitl { kind: Kind::Px4, child, link: format!("udpin:127.0.0.1:{}", 14540 + n), dir };
+        s.wait_until(
+            || std::fs::read_to_string(&log_path).is_ok_and(|t| t.contains("Startup script returned successfully")),
+            "its start-up script",
+        );
+        s.wait_ready();
+        s
+    }
+
+    fn wait_until(&mut self, mut ok: impl FnMut() -> bool, what: &str) {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while !ok() {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                panic!("the {:?} SITL exited ({status}) before {what} was ready: see {}", self.kind, self.log());
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the {:?} SITL: {what} not ready in 60 s; log:\n{}",
+                self.kind,
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// The SITL's log so far.
+    pub fn log(&self) -> String {
+        let name = if self.kind == Kind::Px4 { "px4.log" } else { "sitl.log" };
+        std::fs::read_to_string(self.dir.path().join(name)).unwrap_or_default()
+    }
+
+    /// Ready when it accepts a mission: ArduPilot answers NO_SPACE for a
+    /// moment after boot. The probe mission is cleared again.
+    fn wait_ready(&mut self) {
+        let link = self.link.clone();
+        let rt = runtime();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let probe = probe_mission(self.kind);
+        loop {
+            let ok = rt.block_on(async {
+                let Ok((l, ap)) = Link::connect(&LinkConfig::new(&link)).await else { return false };
+                let t = TransferConfig::default();
+                let up = ops::upload(&l, &ap, ops::Lists::mission(&probe), false, t, &ops::Cancel::never()).await;
+                up.is_ok() && ops::clear(&l, &ap, MissionType::Mission, t).await.is_ok()
+            });
+            if ok {
+                return;
+            }
+            if let Ok(Some(status)) = self.child.try_wait() {
+                panic!("the {:?} SITL exited ({status}): {}", self.kind, self.log());
+            }
+            assert!(
+                Instant::now() < deadline,
+                "the {:?} SITL never accepted a mission; log:\n{}",
+                self.kind,
+                self.log()
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    /// Stops it (kill by process id, the process group for PX4) and waits.
+    pub fn stop(&mut self) {
+        if self.kind == Kind::Px4 {
+            let _ = Command::new("kill").args(["-KILL", "--", &format!("-{}", self.child.id())]).status();
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for RealSitl {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+use std::os::unix::process::CommandExt;
+
+/// A current-thread tokio runtime.
+pub fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
+}
+
+fn probe_mission(kind: Kind) -> Vec<MissionItem> {
+    let mut items = Vec::new();
+    if kind == Kind::ArduPilot {
+        items.push(MissionItem::at(CMD_NAV_WAYPOINT, 0, HOME.0, HOME.1, 0.0, MissionType::Mission));
+    }
+    items.push(MissionItem::at(
+        CMD_NAV_TAKEOFF,
+        FRAME_GLOBAL_RELATIVE_ALT_INT,
+        HOME.0,
+        HOME.1,
+        10.0,
+        MissionType::Mission,
+    ));
+    items.push(MissionItem::at(
+        CMD_NAV_WAYPOINT,
+        FRAME_GLOBAL_RELATIVE_ALT_INT,
+        HOME.0 + 1e-4,
+        HOME.1,
+        10.0,
+        MissionType::Mission,
+    ));
+    riskplan::mission::renumber(&mut items);
+    items
+}
