@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test demo bench maps eval-table clean train-setup train-riskmap2 train-city train-state
+.PHONY: all build setup test test-sitl demo bench maps eval-table clean train-setup train-riskmap2 train-city train-state
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -30,6 +30,20 @@ test: setup
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets --release -- -D warnings
 	$(CARGO) test --release
+
+## End to end against the real autopilots: ArduPilot's ArduCopter SITL and PX4's SIH SITL,
+## built from their own source (../shared/sitl/, see the READMEs there). Each test starts its own
+## instance and stops it by its process id; they run three at a time.
+ARDUPILOT_SITL ?= ../shared/sitl/ardupilot/arducopter
+PX4_SITL ?= ../shared/sitl/px4/px4-sitl
+SITL_THREADS ?= 3
+test-sitl: setup
+	@missing=""; \
+	[ -x "$(ARDUPILOT_SITL)" ] || missing="$$missing\n  - ArduCopter SITL: no executable at $(ARDUPILOT_SITL) (set ARDUPILOT_SITL=...; build it with ./waf configure --board sitl && ./waf copter, see ../shared/sitl/ardupilot/README.md)"; \
+	[ -x "$(PX4_SITL)" ] || missing="$$missing\n  - PX4 SITL: no executable at $(PX4_SITL) (set PX4_SITL=...; see ../shared/sitl/px4/README.md)"; \
+	if [ -n "$$missing" ]; then printf "make test-sitl needs the real autopilots:$$missing\n" >&2; exit 1; fi
+	ARDUPILOT_SITL=$(abspath $(ARDUPILOT_SITL)) PX4_SITL=$(abspath $(PX4_SITL)) \
+	  $(CARGO) test --release --test tests real_sitl -- --ignored --test-threads $(SITL_THREADS)
 
 ## The whole story on the bundled defaults: plan and draw a route, then run
 ## the daemon against the mock PX4 autopilot, drop a goal, show the verified

@@ -51,6 +51,7 @@ FRAMES = {
 }
 NO_AUTOCONTINUE = {ARDUPILOT: (1, 2), PX4: (1,)}
 PARAM_FILLED = {ARDUPILOT: {(21, "param4"): (0.0, 1.0), (19, "param3"): (0.0, 1.0)}, PX4: {}}
+PARAM_NOT_STORED = {ARDUPILOT: [(16, "param2")], PX4: []}  # read back as 0
 
 
 def stored_form(flavour, item):
@@ -60,6 +61,13 @@ def stored_form(flavour, item):
     it["frame"] = FRAMES[flavour][mtype].get(it["frame"], it["frame"])
     if mtype in NO_AUTOCONTINUE[flavour]:
         it["autocontinue"] = 0
+    if flavour == ARDUPILOT:  # NaN ("unset") parameters are stored as 0
+        for param in ("param1", "param2", "param3", "param4"):
+            if it[param] != it[param]:
+                it[param] = 0.0
+    for command, param in PARAM_NOT_STORED[flavour]:
+        if it["command"] == command:
+            it[param] = 0.0
     for (command, param), (sent, back) in PARAM_FILLED[flavour].items():
         if it["command"] == command and it[param] == sent:
             it[param] = back

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn wait_for(what: &str, secs: u64, mut cond: impl FnMut() -> bool) {
+pub(crate) fn wait_for(what: &str, secs: u64, mut cond: impl FnMut() -> bool) {
     let deadline = Instant::now() + Duration::from_secs(secs);
     while !cond() {
         assert!(Instant::now() < deadline, "timed out waiting for {what}");
@@ -26,13 +26,13 @@ fn home_at(cell: Cell) -> String {
     format!("{},{},20", p.lat, p.lon)
 }
 
-struct Daemon {
+pub(crate) struct Daemon {
     child: Option<Child>,
     dir: PathBuf,
 }
 
 impl Daemon {
-    fn config(dir: &Path, link: &str, map: &Path, extra: &str) -> PathBuf {
+    pub(crate) fn config(dir: &Path, link: &str, map: &Path, extra: &str) -> PathBuf {
         let cfg = dir.join("daemon.toml");
         let text = format!(
             "[link]\naddress = \"{link}\"\ntimeout_ms = 300\nretries = 3\nsilence_timeout_ms = 1500\n{}\n\
@@ -46,7 +46,7 @@ impl Daemon {
         cfg
     }
 
-    fn start(dir: &Path, env: &[(&str, &str)]) -> Daemon {
+    pub(crate) fn start(dir: &Path, env: &[(&str, &str)]) -> Daemon {
         let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("daemon.log")).unwrap();
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_riskplan"));
         cmd.args(["daemon", "--config", dir.join("daemon.toml").to_str().unwrap()]).stdout(Stdio::null()).stderr(log);
@@ -56,32 +56,32 @@ impl Daemon {
         Daemon { child: Some(cmd.spawn().unwrap()), dir: dir.into() }
     }
 
-    fn kill9(&mut self) {
+    pub(crate) fn kill9(&mut self) {
         let mut c = self.child.take().unwrap();
         c.kill().unwrap(); // SIGKILL
         c.wait().unwrap();
     }
 
-    fn stop(&mut self) {
+    pub(crate) fn stop(&mut self) {
         let mut c = self.child.take().unwrap();
         Command::new("kill").args(["-TERM", &c.id().to_string()]).status().unwrap();
         let status = c.wait().unwrap();
         assert!(status.success(), "the daemon exits 0 on SIGTERM: {status}");
     }
 
-    fn drop_goal(&self, name: &str, text: &str) {
+    pub(crate) fn drop_goal(&self, name: &str, text: &str) {
         let tmp = self.dir.join(format!(".{name}"));
         std::fs::create_dir_all(self.dir.join("inbox")).unwrap();
         std::fs::write(&tmp, text).unwrap();
         std::fs::rename(&tmp, self.dir.join("inbox").join(name)).unwrap();
     }
 
-    fn result(&self, kind: &str, id: &str) -> Option<Value> {
+    pub(crate) fn result(&self, kind: &str, id: &str) -> Option<Value> {
         let text = std::fs::read_to_string(self.dir.join("inbox").join(kind).join(format!("{id}.json"))).ok()?;
         serde_json::from_str(&text).ok()
     }
 
-    fn events(&self) -> Vec<Value> {
+    pub(crate) fn events(&self) -> Vec<Value> {
         let mut out = Vec::new();
         let mut files: Vec<PathBuf> = std::fs::read_dir(self.dir.join("logs"))
             .map(|d| d.filter_map(Result::ok).map(|e| e.path()).collect())
@@ -97,7 +97,7 @@ impl Daemon {
         out
     }
 
-    fn count(&self, event: &str) -> usize {
+    pub(crate) fn count(&self, event: &str) -> usize {
         self.events().iter().filter(|e| e["event"] == event).count()
     }
 }

@@ -10,6 +10,7 @@
 //! daemon completes goals with and without a start; a flown mission stays
 //! inside its route's cells at 20 m and at 5 m cells.
 
+use crate::daemon::{wait_for, Daemon};
 use crate::util::real::{runtime, Kind, RealSitl, HOME};
 use crate::util::sitl::{python, Sitl};
 use crate::util::{riskplan, root};
@@ -124,11 +125,15 @@ fn differential_lists(kind: Kind) -> Vec<(MissionType, Vec<MissionItem>)> {
     if kind == Kind::ArduPilot {
         mission.push(at(16, 0, 0.0, 0.0, Mission));
     }
-    mission.push(at(22, 6, 0.0, 30.0, Mission));
+    let mut takeoff = at(22, 6, 0.0, 30.0, Mission);
+    takeoff.params[3] = f32::NAN; // yaw unset, as a plan file's null
+    mission.push(takeoff);
     let mut speed = at(178, 2, 0.0, 0.0, Mission);
     (speed.x, speed.y, speed.params) = (0, 0, [1.0, 4.0, -1.0, 0.0]);
     mission.push(speed);
-    mission.push(at(16, 6, 2e-4, 30.0, Mission));
+    let mut wp = at(16, 6, 2e-4, 30.0, Mission);
+    wp.params[1] = 1.5; // acceptance radius
+    mission.push(wp);
     mission.push(at(16, 3, 3e-4, 30.0, Mission));
     mission.push(at(16, 5, 4e-4, 50.0, Mission));
     mission.push(at(21, 6, 5e-4, 0.0, Mission));
@@ -190,7 +195,11 @@ fn differential(kind: Kind) {
                 assert_eq!((a.command, a.frame), (b.command, b.frame), "home item");
                 continue;
             }
-            assert_eq!(a, b, "{kind:?} {t:?} item {}: the real SITL (left) and the mock (right) differ", a.seq);
+            assert!(
+                a.same_as(b) && a.current == b.current,
+                "{kind:?} {t:?} item {}: the real SITL and the mock differ:\n real {a:?}\n mock {b:?}",
+                a.seq
+            );
         }
     }
 }
@@ -268,7 +277,7 @@ fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 
 fn fly(kind: Kind, cell_m: f64) {
     let s = match kind {
         Kind::ArduPilot => RealSitl::ardupilot("", 10),
-        Kind::Px4 => RealSitl::px4(),
+        Kind::Px4 => RealSitl::px4_at(5),
     };
     let dir = tempfile::tempdir().unwrap();
     let map_path = demo_at(cell_m, dir.path());
@@ -334,4 +343,79 @@ fn ardupilot_flies_inside_the_route_at_20_m_cells() {
 #[ignore = "needs the real SITLs: make test-sitl"]
 fn ardupilot_flies_inside_the_route_at_5_m_cells() {
     fly(Kind::ArduPilot, 5.0);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_flies_inside_the_route_at_20_m_cells() {
+    fly(Kind::Px4, 20.0);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_flies_inside_the_route_at_5_m_cells() {
+    fly(Kind::Px4, 5.0);
+}
+
+/// Sends `COMMAND_INT MAV_CMD_DO_REPOSITION` to the daemon (system 245,
+/// component 191) from a ground station on another of the autopilot's
+/// ports, which routes it: a goal that reaches the daemon through the real autopilot.
+fn send_reposition(gcs_link: &str, to: LatLon) {
+    let code = format!(
+        "import os,time\nos.environ['MAVLINK20']='1'\nfrom pymavlink import mavutil\n\
+         m=mavutil.mavlink_connection('{gcs_link}', source_system=250, source_component=190)\n\
+         m.wait_heartbeat(timeout=20)\n\
+         for _ in range(30):\n    m.mav.heartbeat_send(6, 8, 0, 0, 0)\n    time.sleep(0.1)\n\
+         m.mav.command_int_send(245, 191, 0, mavutil.mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, float('nan'), {}, {}, 30.0)\n\
+         ack=m.recv_match(type='COMMAND_ACK', blocking=True, timeout=30)\nprint(ack)\n",
+        (to.lat * 1e7).round() as i64,
+        (to.lon * 1e7).round() as i64
+    );
+    let out = Command::new(python()).args(["-c", &code]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("command : 192") && said.contains("result : 0"),
+        "the daemon's COMMAND_ACK came back ACCEPTED: {said}"
+    );
+}
+
+fn daemon_goals(kind: Kind) {
+    let s = match kind {
+        Kind::ArduPilot => RealSitl::ardupilot("", 1),
+        Kind::Px4 => RealSitl::px4(),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    Daemon::config(dir.path(), &s.link, &root().join(DEMO), "");
+    let mut d = Daemon::start(dir.path(), &[]);
+    d.drop_goal("with-start.json", r#"{"id": "with-start", "goal": {"cell": [11, 7]}, "start": {"cell": [2, 15]}}"#);
+    d.drop_goal("from-position.json", r#"{"id": "from-position", "goal": {"cell": [11, 7]}}"#);
+    for id in ["with-start", "from-position"] {
+        wait_for(id, 90, || d.result("done", id).is_some() || d.result("failed", id).is_some());
+        let done = d.result("done", id).unwrap_or_else(|| panic!("{kind:?} {id}: {:?}", d.result("failed", id)));
+        assert_eq!(done["upload"]["verified"], true, "{done}");
+        assert_eq!(done["start"], json!([2, 15]), "{id}: the vehicle's home is the start cell");
+    }
+    if kind == Kind::ArduPilot {
+        // SERIAL1 of the same instance: the port after SERIAL0's, plus one.
+        let port: u16 = s.link.rsplit(':').next().unwrap().parse().unwrap();
+        let map = riskplan::grid::load_map(&root().join(DEMO), &Default::default()).unwrap();
+        send_reposition(&format!("tcp:127.0.0.1:{}", port + 2), map.georef.cell_center(Cell::new(11, 7)));
+        wait_for("the reposition goal", 30, || d.count("done") >= 3);
+    }
+    let asked = d.events().iter().any(|e| e["event"] == "connected");
+    assert!(asked);
+    d.stop();
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_daemon_goals_with_and_without_a_start_and_by_reposition() {
+    daemon_goals(Kind::ArduPilot);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_daemon_goals_with_and_without_a_start() {
+    daemon_goals(Kind::Px4);
 }

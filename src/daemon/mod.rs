@@ -218,7 +218,9 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                                 worker::reverify_active(&mut st, &session).await;
                             }
                             st.boot_ms = Some(p.time_boot_ms);
-                            st.position = Some(LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                            if let Some(pos) = worker::fix(p) {
+                                st.position = Some(pos);
+                            }
                         }
                         MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {
                             streams.seen(streams::HOME_POSITION, std::time::Instant::now());

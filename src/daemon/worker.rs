@@ -200,6 +200,12 @@ fn fail(st: &State, c: &Claimed, id: &str, reason: String) -> Outcome {
     Outcome::Finished
 }
 
+/// The vehicle's position, unless the autopilot has no fix yet (it then
+/// reports 0°, 0°, as ArduPilot does in the first seconds after boot).
+pub(crate) fn fix(p: &mavlink::dialects::ardupilotmega::GLOBAL_POSITION_INT_DATA) -> Option<crate::grid::LatLon> {
+    (p.lat != 0 || p.lon != 0).then(|| crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 })
+}
+
 /// Gives the telemetry a moment (after a (re)connect) to report where the vehicle is.
 async fn await_position(st: &mut State, s: &Session<'_>) {
     if st.position.is_some() {
@@ -209,12 +215,14 @@ async fn await_position(st: &mut State, s: &Session<'_>) {
     // ArduPilot streams nothing on a link whose rates are 0: ask at once.
     let (id, us) = super::streams::WANTED[0];
     let _ = s.link.request_interval(&s.ap, id, us).await;
-    let _ = tokio::time::timeout(Duration::from_secs(3), async {
+    let _ = tokio::time::timeout(Duration::from_secs(10), async {
         while let Ok(m) = rx.recv().await {
             if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
                 if m.system == s.ap.endpoint.system {
-                    st.position = Some(crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
-                    break;
+                    if let Some(pos) = fix(p) {
+                        st.position = Some(pos);
+                        break;
+                    }
                 }
             }
         }

@@ -43,6 +43,15 @@ pub enum Allowed {
         /// The value read back.
         back: f32,
     },
+    /// A parameter the autopilot does not store: it reads back as 0.
+    ParamNotStored {
+        /// The command.
+        command: u16,
+        /// Which parameter, 1 to 4.
+        param: usize,
+    },
+    /// A parameter sent as NaN ("unset", as QGroundControl writes `null`) is stored as 0.
+    NanAsZero,
     /// Mission item 0 is the home position, which the autopilot rewrites
     /// with its own (position and altitude); its command stays `NAV_WAYPOINT`.
     HomeRewritten,
@@ -55,8 +64,10 @@ use MissionType::{Fence, Mission, Rally};
 /// non-INT twin of their frame (GLOBAL_RELATIVE_ALT_INT 6 -> 3,
 /// GLOBAL_INT 5 -> 0) and MAV_FRAME_MISSION (2) as GLOBAL (0); fence
 /// vertices always as GLOBAL (0); fence and rally items with autocontinue
-/// 0; `NAV_LAND` param4 0 -> 1 and `NAV_LOITER_TIME` param3 0 -> 1; home
-/// at mission seq 0.
+/// 0; `NAV_LAND` param4 0 -> 1 and `NAV_LOITER_TIME` param3 0 -> 1; NaN
+/// parameters (a plan file's `null`) as 0; `NAV_WAYPOINT`'s acceptance
+/// radius (param2) not stored (Copter uses `WPNAV_RADIUS`); home at
+/// mission seq 0.
 pub const ARDUPILOT: &[Allowed] = &[
     Frame { mission_type: Mission, sent: 6, back: 3 },
     Frame { mission_type: Mission, sent: 5, back: 0 },
@@ -70,6 +81,8 @@ pub const ARDUPILOT: &[Allowed] = &[
     NoAutocontinue { mission_type: Rally },
     ParamFilled { command: 21, param: 4, sent: 0.0, back: 1.0 },
     ParamFilled { command: 19, param: 3, sent: 0.0, back: 1.0 },
+    ParamNotStored { command: 16, param: 2 },
+    NanAsZero,
     HomeRewritten,
 ];
 
@@ -154,7 +167,10 @@ fn item_difference(a: &MissionItem, b: &MissionItem, t: MissionType, rules: &[Al
             matches!(*rule, ParamFilled { command, param, sent, back }
                 if command == a.command && param == k + 1 && sent == s && back == r)
         });
-        if !same_f32(s, r) && !filled {
+        let zeroed = r == 0.0
+            && ((s.is_nan() && rules.contains(&NanAsZero))
+                || rules.contains(&ParamNotStored { command: a.command, param: k + 1 }));
+        if !same_f32(s, r) && !filled && !zeroed {
             const NAMES: [&str; 4] = ["param1", "param2", "param3", "param4"];
             return diff(NAMES[k], s.to_string(), r.to_string());
         }
@@ -196,6 +212,8 @@ pub fn expected_readback(sent: &MissionItem, flavour: Flavour) -> MissionItem {
             ParamFilled { command, param, sent, back } if command == b.command && b.params[param - 1] == sent => {
                 b.params[param - 1] = back
             }
+            ParamNotStored { command, param } if command == b.command => b.params[param - 1] = 0.0,
+            NanAsZero => b.params.iter_mut().filter(|p| p.is_nan()).for_each(|p| *p = 0.0),
             _ => {}
         }
     }
@@ -226,8 +244,16 @@ mod tests {
         match flavour {
             Flavour::ArduPilot => {
                 pair(item(1, CMD_NAV_TAKEOFF, 6, Mission), &|b| b.frame = 3);
-                pair(item(2, CMD_NAV_WAYPOINT, 5, Mission), &|b| b.frame = 0);
+                let mut wp = item(2, CMD_NAV_WAYPOINT, 5, Mission);
+                wp.params[1] = 2.0;
+                pair(wp, &|b| {
+                    b.frame = 0;
+                    b.params[1] = 0.0
+                });
                 pair(item(3, 178, 2, Mission), &|b| b.frame = 0);
+                let mut takeoff = item(5, CMD_NAV_TAKEOFF, 3, Mission);
+                takeoff.params[3] = f32::NAN;
+                pair(takeoff, &|b| b.params[3] = 0.0);
                 pair(item(4, CMD_NAV_LAND, 6, Mission), &|b| {
                     b.frame = 3;
                     b.params[3] = 1.0

@@ -5,7 +5,8 @@
 //! their ends, and since every leg then runs along a row or a column
 //! through cell centres, it stays inside the route's own cells. The
 //! mission is a `NAV_TAKEOFF` at the start, an optional `DO_CHANGE_SPEED`,
-//! one `NAV_WAYPOINT` per turning point and the goal, then
+//! one `NAV_WAYPOINT` per turning point and the goal (its acceptance
+//! radius, for PX4, a quarter of a cell and at most 2 m), then
 //! `RETURN_TO_LAUNCH`, `LAND` at the goal, or nothing. Positions are in
 //! `MAV_FRAME_GLOBAL_RELATIVE_ALT_INT` (lat/lon * 1e7, altitude above
 //! home). For ArduPilot, seq 0 is the home position.
@@ -70,6 +71,15 @@ pub fn turning_points(route: &[Cell]) -> Vec<Cell> {
     out
 }
 
+/// The acceptance radius of each waypoint (NAV_WAYPOINT param2): a
+/// quarter of a cell, at most 2 m (both autopilots' default), so that the
+/// vehicle turns well inside the corner cell instead of cutting it. Set
+/// for PX4, which honours it per item; ArduCopter does not store it and
+/// uses `WPNAV_RADIUS` (see the README).
+pub fn acceptance_radius_m(cell_size_m: f64) -> f32 {
+    (cell_size_m / 4.0).min(2.0) as f32
+}
+
 /// The mission items for `route` (cells from start to goal).
 pub fn route_to_mission(
     route: &[Cell],
@@ -95,8 +105,11 @@ pub fn route_to_mission(
         items.push(it);
     }
     let turns = turning_points(route);
+    let acceptance = if opts.flavour == Flavour::Px4 { acceptance_radius_m(georef.cell_size_m) } else { 0.0 };
     for &c in &turns[1..] {
-        items.push(nav(CMD_NAV_WAYPOINT, c));
+        let mut wp = nav(CMD_NAV_WAYPOINT, c);
+        wp.params[1] = acceptance;
+        items.push(wp);
     }
     match opts.end {
         EndAction::ReturnToLaunch => {

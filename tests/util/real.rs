@@ -51,21 +51,24 @@ fn udp_free(port: u16) -> bool {
 }
 
 /// An instance number whose ports are all free, distinct across the tests
-/// of this process (the autopilots shift every port by the instance).
+/// of this process (the autopilots shift every port by the instance; PX4's
+/// start-up script computes some ports wrongly from instance 10 on).
 fn instance(kind: Kind) -> u16 {
     use std::sync::atomic::{AtomicU16, Ordering};
-    static NEXT: AtomicU16 = AtomicU16::new(1);
+    static NEXT_AP: AtomicU16 = AtomicU16::new(1);
+    static NEXT_PX4: AtomicU16 = AtomicU16::new(1);
+    let (next, max) = match kind {
+        Kind::ArduPilot => (&NEXT_AP, 200),
+        Kind::Px4 => (&NEXT_PX4, 10),
+    };
     loop {
-        let n = NEXT.fetch_add(1, Ordering::SeqCst);
-        assert!(n < 200, "no free SITL instance");
+        let n = next.fetch_add(1, Ordering::SeqCst);
+        assert!(n < max, "no free {kind:?} SITL instance");
         let free = match kind {
             Kind::ArduPilot => {
                 (0..4).all(|k| tcp_free(5760 + 10 * n + k)) && (0..3).all(|k| udp_free(5501 + 10 * n + k))
             }
-            Kind::Px4 => {
-                [14540 + n, 14580 + n, 18570 + n, 19410 + n].iter().all(|&p| udp_free(p))
-                    && !std::env::temp_dir().join(format!("px4_lock-{n}")).exists()
-            }
+            Kind::Px4 => [14540 + n, 14580 + n, 18570 + n, 19410 + n].iter().all(|&p| udp_free(p)),
         };
         if free {
             return n;
@@ -80,6 +83,7 @@ pub struct RealSitl {
     child: Child,
     /// The address `riskplan --link` takes to reach its companion port.
     pub link: String,
+    instance: u16,
     /// Its working directory (logs, parameters).
     pub dir: tempfile::TempDir,
 }
@@ -107,14 +111,15 @@ impl RealSitl {
             .spawn()
             .expect("start arducopter");
         let port = 5760 + 10 * n;
-        let mut s = RealSitl { kind: Kind::ArduPilot, child, link: format!("tcpout:127.0.0.1:{port}"), dir };
+        let mut s =
+            RealSitl { kind: Kind::ArduPilot, child, link: format!("tcpout:127.0.0.1:{port}"), instance: n, dir };
         s.wait_until(|| TcpStream::connect(("127.0.0.1", port)).is_ok(), "its TCP port");
         s.wait_ready();
         s
     }
 
-    /// Starts PX4 (SIH).
-    pub fn px4() -> RealSitl {
+    /// Starts PX4 (SIH), its simulation `speedup` times faster than real time.
+    pub fn px4_at(speedup: u32) -> RealSitl {
         let bin = px4_sitl();
         let dir = tempfile::tempdir().unwrap();
         let n = instance(Kind::Px4);
@@ -126,19 +131,26 @@ impl RealSitl {
             .env("PX4_HOME_LAT", HOME.0.to_string())
             .env("PX4_HOME_LON", HOME.1.to_string())
             .env("PX4_HOME_ALT", HOME.2.to_string())
+            .env("PX4_SIM_SPEED_FACTOR", speedup.to_string())
             .stdin(Stdio::null())
             .stdout(Stdio::from(log.try_clone().unwrap()))
             .stderr(Stdio::from(log))
             .process_group(0)
             .spawn()
             .expect("start px4-sitl");
-        let mut s = RealSitl { kind: Kind::Px4, child, link: format!("udpin:127.0.0.1:{}", 14540 + n), dir };
+        let mut s =
+            RealSitl { kind: Kind::Px4, child, link: format!("udpin:127.0.0.1:{}", 14540 + n), instance: n, dir };
         s.wait_until(
             || std::fs::read_to_string(&log_path).is_ok_and(|t| t.contains("Startup script returned successfully")),
             "its start-up script",
         );
         s.wait_ready();
         s
+    }
+
+    /// Starts PX4 (SIH) in real time.
+    pub fn px4() -> RealSitl {
+        Self::px4_at(1)
     }
 
     fn wait_until(&mut self, mut ok: impl FnMut() -> bool, what: &str) {
@@ -200,7 +212,18 @@ impl RealSitl {
         }
         let _ = self.child.kill();
         let _ = self.child.wait();
+        if self.kind == Kind::Px4 {
+            for f in px4_leftovers(self.instance) {
+                let _ = std::fs::remove_file(f);
+            }
+        }
     }
+}
+
+/// PX4's own files for an instance, in the system temp directory.
+fn px4_leftovers(n: u16) -> [PathBuf; 2] {
+    let tmp = std::env::temp_dir();
+    [tmp.join(format!("px4_lock-{n}")), tmp.join(format!("px4-sock-{n}"))]
 }
 
 impl Drop for RealSitl {
