@@ -2,6 +2,11 @@
 //! autopilot (PX4 flavour), for 10, 50 and 200 items at 0% and 20% loss
 //! each way. `cargo bench --bench upload` (needs `make setup` for the
 //! Python mock). Prints median and mean over repeated uploads.
+//!
+//! With `RISKPLAN_BENCH_LINK=ADDRESS` it times the same uploads against
+//! the autopilot at that address instead (a real SITL, for example
+//! `tcpout:127.0.0.1:5760` for ArduCopter or `udpin:127.0.0.1:14540` for
+//! PX4; see the README's "Tested autopilots").
 
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
 use riskplan::mission::{MissionItem, MissionType, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
@@ -37,6 +42,9 @@ fn main() {
         std::process::exit(1);
     }
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    if let Ok(addr) = std::env::var("RISKPLAN_BENCH_LINK") {
+        return real(&rt, &addr);
+    }
     println!("\nUpload + read-back verification on loopback (PX4 mock), milliseconds");
     println!("{:>6} {:>6} {:>6} {:>10} {:>10}", "loss", "items", "runs", "median", "mean");
     for loss in ["0", "0.2"] {
@@ -67,22 +75,50 @@ fn main() {
                 let list = items(n);
                 let mut ms = Vec::new();
                 for _ in 0..runs {
-                    let r = ops::upload(&link, &ap, &list, None, true, t, &ops::Cancel::never()).await.expect("upload");
+                    let r = ops::upload(&link, &ap, ops::Lists::mission(&list), true, t, &ops::Cancel::never())
+                        .await
+                        .expect("upload");
                     ms.push(r.duration.as_secs_f64() * 1e3);
                 }
-                ms.sort_by(f64::total_cmp);
-                let mean = ms.iter().sum::<f64>() / ms.len() as f64;
-                println!(
-                    "{:>5}% {:>6} {:>6} {:>10.1} {:>10.1}",
-                    (loss.parse::<f64>().unwrap() * 100.0) as u32,
-                    n,
-                    runs,
-                    ms[ms.len() / 2],
-                    mean
-                );
+                report(&format!("{}%", (loss.parse::<f64>().unwrap() * 100.0) as u32), n, &mut ms);
             }
         });
         let _ = child.kill();
         let _ = child.wait();
     }
+}
+
+fn report(label: &str, n: usize, ms: &mut [f64]) {
+    ms.sort_by(f64::total_cmp);
+    let mean = ms.iter().sum::<f64>() / ms.len() as f64;
+    println!("{label:>6} {n:>6} {:>6} {:>10.1} {:>10.1}", ms.len(), ms[ms.len() / 2], mean);
+}
+
+/// Upload + verify of 10, 50 and 200 items to the autopilot at `addr`.
+fn real(rt: &tokio::runtime::Runtime, addr: &str) {
+    rt.block_on(async {
+        let mut cfg = LinkConfig::new(addr);
+        cfg.discover_timeout = Duration::from_secs(20);
+        let (link, ap) = Link::connect(&cfg).await.expect("an autopilot at RISKPLAN_BENCH_LINK");
+        println!("\nUpload + read-back verification to {addr} ({:?}), milliseconds", ap.flavour);
+        println!("{:>6} {:>6} {:>6} {:>10} {:>10}", "link", "items", "runs", "median", "mean");
+        for n in [10usize, 50, 200] {
+            let list = items(n);
+            let mut ms = Vec::new();
+            for _ in 0..10 {
+                let r = ops::upload(
+                    &link,
+                    &ap,
+                    ops::Lists::mission(&list),
+                    true,
+                    TransferConfig::default(),
+                    &ops::Cancel::never(),
+                )
+                .await
+                .expect("upload");
+                ms.push(r.duration.as_secs_f64() * 1e3);
+            }
+            report("real", n, &mut ms);
+        }
+    });
 }

@@ -161,8 +161,8 @@ fn item_difference(a: &MissionItem, b: &MissionItem, t: MissionType, rules: &[Al
     {
         return diff("autocontinue", a.autocontinue.to_string(), b.autocontinue.to_string());
     }
-    for k in 0..4 {
-        let (s, r) = (a.params[k], b.params[k]);
+    const NAMES: [&str; 4] = ["param1", "param2", "param3", "param4"];
+    for (k, (&s, &r)) in a.params.iter().zip(&b.params).enumerate() {
         let filled = rules.iter().any(|rule| {
             matches!(*rule, ParamFilled { command, param, sent, back }
                 if command == a.command && param == k + 1 && sent == s && back == r)
@@ -171,7 +171,6 @@ fn item_difference(a: &MissionItem, b: &MissionItem, t: MissionType, rules: &[Al
             && ((s.is_nan() && rules.contains(&NanAsZero))
                 || rules.contains(&ParamNotStored { command: a.command, param: k + 1 }));
         if !same_f32(s, r) && !filled && !zeroed {
-            const NAMES: [&str; 4] = ["param1", "param2", "param3", "param4"];
             return diff(NAMES[k], s.to_string(), r.to_string());
         }
     }
@@ -327,7 +326,8 @@ mod tests {
         for flavour in [Flavour::ArduPilot, Flavour::Px4] {
             let sent = item(1, CMD_NAV_WAYPOINT, 6, Mission);
             let ok = expected_readback(&sent, flavour);
-            let changes: [(&str, fn(&mut MissionItem)); 8] = [
+            type Change = (&'static str, fn(&mut MissionItem));
+            let changes: [Change; 8] = [
                 ("command", |b| b.command = 17),
                 ("frame", |b| b.frame = 10),
                 ("autocontinue", |b| b.autocontinue = 0),

@@ -318,4 +318,72 @@ mod tests {
         }
         assert_eq!(cover, b);
     }
+
+    use crate::grid::{GeoRef, LatLon, RiskGrid};
+
+    /// A map with a blocked cell at every (x, y) where both are even: many
+    /// rectangles that no exact fence of a few items can hold.
+    fn speckled(n: usize) -> RiskMap {
+        let risk: Vec<f64> = (0..n * n)
+            .map(|i| if (i % n).is_multiple_of(2) && (i / n).is_multiple_of(2) { 1.0 } else { 0.0 })
+            .collect();
+        let grid = RiskGrid::new(n, n, risk, "speckled").unwrap();
+        RiskMap::new(grid, GeoRef { origin: LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 10.0 }, 30.0, "speckled")
+    }
+
+    fn cell_of(map: &RiskMap, p: LatLon) -> (f64, f64) {
+        map.georef.latlon_to_grid(p)
+    }
+
+    #[test]
+    fn a_merged_fence_fits_covers_every_blocked_cell_and_no_route_cell() {
+        let map = speckled(12);
+        // A route along row 1 (all free), then down column 11.
+        let mut route: Vec<Cell> = (0..12).map(|x| Cell::new(x, 1)).collect();
+        route.extend((2..12).map(|y| Cell::new(11, y)));
+        for capacity in [FenceCapacity::Items(64), FenceCapacity::Bytes(554)] {
+            let opts = FenceOptions { max_vertices: 256, capacity, protect: route.clone() };
+            let f = fence_items(&map, &opts).unwrap();
+            assert_eq!(f.exact_rectangles, 36);
+            assert!(f.rectangles < 36 && f.merge_note().is_some(), "{capacity:?}");
+            assert!(f.items.iter().all(|it| it.params[0] == 4.0), "quadrilaterals only");
+            let polygons = vec![4; f.items.len() / 4];
+            assert!(capacity.used(polygons) <= capacity.limit(), "{capacity:?}: {} items", f.items.len());
+            // Every exclusion rectangle, as cells.
+            let mut covered = [false; 144];
+            for rect in f.items[4..].chunks(4) {
+                let (x0, y0) = cell_of(&map, LatLon { lat: rect[0].lat(), lon: rect[0].lon() });
+                let (x1, y1) = cell_of(&map, LatLon { lat: rect[2].lat(), lon: rect[2].lon() });
+                for y in y0.round() as usize..y1.round() as usize {
+                    for x in x0.round() as usize..x1.round() as usize {
+                        covered[y * 12 + x] = true;
+                    }
+                }
+            }
+            for (i, &c) in covered.iter().enumerate() {
+                assert!(c || !map.grid.is_blocked(i), "{capacity:?}: blocked cell {i} left flyable");
+            }
+            for c in &route {
+                assert!(!covered[map.grid.index(*c)], "{capacity:?}: route cell {c} fenced off");
+            }
+        }
+    }
+
+    #[test]
+    fn a_fence_that_cannot_fit_is_refused() {
+        let map = speckled(12);
+        // A route through every free row separates the blocked cells: nothing can merge far enough.
+        let mut route = Vec::new();
+        for y in (1..12).step_by(2) {
+            route.extend((0..12).map(|x| Cell::new(x, y)));
+        }
+        let opts = FenceOptions { max_vertices: 256, capacity: FenceCapacity::Items(16), protect: route };
+        match fence_items(&map, &opts) {
+            Err(MissionError::FenceTooLarge { needed, .. }) => assert_eq!(needed, 4 + 36 * 4),
+            other => panic!("{other:?}"),
+        }
+        // Without a limit it is the exact fence.
+        let exact = fence_items(&map, &FenceOptions::default()).unwrap();
+        assert_eq!((exact.rectangles, exact.free_cells_covered), (36, 0));
+    }
 }
