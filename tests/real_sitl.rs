@@ -381,14 +381,18 @@ fn send_reposition(gcs_link: &str, to: LatLon) {
 }
 
 fn daemon_goals(kind: Kind) {
-    let s = match kind {
-        Kind::ArduPilot => RealSitl::ardupilot("", 1),
+    let mut s = match kind {
+        Kind::ArduPilot => RealSitl::ardupilot("", 5),
         Kind::Px4 => RealSitl::px4(),
     };
     let dir = tempfile::tempdir().unwrap();
     Daemon::config(dir.path(), &s.link, &root().join(DEMO), "");
-    let mut d = Daemon::start(dir.path(), &[]);
+    // Killed with -9 while it plans the first goal, then started again: the goal completes once.
+    let mut d = Daemon::start(dir.path(), &[("RISKPLAN_TEST_PLAN_DELAY_MS", "3000")]);
     d.drop_goal("with-start.json", r#"{"id": "with-start", "goal": {"cell": [11, 7]}, "start": {"cell": [2, 15]}}"#);
+    wait_for("the first goal planned", 30, || d.count("goal") >= 1);
+    d.kill9();
+    let mut d = Daemon::start(dir.path(), &[]);
     d.drop_goal("from-position.json", r#"{"id": "from-position", "goal": {"cell": [11, 7]}}"#);
     for id in ["with-start", "from-position"] {
         wait_for(id, 90, || d.result("done", id).is_some() || d.result("failed", id).is_some());
@@ -396,26 +400,58 @@ fn daemon_goals(kind: Kind) {
         assert_eq!(done["upload"]["verified"], true, "{done}");
         assert_eq!(done["start"], json!([2, 15]), "{id}: the vehicle's home is the start cell");
     }
+    assert_eq!(d.count("done"), 2, "each goal done exactly once");
     if kind == Kind::ArduPilot {
-        // SERIAL1 of the same instance: the port after SERIAL0's, plus one.
+        // A goal by MAVLink through the autopilot: SERIAL1 is SERIAL0's port plus 2.
         let port: u16 = s.link.rsplit(':').next().unwrap().parse().unwrap();
         let map = riskplan::grid::load_map(&root().join(DEMO), &Default::default()).unwrap();
         send_reposition(&format!("tcp:127.0.0.1:{}", port + 2), map.georef.cell_center(Cell::new(11, 7)));
         wait_for("the reposition goal", 30, || d.count("done") >= 3);
+        // Fly it while the daemon records, then replay the recording.
+        let track = dir.path().join("track.json");
+        let st = Command::new(python())
+            .arg(root().join("sitl/fly.py"))
+            .args(["--link", &format!("tcp:127.0.0.1:{}", port + 2), "--flavour", "ardupilot"])
+            .args(["--out", track.to_str().unwrap()])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        // The autopilot restarts and has lost the mission: the daemon uploads it again.
+        s.restart();
+        wait_for("the re-upload after the restart", 90, || d.count("reuploaded") >= 1);
+        let re = d.events().into_iter().find(|e| e["event"] == "reuploaded").unwrap();
+        assert_eq!(re["ok"], true, "{re}");
     }
-    let asked = d.events().iter().any(|e| e["event"] == "connected");
-    assert!(asked);
     d.stop();
+    if kind == Kind::ArduPilot {
+        // The second daemon's recording (names are riskplan-<ms>.tlog).
+        let tlog = std::fs::read_dir(dir.path().join("logs"))
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e == "tlog"))
+            .max()
+            .expect("a recording");
+        let (code, rep) = run_json(&["replay", tlog.to_str().unwrap(), "--map", DEMO, "--json"]);
+        assert_eq!(code, 0, "{rep}");
+        let flights: Vec<&Value> = rep["missions"].as_array().unwrap().iter().map(|m| &m["flight"]).collect();
+        let flown =
+            flights.iter().find(|f| f["airborne_points"].as_u64().unwrap() > 20).expect("the flight was recorded");
+        assert!(flown["safety"].as_f64().unwrap() >= 0.9, "{flown}");
+        for f in flights {
+            assert_eq!(f["outside_route"], json!([]), "the flown track stayed in the mission's cells: {f}");
+        }
+    }
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn ardupilot_daemon_goals_with_and_without_a_start_and_by_reposition() {
+fn ardupilot_daemon_goals_kill_9_reposition_flight_restart_and_replay() {
     daemon_goals(Kind::ArduPilot);
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn px4_daemon_goals_with_and_without_a_start() {
+fn px4_daemon_goals_with_and_without_a_start_and_kill_9() {
     daemon_goals(Kind::Px4);
 }

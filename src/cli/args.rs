@@ -456,7 +456,8 @@ pub struct ReplayArgs {
     #[arg(long, default_value_t = 0.9)]
     pub threshold: f64,
     /// Print {"missions": [{"items", "cells", "safety", "violations",
-    /// "replanned_length", "recorded_length"}], "track_points"}.
+    /// "replanned_length", "recorded_length", "flight": {"airborne_points",
+    /// "cells", "safety", "outside_route", "off_map_points"}}], "track_points"}.
     #[arg(long)]
     pub json: bool,
     /// Draw the map, the last mission's cells and the vehicle's track.

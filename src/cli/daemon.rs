@@ -55,7 +55,7 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
             .unwrap_or_default();
         let mut track = vec![0u32; map.grid.len()];
         for p in &rec.track {
-            let (gx, gy) = map.georef.latlon_to_grid(*p);
+            let (gx, gy) = map.georef.latlon_to_grid(p.pos);
             if gx >= 0.0 && gy >= 0.0 && (gx as usize) < map.grid.width() && (gy as usize) < map.grid.height() {
                 track[gy as usize * map.grid.width() + gx as usize] += 1;
             }
@@ -84,6 +84,19 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
                 m.safety.map_or("-".into(), |s| format!("{s:.6}")),
                 m.recorded_length.map_or("-".into(), |l| l.to_string()),
                 m.replanned_length.map_or("-".into(), |l| l.to_string()),
+            );
+            let Some(f) = m.flight.as_ref().filter(|f| f.airborne_points > 0) else { continue };
+            let outside = if f.outside_route.is_empty() {
+                "none".to_string()
+            } else {
+                f.outside_route.iter().map(|c| format!("{},{}", c[0], c[1])).collect::<Vec<_>>().join(" ")
+            };
+            println!(
+                "  flown: {} airborne points over {} cells, safety {:.6}; cells outside the mission's: {outside}{}",
+                f.airborne_points,
+                f.cells.len(),
+                f.safety,
+                if f.off_map_points > 0 { format!("; {} points off the map", f.off_map_points) } else { String::new() }
             );
         }
     }

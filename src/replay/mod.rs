@@ -3,7 +3,10 @@
 //! mission upload in it and the vehicle's track, check each mission
 //! against the map (the cells each leg crosses, the safety product,
 //! blocked cells and geofence crossings), plan the same start and goal
-//! again and report the differences. The same input gives the same output.
+//! again and report the differences, and check the track flown after
+//! each upload against that mission: the cells the airborne vehicle was in, the safety
+//! product over them and every cell outside the mission's. The same input
+//! gives the same output.
 
 pub mod tlog;
 
@@ -34,13 +37,27 @@ pub struct RecordedUpload {
     pub micros: u64,
 }
 
+/// One recorded vehicle position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    /// Where.
+    pub pos: LatLon,
+    /// Height above home, metres (GLOBAL_POSITION_INT.relative_alt).
+    pub alt_m: f64,
+    /// When, µs since the epoch.
+    pub micros: u64,
+}
+
+/// A point counts as flown (not on the ground) above this height above home.
+pub const AIRBORNE_M: f64 = 1.0;
+
 /// What a recording holds.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Recording {
     /// Complete uploads, in order.
     pub uploads: Vec<RecordedUpload>,
     /// The vehicle's positions (GLOBAL_POSITION_INT), in order.
-    pub track: Vec<LatLon>,
+    pub track: Vec<TrackPoint>,
     /// Systems that said they are ArduPilot in a heartbeat.
     pub ardupilots: BTreeSet<u8>,
     /// Frames read.
@@ -84,7 +101,10 @@ pub fn reconstruct(records: &[TlogRecord]) -> Recording {
                 continue;
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
-                rec.track.push(LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 });
+                if p.lat != 0 || p.lon != 0 {
+                    let pos = LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 };
+                    rec.track.push(TrackPoint { pos, alt_m: p.relative_alt as f64 / 1e3, micros: r.micros });
+                }
                 continue;
             }
             MavMessage::MISSION_ITEM_INT(d) => {
@@ -140,6 +160,8 @@ pub struct MissionReport {
     pub replanned_length: Option<usize>,
     /// Length of the recorded mission in moves over the grid.
     pub recorded_length: Option<usize>,
+    /// The track flown from this upload to the next mission upload (with a map).
+    pub flight: Option<FlightReport>,
 }
 
 /// An item as the report shows it.
@@ -159,6 +181,21 @@ pub struct ItemJson {
     pub z: f32,
 }
 
+/// The track flown while a mission was the latest upload, against it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlightReport {
+    /// Points recorded above [`AIRBORNE_M`] in that time.
+    pub airborne_points: usize,
+    /// The cells the airborne vehicle was in, in order (repeats removed).
+    pub cells: Vec<[u32; 2]>,
+    /// Product of (1 - r) over every cell the airborne vehicle entered.
+    pub safety: f64,
+    /// Flown cells that the mission's legs do not cross.
+    pub outside_route: Vec<[u32; 2]>,
+    /// Airborne points outside the map.
+    pub off_map_points: usize,
+}
+
 /// The replay report.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplayReport {
@@ -168,13 +205,42 @@ pub struct ReplayReport {
     pub track_points: usize,
 }
 
+/// The airborne track in `[since, until)` (µs), cell by cell, against `route` cells.
+pub fn flight_report(track: &[TrackPoint], (since, until): (u64, u64), map: &RiskMap, route: &[Cell]) -> FlightReport {
+    let g = &map.grid;
+    let (mut cells, mut off_map_points, mut airborne_points) = (Vec::<Cell>::new(), 0, 0);
+    for p in track.iter().filter(|p| p.micros >= since && p.micros < until && p.alt_m > AIRBORNE_M) {
+        airborne_points += 1;
+        let (gx, gy) = map.georef.latlon_to_grid(p.pos);
+        if gx < 0.0 || gy < 0.0 || gx >= g.width() as f64 || gy >= g.height() as f64 {
+            off_map_points += 1;
+            continue;
+        }
+        let c = Cell::new(gx as u32, gy as u32);
+        if cells.last() != Some(&c) {
+            cells.push(c);
+        }
+    }
+    let safety = cells.iter().skip(1).map(|&c| 1.0 - g.risk(g.index(c))).product();
+    let mut outside: Vec<Cell> = cells.iter().copied().filter(|c| !route.contains(c)).collect();
+    outside.sort_by_key(|c| (c.y, c.x));
+    outside.dedup();
+    FlightReport {
+        airborne_points,
+        cells: cells.iter().map(|c| [c.x, c.y]).collect(),
+        safety,
+        outside_route: outside.iter().map(|c| [c.x, c.y]).collect(),
+        off_map_points,
+    }
+}
+
 /// Builds the report: each mission checked against `map` and planned again.
 pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayReport {
-    let missions = rec
-        .uploads
+    let uploads: Vec<&RecordedUpload> = rec.uploads.iter().filter(|u| u.mission_type == MissionType::Mission).collect();
+    let missions: Vec<MissionReport> = uploads
         .iter()
-        .filter(|u| u.mission_type == MissionType::Mission)
-        .map(|u| {
+        .enumerate()
+        .map(|(k, u)| {
             let items = u
                 .items
                 .iter()
@@ -189,6 +255,7 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayR
                 violations: Vec::new(),
                 replanned_length: None,
                 recorded_length: None,
+                flight: None,
             };
             if let Some(map) = map {
                 let flavour = if rec.ardupilots.contains(&u.to) { Flavour::ArduPilot } else { Flavour::Px4 };
@@ -198,6 +265,8 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayR
                 m.violations = t.violations;
                 m.recorded_length = t.cells.len().checked_sub(1);
                 m.replanned_length = replan(map, &t.cells, threshold);
+                let until = uploads.get(k + 1).map_or(u64::MAX, |next| next.micros);
+                m.flight = Some(flight_report(&rec.track, (u.micros, until), map, &t.cells));
             }
             m
         })
@@ -212,4 +281,42 @@ fn replan(map: &RiskMap, cells: &[Cell], threshold: f64) -> Option<usize> {
     let goal = g.check_endpoint("goal", last, &map.source).ok()?;
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
     solve(g, start, goal, &mut ExactDistance::default(), Algorithm::Asd, &opts).ok()?.route.map(|r| r.length())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::{GeoRef, RiskGrid};
+
+    #[test]
+    fn the_flight_report_follows_the_airborne_track_cell_by_cell() {
+        let mut risk = vec![0.0; 16];
+        risk[1] = 0.1;
+        risk[5] = 0.2;
+        let grid = RiskGrid::new(4, 4, risk, "t").unwrap();
+        let map = RiskMap::new(grid, GeoRef { origin: LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 10.0 }, 30.0, "t");
+        let at = |x: f64, y: f64, alt_m: f64, micros: u64| TrackPoint {
+            pos: map.georef.grid_to_latlon(x, y),
+            alt_m,
+            micros,
+        };
+        let track = [
+            at(1.5, 1.5, 30.0, 5),  // before the upload
+            at(0.5, 0.5, 0.0, 20),  // on the ground
+            at(0.5, 0.5, 10.0, 21), // climbing in the start cell
+            at(1.2, 0.5, 30.0, 22), // cell (1, 0), risk 0.1
+            at(1.8, 0.4, 30.0, 23),
+            at(1.5, 1.5, 30.0, 24), // cell (1, 1), risk 0.2: off the route
+            at(9.0, 0.5, 30.0, 25), // off the map
+            at(1.5, 0.5, 0.5, 25),  // landed
+            at(1.5, 1.5, 30.0, 26), // after the next upload
+        ];
+        let route = [Cell::new(0, 0), Cell::new(1, 0)];
+        let f = flight_report(&track, (20, 26), &map, &route);
+        assert_eq!(f.airborne_points, 5);
+        assert_eq!(f.cells, vec![[0, 0], [1, 0], [1, 1]]);
+        assert!((f.safety - 0.9 * 0.8).abs() < 1e-12);
+        assert_eq!(f.outside_route, vec![[1, 1]]);
+        assert_eq!(f.off_map_points, 1);
+    }
 }

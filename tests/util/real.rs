@@ -6,7 +6,7 @@
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
 use riskplan::mission::{MissionItem, MissionType, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT};
 use std::net::{TcpListener, TcpStream, UdpSocket};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -91,31 +91,48 @@ pub struct RealSitl {
 impl RealSitl {
     /// Starts ArduCopter with extra parameters (`NAME VALUE` lines) at `speedup`.
     pub fn ardupilot(extra_params: &str, speedup: u32) -> RealSitl {
-        let bin = arducopter();
-        let defaults = bin.parent().unwrap().join("copter.parm");
         let dir = tempfile::tempdir().unwrap();
-        let extra = dir.path().join("extra.parm");
-        std::fs::write(&extra, format!("ARMING_CHECK 0\nFENCE_TYPE 4\n{extra_params}\n")).unwrap();
+        std::fs::write(dir.path().join("extra.parm"), format!("ARMING_CHECK 0\nFENCE_TYPE 4\n{extra_params}\n"))
+            .unwrap();
+        std::fs::write(dir.path().join("speedup"), speedup.to_string()).unwrap();
         let n = instance(Kind::ArduPilot);
-        let log = std::fs::File::create(dir.path().join("sitl.log")).unwrap();
-        let child = Command::new(&bin)
-            .args(["--model", "+", "--speedup", &speedup.to_string(), "-w", "-I", &n.to_string()])
-            .arg("--defaults")
-            .arg(format!("{},{}", defaults.display(), extra.display()))
-            .arg("--home")
-            .arg(format!("{},{},{},0", HOME.0, HOME.1, HOME.2))
-            .args(["--serial0", "tcp:0"])
-            .current_dir(dir.path())
-            .stdout(Stdio::from(log.try_clone().unwrap()))
-            .stderr(Stdio::from(log))
-            .spawn()
-            .expect("start arducopter");
+        let child = Self::spawn_arducopter(dir.path(), n);
         let port = 5760 + 10 * n;
         let mut s =
             RealSitl { kind: Kind::ArduPilot, child, link: format!("tcpout:127.0.0.1:{port}"), instance: n, dir };
         s.wait_until(|| TcpStream::connect(("127.0.0.1", port)).is_ok(), "its TCP port");
         s.wait_ready();
         s
+    }
+
+    fn spawn_arducopter(dir: &Path, n: u16) -> Child {
+        let bin = arducopter();
+        let defaults = bin.parent().unwrap().join("copter.parm");
+        let speedup = std::fs::read_to_string(dir.join("speedup")).unwrap();
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(dir.join("sitl.log")).unwrap();
+        Command::new(&bin)
+            .args(["--model", "+", "--speedup", &speedup, "-w", "-I", &n.to_string()])
+            .arg("--defaults")
+            .arg(format!("{},{}", defaults.display(), dir.join("extra.parm").display()))
+            .arg("--home")
+            .arg(format!("{},{},{},0", HOME.0, HOME.1, HOME.2))
+            .args(["--serial0", "tcp:0"])
+            .current_dir(dir)
+            .stdout(Stdio::from(log.try_clone().unwrap()))
+            .stderr(Stdio::from(log))
+            .spawn()
+            .expect("start arducopter")
+    }
+
+    /// ArduPilot only: kills the SITL and starts it again on the same
+    /// ports, its stored missions wiped, as a vehicle that rebooted and
+    /// lost its mission.
+    pub fn restart(&mut self) {
+        assert_eq!(self.kind, Kind::ArduPilot);
+        self.stop();
+        self.child = Self::spawn_arducopter(self.dir.path(), self.instance);
+        let port = 5760 + 10 * self.instance;
+        self.wait_until(|| TcpStream::connect(("127.0.0.1", port)).is_ok(), "its TCP port after the restart");
     }
 
     /// Starts PX4 (SIH), its simulation `speedup` times faster than real time.
