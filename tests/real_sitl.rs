@@ -455,3 +455,55 @@ fn ardupilot_daemon_goals_kill_9_reposition_flight_restart_and_replay() {
 fn px4_daemon_goals_with_and_without_a_start_and_kill_9() {
     daemon_goals(Kind::Px4);
 }
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_signing_after_setup_signing_on_serial1() {
+    let s = RealSitl::ardupilot("", 1);
+    let dir = tempfile::tempdir().unwrap();
+    let key = [7u8; 32];
+    let key_file = dir.path().join("key.bin");
+    std::fs::write(&key_file, key).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&key_file, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    let port: u16 = s.link.rsplit(':').next().unwrap().parse().unwrap();
+    let serial1 = format!("tcpout:127.0.0.1:{}", port + 2);
+    let demo_upload = ["upload", "--map", DEMO, "--from", "2,15", "--to", "11,7", "--json", "--link"];
+    let (code, v) = run_json(&[&demo_upload[..], &[serial1.as_str()]].concat());
+    assert_eq!(code, 0, "before signing is set, SERIAL1 takes unsigned uploads: {v}");
+    // SETUP_SIGNING over SERIAL0, as a ground station on USB would send it.
+    let serial0 = s.link.replace("tcpout:", "tcp:");
+    let code = format!(
+        "import os,time\nos.environ['MAVLINK20']='1'\nfrom pymavlink import mavutil\n\
+         m=mavutil.mavlink_connection('{serial0}', source_system=250, source_component=190)\n\
+         m.wait_heartbeat(timeout=20)\n\
+         ts=int((time.time()-1420070400)*1e5)\n\
+         for _ in range(3):\n    m.mav.setup_signing_send(m.target_system, 0, [7]*32, ts)\n    time.sleep(0.3)\n"
+    );
+    let out = Command::new(python()).args(["-c", &code]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let fast = ["--timeout-ms", "300", "--retries", "2"];
+    let args = |signed: bool| {
+        let mut a: Vec<String> =
+            ["upload", "--link", &serial1, "--map", DEMO, "--from", "2,15", "--to", "11,7", "--json"]
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+        a.extend(fast.iter().map(|s| s.to_string()));
+        if signed {
+            a.extend(["--signing-key".to_string(), key_file.display().to_string()]);
+        }
+        a
+    };
+    let unsigned: Vec<String> = args(false);
+    let (code, v) = run_json(&unsigned.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 4, "unsigned traffic on SERIAL1 is ignored once signing is set: {v}");
+    assert_eq!(v["vehicle_state"]["mission"], "previous", "{v}");
+    let signed: Vec<String> = args(true);
+    let (code, v) = run_json(&signed.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 0, "signed upload on SERIAL1: {v}");
+    assert_eq!(v["verified"], true);
+}
