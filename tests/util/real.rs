@@ -197,29 +197,16 @@ impl RealSitl {
     fn wait_ready(&mut self) {
         let link = self.link.clone();
         let rt = runtime();
-        let deadline = Instant::now() + Duration::from_secs(60);
         let probe = probe_mission(self.kind);
-        loop {
-            let ok = rt.block_on(async {
+        let accepts = || {
+            rt.block_on(async {
                 let Ok((l, ap)) = Link::connect(&LinkConfig::new(&link)).await else { return false };
                 let t = TransferConfig::default();
                 let up = ops::upload(&l, &ap, ops::Lists::mission(&probe), false, t, &ops::Cancel::never()).await;
                 up.is_ok() && ops::clear(&l, &ap, MissionType::Mission, t).await.is_ok()
-            });
-            if ok {
-                return;
-            }
-            if let Ok(Some(status)) = self.child.try_wait() {
-                panic!("the {:?} SITL exited ({status}): {}", self.kind, self.log());
-            }
-            assert!(
-                Instant::now() < deadline,
-                "the {:?} SITL never accepted a mission; log:\n{}",
-                self.kind,
-                self.log()
-            );
-            std::thread::sleep(Duration::from_millis(200));
-        }
+            })
+        };
+        self.wait_until(accepts, "a mission upload");
     }
 
     /// Stops it (kill by process id, the process group for PX4) and waits.
