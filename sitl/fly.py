@@ -27,17 +27,42 @@ p.add_argument("--flavour", choices=["ardupilot", "px4"], required=True)
 p.add_argument("--out", required=True)
 p.add_argument("--timeout", type=float, default=240.0, help="wall seconds before giving up")
 p.add_argument("--param", action="append", default=[], help="NAME=VALUE to set before the flight (ArduPilot)")
+p.add_argument("--reposition", metavar="LAT,LON",
+               help="first send COMMAND_INT MAV_CMD_DO_REPOSITION to riskplan's daemon (system 245, component 191) "
+                    "through the autopilot and wait for its COMMAND_ACK ACCEPTED (the mission is then uploaded)")
 args = p.parse_args()
 
 m = mavutil.mavlink_connection(args.link, source_system=246, source_component=190)
-m.wait_heartbeat(timeout=20)
-ts, tc = m.target_system, m.target_component
+# A ground station's heartbeat first: PX4's UDP links answer the peer they hear from.
+m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+# The autopilot's own heartbeat: a forwarding autopilot also passes on its companions' (riskplan's daemon).
+deadline = time.time() + 20
+while True:
+    hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
+    if hb is not None and hb.autopilot != mavutil.mavlink.MAV_AUTOPILOT_INVALID:
+        break
+    if time.time() > deadline:
+        print("fly.py: no autopilot heartbeat on " + args.link, file=sys.stderr)
+        sys.exit(1)
+    m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+ts, tc = hb.get_srcSystem(), hb.get_srcComponent()
 mav = m.mav
+
+
+last_beat = [0.0]
+last_result = [None]  # of the last COMMAND_ACK, for the failure message
+
+
+def beat():
+    if time.time() - last_beat[0] >= 1.0:
+        last_beat[0] = time.time()
+        m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
 
 def command(cmd, *params, wait=True):
     params = list(params) + [0] * (7 - len(params))
     for _ in range(10):
+        beat()
         mav.command_long_send(ts, tc, cmd, 0, *params)
         if not wait:
             return True
@@ -45,6 +70,7 @@ def command(cmd, *params, wait=True):
         while time.time() < deadline:
             ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
             if ack is not None and ack.command == cmd:
+                last_result[0] = ack.result
                 if ack.result == 0:
                     return True
                 break
@@ -53,8 +79,26 @@ def command(cmd, *params, wait=True):
 
 
 def fail(msg):
-    print("fly.py: " + msg, file=sys.stderr)
+    print("fly.py: %s (last COMMAND_ACK result: %s)" % (msg, last_result[0]), file=sys.stderr)
     sys.exit(1)
+
+
+if args.reposition:
+    lat, lon = (float(v) for v in args.reposition.split(","))
+    mav.command_int_send(245, 191, 0, mavutil.mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, float("nan"),
+                         int(round(lat * 1e7)), int(round(lon * 1e7)), 30.0)
+    deadline = time.time() + 60
+    while True:
+        beat()
+        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+        if ack is not None and ack.get_srcSystem() == 245 and ack.command == mavutil.mavlink.MAV_CMD_DO_REPOSITION:
+            last_result[0] = ack.result
+            if ack.result != 0:
+                fail("the daemon refused the reposition goal")
+            print("fly.py: the daemon accepted the reposition goal", file=sys.stderr)
+            break
+        if time.time() > deadline:
+            fail("no COMMAND_ACK from the daemon for the reposition goal")
 
 
 for spec in args.param:
@@ -87,6 +131,7 @@ else:
             fail("arming refused")
 
 while time.time() - t0 < args.timeout:
+    beat()
     msg = m.recv_match(type=["GLOBAL_POSITION_INT", "FENCE_STATUS", "HEARTBEAT"], blocking=True, timeout=1.0)
     if msg is None:
         continue

@@ -357,33 +357,10 @@ fn px4_flies_inside_the_route_at_5_m_cells() {
     fly(Kind::Px4, 5.0);
 }
 
-/// Sends `COMMAND_INT MAV_CMD_DO_REPOSITION` to the daemon (system 245,
-/// component 191) from a ground station on another of the autopilot's
-/// ports, which routes it: a goal that reaches the daemon through the real autopilot.
-fn send_reposition(gcs_link: &str, to: LatLon) {
-    let code = format!(
-        "import os,time\nos.environ['MAVLINK20']='1'\nfrom pymavlink import mavutil\n\
-         m=mavutil.mavlink_connection('{gcs_link}', source_system=250, source_component=190)\n\
-         m.wait_heartbeat(timeout=20)\n\
-         for _ in range(30):\n    m.mav.heartbeat_send(6, 8, 0, 0, 0)\n    time.sleep(0.1)\n\
-         m.mav.command_int_send(245, 191, 0, mavutil.mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, float('nan'), {}, {}, 30.0)\n\
-         ack=m.recv_match(type='COMMAND_ACK', blocking=True, timeout=30)\nprint(ack)\n",
-        (to.lat * 1e7).round() as i64,
-        (to.lon * 1e7).round() as i64
-    );
-    let out = Command::new(python()).args(["-c", &code]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let said = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        said.contains("command : 192") && said.contains("result : 0"),
-        "the daemon's COMMAND_ACK came back ACCEPTED: {said}"
-    );
-}
-
 fn daemon_goals(kind: Kind) {
     let mut s = match kind {
         Kind::ArduPilot => RealSitl::ardupilot("", 5),
-        Kind::Px4 => RealSitl::px4(),
+        Kind::Px4 => RealSitl::px4_at(5),
     };
     let dir = tempfile::tempdir().unwrap();
     Daemon::config(dir.path(), &s.link, &root().join(DEMO), "");
@@ -401,29 +378,29 @@ fn daemon_goals(kind: Kind) {
         assert_eq!(done["start"], json!([2, 15]), "{id}: the vehicle's home is the start cell");
     }
     assert_eq!(d.count("done"), 2, "each goal done exactly once");
-    if kind == Kind::ArduPilot {
-        // A goal by MAVLink through the autopilot: SERIAL1 is SERIAL0's port plus 2.
-        let port: u16 = s.link.rsplit(':').next().unwrap().parse().unwrap();
-        let map = riskplan::grid::load_map(&root().join(DEMO), &Default::default()).unwrap();
-        send_reposition(&format!("tcp:127.0.0.1:{}", port + 2), map.georef.cell_center(Cell::new(11, 7)));
-        wait_for("the reposition goal", 30, || d.count("done") >= 3);
-        // Fly it while the daemon records, then replay the recording.
-        let track = dir.path().join("track.json");
-        let st = Command::new(python())
-            .arg(root().join("sitl/fly.py"))
-            .args(["--link", &format!("tcp:127.0.0.1:{}", port + 2), "--flavour", "ardupilot"])
-            .args(["--out", track.to_str().unwrap()])
-            .status()
-            .unwrap();
-        assert!(st.success());
-        // The autopilot restarts and has lost the mission: the daemon uploads it again.
-        s.restart();
-        wait_for("the re-upload after the restart", 90, || d.count("reuploaded") >= 1);
-        let re = d.events().into_iter().find(|e| e["event"] == "reuploaded").unwrap();
-        assert_eq!(re["ok"], true, "{re}");
-    }
+    // A goal by MAVLink (COMMAND_INT DO_REPOSITION) from a ground station on
+    // another port of the autopilot, which routes it to the daemon; the
+    // daemon answers ACCEPTED once the mission is verified, and the ground
+    // station flies it while the daemon records.
+    let map = riskplan::grid::load_map(&root().join(DEMO), &Default::default()).unwrap();
+    let to = map.georef.cell_center(Cell::new(11, 7));
+    let track = dir.path().join("track.json");
+    let flavour = if kind == Kind::ArduPilot { "ardupilot" } else { "px4" };
+    let st = Command::new(python())
+        .arg(root().join("sitl/fly.py"))
+        .args(["--link", &s.gcs(), "--flavour", flavour, "--out", track.to_str().unwrap()])
+        .args(["--reposition", &format!("{},{}", to.lat, to.lon)])
+        .status()
+        .unwrap();
+    assert!(st.success(), "the reposition goal or its flight failed");
+    assert_eq!(d.count("done"), 3, "the reposition goal is done");
+    // The autopilot restarts and has lost the mission: the daemon uploads it again.
+    s.restart();
+    wait_for("the re-upload after the restart", 90, || d.count("reuploaded") >= 1);
+    let re = d.events().into_iter().find(|e| e["event"] == "reuploaded").unwrap();
+    assert_eq!(re["ok"], true, "{re}");
     d.stop();
-    if kind == Kind::ArduPilot {
+    {
         // The second daemon's recording (names are riskplan-<ms>.tlog).
         let tlog = std::fs::read_dir(dir.path().join("logs"))
             .unwrap()
@@ -452,7 +429,7 @@ fn ardupilot_daemon_goals_kill_9_reposition_flight_restart_and_replay() {
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn px4_daemon_goals_with_and_without_a_start_and_kill_9() {
+fn px4_daemon_goals_kill_9_reposition_flight_restart_and_replay() {
     daemon_goals(Kind::Px4);
 }
 

@@ -124,45 +124,70 @@ impl RealSitl {
             .expect("start arducopter")
     }
 
-    /// ArduPilot only: kills the SITL and starts it again on the same
-    /// ports, its stored missions wiped, as a vehicle that rebooted and
-    /// lost its mission.
+    /// Kills the SITL and starts it again on the same ports with its
+    /// storage wiped, as a vehicle that rebooted and lost its mission.
     pub fn restart(&mut self) {
-        assert_eq!(self.kind, Kind::ArduPilot);
         self.stop();
-        self.child = Self::spawn_arducopter(self.dir.path(), self.instance);
-        let port = 5760 + 10 * self.instance;
-        self.wait_until(|| TcpStream::connect(("127.0.0.1", port)).is_ok(), "its TCP port after the restart");
+        match self.kind {
+            Kind::ArduPilot => {
+                self.child = Self::spawn_arducopter(self.dir.path(), self.instance);
+                let port = 5760 + 10 * self.instance;
+                self.wait_until(|| TcpStream::connect(("127.0.0.1", port)).is_ok(), "its TCP port after the restart");
+            }
+            Kind::Px4 => {
+                let _ = std::fs::remove_dir_all(self.dir.path().join("work"));
+                self.child = Self::spawn_px4(self.dir.path(), self.instance);
+                self.wait_px4_started();
+            }
+        }
+    }
+
+    /// A ground station's pymavlink address on another port of the same
+    /// autopilot: ArduPilot's SERIAL1, PX4's GCS link.
+    pub fn gcs(&self) -> String {
+        match self.kind {
+            Kind::ArduPilot => format!("tcp:127.0.0.1:{}", 5762 + 10 * self.instance),
+            Kind::Px4 => format!("udpout:127.0.0.1:{}", 18570 + self.instance),
+        }
     }
 
     /// Starts PX4 (SIH), its simulation `speedup` times faster than real time.
     pub fn px4_at(speedup: u32) -> RealSitl {
-        let bin = px4_sitl();
         let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("speedup"), speedup.to_string()).unwrap();
         let n = instance(Kind::Px4);
-        let log_path = dir.path().join("px4.log");
-        let log = std::fs::File::create(&log_path).unwrap();
-        let child = Command::new(&bin)
-            .arg(dir.path().join("work"))
+        let child = Self::spawn_px4(dir.path(), n);
+        let mut s =
+            RealSitl { kind: Kind::Px4, child, link: format!("udpin:127.0.0.1:{}", 14540 + n), instance: n, dir };
+        s.wait_px4_started();
+        s.wait_ready();
+        s
+    }
+
+    fn spawn_px4(dir: &Path, n: u16) -> Child {
+        let speedup = std::fs::read_to_string(dir.join("speedup")).unwrap();
+        let log = std::fs::File::create(dir.join("px4.log")).unwrap();
+        Command::new(px4_sitl())
+            .arg(dir.join("work"))
             .arg(n.to_string())
             .env("PX4_HOME_LAT", HOME.0.to_string())
             .env("PX4_HOME_LON", HOME.1.to_string())
             .env("PX4_HOME_ALT", HOME.2.to_string())
-            .env("PX4_SIM_SPEED_FACTOR", speedup.to_string())
+            .env("PX4_SIM_SPEED_FACTOR", speedup)
             .stdin(Stdio::null())
             .stdout(Stdio::from(log.try_clone().unwrap()))
             .stderr(Stdio::from(log))
             .process_group(0)
             .spawn()
-            .expect("start px4-sitl");
-        let mut s =
-            RealSitl { kind: Kind::Px4, child, link: format!("udpin:127.0.0.1:{}", 14540 + n), instance: n, dir };
-        s.wait_until(
+            .expect("start px4-sitl")
+    }
+
+    fn wait_px4_started(&mut self) {
+        let log_path = self.dir.path().join("px4.log");
+        self.wait_until(
             || std::fs::read_to_string(&log_path).is_ok_and(|t| t.contains("Startup script returned successfully")),
             "its start-up script",
         );
-        s.wait_ready();
-        s
     }
 
     /// Starts PX4 (SIH) in real time.
