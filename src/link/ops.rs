@@ -361,3 +361,87 @@ pub async fn upload(
         duration: t0.elapsed(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::transfer::{Endpoint, Envelope, Incoming, MissionResult};
+    use crate::mission::{CMD_FENCE_POLYGON_INCLUSION, CMD_NAV_WAYPOINT};
+
+    const ME: Endpoint = Endpoint { system: 245, component: 191 };
+    const AP: Endpoint = Endpoint { system: 1, component: 1 };
+
+    /// An upload of 5 items of type `t` in which the autopilot requested the first `requested`.
+    fn upload_after(t: MissionType, requested: u16) -> Transfer {
+        let cmd = if t == MissionType::Fence { CMD_FENCE_POLYGON_INCLUSION } else { CMD_NAV_WAYPOINT };
+        let items: Vec<MissionItem> = (0..5).map(|_| MissionItem::at(cmd, 6, 47.0, 8.0, 30.0, t)).collect();
+        let mut tr = Transfer::new(Operation::Upload(items), t, ME, AP, TransferConfig::default());
+        tr.start();
+        for seq in 0..requested {
+            let msg = Incoming::Request { seq, mission_type: t.wire(), legacy: false };
+            tr.on_message(&Envelope { from: AP, to: Some(ME), msg });
+        }
+        tr
+    }
+
+    fn autopilot(flavour: Flavour) -> Autopilot {
+        Autopilot { endpoint: AP, flavour, mavlink1: false }
+    }
+
+    #[test]
+    fn what_a_failed_transfer_leaves_depends_on_how_far_it_went_and_on_the_autopilot() {
+        let timeout: DriveError =
+            TransferError::Timeout { stage: "upload".into(), attempts: 6, timeout_ms: 1500 }.into();
+        let refused: DriveError = TransferError::Rejected { stage: "upload".into(), result: MissionResult(4) }.into();
+        let (ap, px4) = (autopilot(Flavour::ArduPilot), autopilot(Flavour::Px4));
+        let m = MissionType::Mission;
+        let held = |a: &Autopilot, t: MissionType, requested: u16, e: &DriveError| {
+            held_after_failure(a, t, &upload_after(t, requested), 5, e)
+        };
+        assert_eq!(held(&px4, m, 0, &timeout), Held::Previous, "nothing requested");
+        assert_eq!(held(&ap, m, 0, &refused), Held::Previous, "refused at the count");
+        assert_eq!(held(&px4, m, 2, &timeout), Held::Previous, "PX4 stores a list only when it is complete");
+        assert!(matches!(held(&ap, m, 2, &timeout), Held::Unknown { .. }), "ArduPilot writes as items arrive");
+        assert!(matches!(held(&ap, MissionType::Rally, 2, &timeout), Held::Unknown { .. }));
+        assert_eq!(
+            held(&ap, MissionType::Fence, 2, &timeout),
+            Held::Previous,
+            "ArduPilot's fence is written at the end"
+        );
+        assert!(matches!(held(&px4, m, 5, &timeout), Held::Unknown { .. }), "every item sent, the ACK lost");
+        assert_eq!(held(&px4, m, 5, &refused), Held::Previous, "refused at the end");
+    }
+
+    #[test]
+    fn the_vehicle_state_is_said_in_words_and_in_json() {
+        let state = VehicleState(vec![
+            (MissionType::Fence, Held::New { items: 37, verified: true }),
+            (MissionType::Mission, Held::NewUnconfirmed { items: 7, detail: "its read-back differs at item 3".into() }),
+        ]);
+        assert!(state.changed());
+        assert_eq!(
+            state.to_string(),
+            "the autopilot holds the new fence (37 items, verified), the new mission (7 items, accepted), but its read-back differs at item 3"
+        );
+        assert_eq!(
+            state.to_json(),
+            serde_json::json!({"fence": "new", "mission": "new_unconfirmed", "detail": {"mission": "its read-back differs at item 3"}})
+        );
+        let untouched = VehicleState(vec![(MissionType::Mission, Held::Previous)]);
+        assert!(!untouched.changed());
+        assert_eq!(untouched.to_string(), "the autopilot holds its previous mission");
+    }
+
+    #[test]
+    fn lists_go_up_fence_rally_mission() {
+        let m = [MissionItem::at(CMD_NAV_WAYPOINT, 6, 47.0, 8.0, 30.0, MissionType::Mission)];
+        let f = [MissionItem::at(CMD_FENCE_POLYGON_INCLUSION, 0, 47.0, 8.0, 0.0, MissionType::Fence)];
+        let r = [MissionItem::at(5100, 0, 47.0, 8.0, 40.0, MissionType::Rally)];
+        let order: Vec<MissionType> =
+            Lists { mission: &m, fence: Some(&f), rally: Some(&r) }.in_order().iter().map(|l| l.0).collect();
+        assert_eq!(order, vec![MissionType::Fence, MissionType::Rally, MissionType::Mission]);
+        let order: Vec<MissionType> =
+            Lists { mission: &[], fence: Some(&f), rally: None }.in_order().iter().map(|l| l.0).collect();
+        assert_eq!(order, vec![MissionType::Fence], "a fence alone");
+    }
+}
