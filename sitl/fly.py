@@ -51,6 +51,7 @@ mav = m.mav
 
 last_beat = [0.0]
 last_result = [None]  # of the last COMMAND_ACK, for the failure message
+said = []  # STATUSTEXT from the autopilot, for the failure message
 
 
 def beat():
@@ -68,7 +69,10 @@ def command(cmd, *params, wait=True):
             return True
         deadline = time.time() + 1.0
         while time.time() < deadline:
-            ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+            ack = m.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.2)
+            if ack is not None and ack.get_type() == "STATUSTEXT":
+                said.append(ack.text)
+                continue
             if ack is not None and ack.command == cmd:
                 last_result[0] = ack.result
                 if ack.result == 0:
@@ -79,7 +83,8 @@ def command(cmd, *params, wait=True):
 
 
 def fail(msg):
-    print("fly.py: %s (last COMMAND_ACK result: %s)" % (msg, last_result[0]), file=sys.stderr)
+    print("fly.py: %s (last COMMAND_ACK result: %s; the autopilot said: %s)" % (msg, last_result[0], said[-5:]),
+          file=sys.stderr)
     sys.exit(1)
 
 
