@@ -34,10 +34,10 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use streams::Streams;
 use tokio::sync::broadcast::error::TryRecvError;
 use tracing::{info, warn};
+use worker::{ActiveMission, Outcome, Session};
 
 /// How long a wanted telemetry message may be missing before the daemon asks for it.
 const STREAM_GRACE: Duration = Duration::from_millis(1500);
-use worker::{ActiveMission, Outcome, Session};
 
 /// Why the daemon could not run.
 #[derive(Debug, thiserror::Error)]

@@ -2,8 +2,10 @@
 //! itself: ArduPilot sends nothing on a link whose stream rates are 0 (a
 //! SITL port, a fresh serial port, any link after a reboot), so the daemon
 //! sends `MAV_CMD_SET_MESSAGE_INTERVAL` for each message it has not seen
-//! for a while, and again after a reconnect or a reboot. Pure: the caller
-//! passes the time in and sends what [`Streams::due`] returns.
+//! for a while, and again after a reconnect or a reboot. A message that
+//! still does not come is asked for again at doubling intervals (up to a
+//! minute), so an autopilot that lacks one is not flooded. Pure: the
+//! caller passes the time in and sends what [`Streams::due`] returns.
 
 use std::time::{Duration, Instant};
 
@@ -18,6 +20,9 @@ pub const HOME_POSITION: u32 = 242;
 pub const WANTED: [(u32, u32); 3] =
     [(GLOBAL_POSITION_INT, 200_000), (HOME_POSITION, 1_000_000), (MISSION_CURRENT, 1_000_000)];
 
+/// The longest wait between two requests for a message that does not come.
+const MAX_GAP: Duration = Duration::from_secs(60);
+
 /// When each wanted message was last seen and last asked for.
 #[derive(Debug, Clone)]
 pub struct Streams {
@@ -26,12 +31,15 @@ pub struct Streams {
     since: Instant,
     seen: [Option<Instant>; WANTED.len()],
     asked: [Option<Instant>; WANTED.len()],
+    /// The wait before the next request, per message: doubles while it does not come.
+    gap: [Duration; WANTED.len()],
 }
 
 impl Streams {
     /// Nothing seen yet, counting from `now` (a connect).
     pub fn new(now: Instant, grace: Duration) -> Self {
-        Streams { grace, since: now, seen: [None; WANTED.len()], asked: [None; WANTED.len()] }
+        const N: usize = WANTED.len();
+        Streams { grace, since: now, seen: [None; N], asked: [None; N], gap: [grace; N] }
     }
 
     /// Forget what was seen and asked: after a reconnect or a reboot the
@@ -44,18 +52,22 @@ impl Streams {
     pub fn seen(&mut self, id: u32, now: Instant) {
         if let Some(k) = WANTED.iter().position(|&(w, _)| w == id) {
             self.seen[k] = Some(now);
+            self.gap[k] = self.grace;
         }
     }
 
     /// The (message id, interval µs) to ask for now: those not seen within
-    /// the grace period and not asked for within it either.
+    /// the grace period and not asked for within their current gap.
     pub fn due(&mut self, now: Instant) -> Vec<(u32, u32)> {
         let mut out = Vec::new();
         for (k, &(id, us)) in WANTED.iter().enumerate() {
             let last = self.seen[k].unwrap_or(self.since);
             let quiet = now.saturating_duration_since(last) >= self.grace;
-            let not_recently_asked = self.asked[k].is_none_or(|a| now.saturating_duration_since(a) >= self.grace);
-            if quiet && not_recently_asked {
+            let waited = self.asked[k].is_none_or(|a| now.saturating_duration_since(a) >= self.gap[k]);
+            if quiet && waited {
+                if self.asked[k].is_some_and(|a| self.seen[k].is_none_or(|s| s < a)) {
+                    self.gap[k] = (self.gap[k] * 2).min(MAX_GAP); // asked before, still nothing
+                }
                 self.asked[k] = Some(now);
                 out.push((id, us));
             }
@@ -87,5 +99,22 @@ mod tests {
         s.reset(t0 + 3 * g);
         assert!(s.due(t0 + 3 * g).is_empty());
         assert_eq!(s.due(t0 + 4 * g).len(), 3, "after a reboot everything is asked for again");
+    }
+
+    #[test]
+    fn a_message_that_never_comes_is_asked_for_less_and_less_often() {
+        let t0 = Instant::now();
+        let g = Duration::from_secs(1);
+        let mut s = Streams::new(t0, g);
+        let mut asked_at = Vec::new();
+        for ms in (0..40_000).step_by(100) {
+            let now = t0 + Duration::from_millis(ms);
+            s.seen(GLOBAL_POSITION_INT, now);
+            s.seen(MISSION_CURRENT, now);
+            if !s.due(now).is_empty() {
+                asked_at.push(ms / 1000);
+            }
+        }
+        assert_eq!(asked_at, vec![1, 2, 4, 8, 16, 32], "HOME_POSITION never comes: asked at doubling gaps");
     }
 }
