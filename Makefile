@@ -33,10 +33,10 @@ test: setup
 
 ## End to end against the real autopilots: ArduPilot's ArduCopter SITL and PX4's SIH SITL,
 ## built from their own source (../shared/sitl/, see the READMEs there). Each test starts its own
-## instance and stops it by its process id; they run three at a time.
+## instance and stops it by its process id; they run two at a time (SITL_THREADS).
 ARDUPILOT_SITL ?= ../shared/sitl/ardupilot/arducopter
 PX4_SITL ?= ../shared/sitl/px4/px4-sitl
-SITL_THREADS ?= 3
+SITL_THREADS ?= 2
 test-sitl: setup
 	@missing=""; \
 	[ -x "$(ARDUPILOT_SITL)" ] || missing="$$missing\n  - ArduCopter SITL: no executable at $(ARDUPILOT_SITL) (set ARDUPILOT_SITL=...; build it with ./waf configure --board sitl && ./waf copter, see ../shared/sitl/ardupilot/README.md)"; \
