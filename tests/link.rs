@@ -78,7 +78,7 @@ fn px4_round_trip_over_udp_with_fence_and_plan_files() {
     }
     // The downloaded .plan uploads again unchanged, and clear empties the list.
     let plan = dir.path().join("back.plan");
-    let o = riskplan(&["upload", "--link", &ap.link, "--plan", plan.to_str().unwrap(), "--json"]);
+    let o = riskplan(&["upload", "--link", &ap.link, "--plan", plan.to_str().unwrap(), "--map", &demo(), "--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let again: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(again["items"], v["items"]);
@@ -289,6 +289,24 @@ fn a_plan_file_that_breaks_the_map_is_refused_before_upload() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("crosses blocked cell 2,12") && err.contains("nothing uploaded"), "{err}");
     assert_eq!(ap.stored()["uploads"], before, "nothing reached the autopilot");
+    // The same legs as splines, loiters or in the terrain frame are traced the same way.
+    for (command, frame) in [(82u16, 6u8), (17, 6), (CMD_NAV_WAYPOINT, 10)] {
+        let mut plan = mk(&bad);
+        for it in plan.mission.iter_mut().skip(1) {
+            (it.command, it.frame) = (command, frame);
+        }
+        riskplan::mission::write_plan_file(&plan, &bad_path, riskplan::mission::Flavour::Px4).unwrap();
+        let o = riskplan(&["upload", "--link", &ap.link, "--plan", bad_path.to_str().unwrap(), "--map", &demo()]);
+        assert_eq!(o.status.code(), Some(2), "command {command} frame {frame}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("crosses blocked cell 2,12"), "command {command} frame {frame}: {err}");
+        assert_eq!(ap.stored()["uploads"], before, "nothing reached the autopilot");
+    }
+    // Without a map a plan cannot be checked: refused unless the operator says so.
+    let o = riskplan(&["upload", "--link", &ap.link, "--plan", good_path.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no map was given"));
+    assert_eq!(ap.stored()["uploads"], before);
 }
 
 #[test]

@@ -59,7 +59,7 @@ fn plan_with_rally(dir: &Path) -> std::path::PathBuf {
                  "params": [0, 0, 0, null, HOME.0 + 0.0003, HOME.1, 30]}
             ]},
         "geoFence": {"version": 2, "circles": [], "polygons": []},
-        "rallyPoints": {"version": 2, "points": [[HOME.0 + 0.0002, HOME.1 + 0.0002, 40.0], [HOME.0 - 0.0002, HOME.1, 35.0]]}
+        "rallyPoints": {"version": 2, "points": [[HOME.0 + 0.0002, HOME.1, 40.0], [HOME.0 + 0.0001, HOME.1 - 0.0002, 35.0]]}
     });
     std::fs::write(&p, plan.to_string()).unwrap();
     p
@@ -74,7 +74,7 @@ fn lists_round_trip(kind: Kind) {
     upload_demo(&s, &["--speed", "4", "--end", "rtl"]);
     let dir = tempfile::tempdir().unwrap();
     let plan = plan_with_rally(dir.path());
-    let (code, v) = run_json(&["upload", "--link", &s.link, "--plan", plan.to_str().unwrap(), "--json"]);
+    let (code, v) = run_json(&["upload", "--link", &s.link, "--plan", plan.to_str().unwrap(), "--map", DEMO, "--json"]);
     assert_eq!(code, 0, "{v}");
     assert_eq!(v["rally_items"], 2);
     assert_eq!(v["vehicle_state"], json!({"rally": "new", "mission": "new"}));

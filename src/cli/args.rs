@@ -407,6 +407,13 @@ pub struct UploadArgs {
     /// Do not download the lists again to compare them item by item.
     #[arg(long)]
     pub no_verify: bool,
+    /// Highest altitude above home any item may have, m (the mission gate's ceiling).
+    #[arg(long, default_value_t = 120.0, value_name = "M")]
+    pub max_alt: f32,
+    /// Upload items riskplan cannot check (commands it does not know, a
+    /// plan without --map): each is listed in a warning instead of refused.
+    #[arg(long)]
+    pub allow_unchecked: bool,
     /// Print one JSON object: status, target_system, items, fence_items, verified, duration_ms.
     #[arg(long)]
     pub json: bool,

@@ -10,8 +10,8 @@ use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, Lists, SigningKey, TransferConfig, UploadError};
 use crate::mission::{
-    fence_items, read_plan_file, route_to_mission, trace_mission, write_plan_file, EndAction, FenceCapacity,
-    FenceOptions, Flavour, MissionItem, MissionOptions, MissionType, PlanFile,
+    fence_items, gate, read_plan_file, route_to_mission, write_plan_file, EndAction, FenceCapacity, FenceOptions,
+    Flavour, GateInput, GateLimits, MissionItem, MissionOptions, MissionType, PlanFile,
 };
 use crate::search::{solve, Algorithm, SearchOptions};
 use serde_json::json;
@@ -48,23 +48,17 @@ enum Source {
     Plan(PlanFile, Option<Box<RiskMap>>),
 }
 
-/// The independent check of what will actually be uploaded.
-fn check_mission(
-    mission: &[MissionItem],
-    flavour: Flavour,
-    map: &RiskMap,
-    threshold: f64,
-    what: &str,
-) -> Result<(), InputError> {
-    let t = trace_mission(mission, flavour, map, threshold);
-    for w in &t.warnings {
+/// The mission gate over what will actually be uploaded: every list, checked
+/// against the map, before the first byte goes out.
+fn check_lists(a: &UploadArgs, built: &Built, flavour: Flavour, map: Option<&RiskMap>) -> Result<(), InputError> {
+    let input =
+        GateInput { mission: &built.mission, fence: built.fence.as_deref(), rally: built.rally.as_deref(), flavour };
+    let limits = GateLimits { max_alt_m: a.max_alt, allow_unchecked: a.allow_unchecked, ..GateLimits::default() };
+    let report = gate(&input, map, a.threshold, &limits).map_err(|e| InputError(e.to_string()))?;
+    for w in &report.warnings {
         eprintln!("warning: {w}");
     }
-    if t.violations.is_empty() {
-        Ok(())
-    } else {
-        Err(InputError(format!("{what} breaks {}: {}; nothing uploaded", map.source, t.violations.join("; "))))
-    }
+    Ok(())
 }
 
 /// What to upload, or the exit code when there is nothing to upload.
@@ -131,11 +125,8 @@ struct Built {
 fn build(a: &UploadArgs, source: &Source, flavour: Flavour) -> anyhow::Result<Built> {
     let capacity = FenceCapacity::of(flavour);
     match source {
-        Source::Plan(plan, map) => {
+        Source::Plan(plan, _) => {
             let mission = plan.mission_for(flavour);
-            if let Some(map) = map {
-                check_mission(&mission, flavour, map, a.threshold, "the plan")?;
-            }
             let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
             if let Some(f) = &fence {
                 check_fence_fits(f, capacity, a.fence_max_vertices)?;
@@ -145,7 +136,6 @@ fn build(a: &UploadArgs, source: &Source, flavour: Flavour) -> anyhow::Result<Bu
         }
         Source::Route { map, route, options } => {
             let mission = route_to_mission(route, &map.georef, &MissionOptions { flavour, ..*options })?;
-            check_mission(&mission, flavour, map, a.threshold, "the mission built from the route")?;
             let fence = if a.fence {
                 let opts = FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.clone() };
                 let f = fence_items(map, &opts)?;
@@ -192,6 +182,11 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
         let built = build(&a, &source, ap.flavour)?;
+        let map = match &source {
+            Source::Plan(_, map) => map.as_deref(),
+            Source::Route { map, .. } => Some(&**map),
+        };
+        check_lists(&a, &built, ap.flavour, map)?;
         let (trigger, cancel) = Cancel::new();
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {

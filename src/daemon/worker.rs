@@ -12,8 +12,8 @@ use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError};
 use crate::mission::{
-    fence_items, route_to_mission, trace_mission, EndAction, FenceCapacity, FenceOptions, Flavour, MissionItem,
-    MissionOptions, MissionType,
+    fence_items, gate, route_to_mission, trace_mission, EndAction, FenceCapacity, FenceOptions, Flavour, GateInput,
+    GateLimits, MissionItem, MissionOptions, MissionType,
 };
 use crate::search::{Algorithm, SearchOptions, SearchStats};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA};
@@ -137,13 +137,6 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         home: None,
     };
     let items = route_to_mission(&p.route, &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
-    let trace = trace_mission(&items, s.ap.flavour, &st.map, c.threshold);
-    if !trace.violations.is_empty() {
-        return Err(DeliverError::Refused(format!(
-            "the mission failed the check against the map: {}",
-            trace.violations.join("; ")
-        )));
-    }
     let fence = if c.fence {
         let opts = FenceOptions {
             max_vertices: c.fence_max_vertices,
@@ -158,6 +151,12 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
     } else {
         None
     };
+    let input = GateInput { mission: &items, fence: fence.as_deref(), rally: None, flavour: s.ap.flavour };
+    let report = gate(&input, Some(&st.map), c.threshold, &GateLimits::default())
+        .map_err(|e| DeliverError::Refused(format!("the mission gate refused the mission: {e}")))?;
+    for w in &report.warnings {
+        warn!(goal = id, "{w}");
+    }
     st.events.write("uploading", json!({"id": id, "items": items.len()}));
     let lists = Lists { mission: &items, fence: fence.as_deref(), rally: None };
     let report = ops::upload(s.link, &s.ap, lists, true, s.tcfg, s.cancel).await.map_err(classify_upload)?;

@@ -7,11 +7,13 @@
 //! needs no MAVLink library and the link only converts at its edge.
 
 pub mod fence;
+pub mod gate;
 pub mod plan_file;
 pub mod trace;
 pub mod waypoints;
 
 pub use fence::{fence_items, Fence, FenceCapacity, FenceOptions};
+pub use gate::{gate, GateError, GateInput, GateLimits};
 pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
 pub use trace::{trace_mission, MissionTrace};
 pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};

@@ -7,10 +7,8 @@
 //! so the check is conservative. The safety is then the product of
 //! `(1 - r)` over the cells entered after the first, as for routes.
 
-use super::{
-    Flavour, MissionItem, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_INT,
-    FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-};
+use super::gate::{GLOBAL_FRAMES, POSITIONAL};
+use super::{Flavour, MissionItem};
 use crate::grid::{Cell, LatLon, RiskMap};
 
 /// What flying a mission over a map would do.
@@ -67,13 +65,10 @@ pub fn segment_cells(a: (f64, f64), b: (f64, f64)) -> Vec<(i64, i64)> {
     out
 }
 
+/// An item the vehicle flies to: every positional mission command (waypoints,
+/// splines, loiters, take-off, land) in every global frame.
 fn positioned(it: &MissionItem) -> bool {
-    matches!(it.command, CMD_NAV_WAYPOINT | CMD_NAV_TAKEOFF | CMD_NAV_LAND)
-        && matches!(
-            it.frame,
-            FRAME_GLOBAL | FRAME_GLOBAL_RELATIVE_ALT | FRAME_GLOBAL_INT | FRAME_GLOBAL_RELATIVE_ALT_INT
-        )
-        && (it.x != 0 || it.y != 0)
+    POSITIONAL.contains(&it.command) && GLOBAL_FRAMES.contains(&it.frame) && (it.x != 0 || it.y != 0)
 }
 
 /// Traces `mission` (as sent to an autopilot of `flavour`) over `map`.
