@@ -71,12 +71,12 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
         render_png(&pic, png)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&rep)?);
+        say!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
-        println!("{} frames, {} mission uploads, {} track points", rec.frames, rep.missions.len(), rep.track_points);
+        say!("{} frames, {} mission uploads, {} track points", rec.frames, rep.missions.len(), rep.track_points);
         for (k, m) in rep.missions.iter().enumerate() {
             let verdict = if m.violations.is_empty() { "ok".to_string() } else { m.violations.join("; ") };
-            println!(
+            say!(
                 "mission {k}: {} items from system {} to {}; safety {}; recorded length {}, replanned {}; {verdict}",
                 m.items.len(),
                 m.from_system,
@@ -91,7 +91,7 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
             } else {
                 f.outside_route.iter().map(|c| format!("{},{}", c[0], c[1])).collect::<Vec<_>>().join(" ")
             };
-            println!(
+            say!(
                 "  flown: {} airborne points over {} cells, safety {:.6}; cells outside the mission's: {outside}{}",
                 f.airborne_points,
                 f.cells.len(),

@@ -60,7 +60,7 @@ pub(super) fn run(a: DatasetArgs) -> anyhow::Result<u8> {
             let f = std::fs::File::create(&r.common.out)
                 .map_err(|e| InputError(format!("{}: {e}", r.common.out.display())))?;
             d.write(std::io::BufWriter::new(f))?;
-            println!(
+            say!(
                 "{}: {} entries from {} maps of {}x{}, {} classes",
                 r.common.out.display(),
                 d.start.len(),
@@ -88,7 +88,7 @@ pub(super) fn run(a: DatasetArgs) -> anyhow::Result<u8> {
                 .map_err(|e| InputError(format!("{}: {e}", s.common.out.display())))?;
             d.write(std::io::BufWriter::new(f))?;
             let feasible = d.target.iter().filter(|&&t| t >= 0.0).count();
-            println!(
+            say!(
                 "{}: {} labels ({} feasible) from {} maps, padded to {}x{}",
                 s.common.out.display(),
                 d.x.len(),

@@ -97,7 +97,7 @@ pub(super) fn run(a: GenMapsArgs) -> anyhow::Result<u8> {
         }
         let name = if a.count == 1 { stem.clone() } else { format!("{stem}-{i:03}") };
         let path = write_map(&map, &a.out, &name, format, generator)?;
-        println!("{}", path.display());
+        say!("{}", path.display());
     }
     Ok(EXIT_OK)
 }

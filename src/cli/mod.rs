@@ -1,6 +1,15 @@
 //! The command line: flags parsed by clap, validated into typed inputs,
 //! then handed to the library. `main` maps the outcome to an exit code.
 
+/// Prints a line to standard output, returning an [`OutputError`] from the
+/// enclosing function when it cannot (a closed pipe, a full disk) instead
+/// of panicking as `println!` does.
+macro_rules! say {
+    ($($t:tt)*) => {
+        $crate::cli::say(format_args!($($t)*))?
+    };
+}
+
 mod args;
 mod daemon;
 mod dataset;
@@ -27,6 +36,18 @@ pub const EXIT_LINK: u8 = 4;
 /// Exit code: something failed after the autopilot accepted a change; the
 /// message (and `vehicle_state` in `--json`) says what it holds now.
 pub const EXIT_VEHICLE_CHANGED: u8 = 5;
+
+/// Standard output could not be written (`riskplan ... | head`, a full disk).
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write the output: {0}")]
+pub struct OutputError(pub std::io::Error);
+
+/// Writes one line to standard output.
+pub(crate) fn say(args: std::fmt::Arguments) -> Result<(), OutputError> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_fmt(args).and_then(|()| out.write_all(b"\n")).map_err(OutputError)
+}
 
 /// Invalid input that is not about a map file (a flag's value).
 #[derive(Debug, thiserror::Error)]

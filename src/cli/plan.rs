@@ -101,20 +101,19 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
             focal_w: opts.focal_w,
             guarantee: guarantee(h.properties(), alg, &opts),
         };
-        println!("{}", serde_json::to_string(&out)?);
+        say!("{}", serde_json::to_string(&out)?);
     } else {
         match &res.route {
             Some(r) => {
-                println!("route: {} moves, safety {:.6} (threshold {})", r.length(), r.safety, opts.threshold);
+                say!("route: {} moves, safety {:.6} (threshold {})", r.length(), r.safety, opts.threshold);
                 let cells: Vec<String> = path.iter().map(|c| c.to_string()).collect();
-                println!("path: {}", cells.join(" -> "));
+                say!("path: {}", cells.join(" -> "));
             }
-            None => println!(
-                "no feasible route from {} to {}: every route's safety is below {}",
-                a.from, a.to, opts.threshold
-            ),
+            None => {
+                say!("no feasible route from {} to {}: every route's safety is below {}", a.from, a.to, opts.threshold)
+            }
         }
-        println!(
+        say!(
             "search: {} with the {} heuristic, {} labels expanded, {} generated, {:.3} ms (heuristic {:.3} ms)",
             alg.name(),
             h.name(),
@@ -124,10 +123,10 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
             heuristic_ms
         );
         if res.route.is_some() {
-            println!("length guarantee: {}", guarantee(h.properties(), alg, &opts));
+            say!("length guarantee: {}", guarantee(h.properties(), alg, &opts));
         }
         if let Some(png) = &a.png {
-            println!("picture: {}", png.display());
+            say!("picture: {}", png.display());
         }
     }
     Ok(if res.route.is_some() { EXIT_OK } else { EXIT_INFEASIBLE })
@@ -138,6 +137,6 @@ pub(super) fn render(a: RenderArgs) -> anyhow::Result<u8> {
     let pic =
         Picture { grid: &map.grid, fenced: Some(&map.fenced), start: None, goal: None, route: None, expansions: None };
     render_png(&pic, &a.png).with_context(|| format!("drawing {}", map.source))?;
-    println!("{}", a.png.display());
+    say!("{}", a.png.display());
     Ok(EXIT_OK)
 }

@@ -204,7 +204,7 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
                         "vehicle_changed": e.state.changed(),
                         "vehicle_state": e.state.to_json(),
                     });
-                    println!("{out}");
+                    say!("{out}");
                 }
                 return Err(e.into());
             }
@@ -227,7 +227,7 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
                 "vehicle_state": report.state.to_json(),
                 "duration_ms": report.duration.as_secs_f64() * 1e3,
             });
-            println!("{out}");
+            say!("{out}");
         } else {
             let mut parts = vec![format!("{} mission items", report.items.len())];
             if report.fence_items > 0 {
@@ -236,7 +236,7 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
             if report.rally_items > 0 {
                 parts.push(format!("{} rally points", report.rally_items));
             }
-            println!(
+            say!(
                 "uploaded {} to system {} ({:?}){} in {:.0} ms",
                 parts.join(" and "),
                 ap.endpoint.system,
@@ -286,13 +286,7 @@ pub(super) fn download(a: DownloadArgs) -> anyhow::Result<u8> {
             MissionType::Rally => PlanFile { rally: items.clone(), ..PlanFile::default() },
         };
         write_plan_file(&plan, &a.out, ap.flavour)?;
-        println!(
-            "downloaded {} {} items from system {} to {}",
-            items.len(),
-            t.name(),
-            ap.endpoint.system,
-            a.out.display()
-        );
+        say!("downloaded {} {} items from system {} to {}", items.len(), t.name(), ap.endpoint.system, a.out.display());
         Ok(EXIT_OK)
     })
 }
@@ -302,7 +296,7 @@ pub(super) fn clear(a: ClearArgs) -> anyhow::Result<u8> {
     runtime().block_on(async {
         let (link, ap, tcfg) = connect(&a.link).await?;
         ops::clear(&link, &ap, t, tcfg).await?;
-        println!("cleared the {} list of system {}", t.name(), ap.endpoint.system);
+        say!("cleared the {} list of system {}", t.name(), ap.endpoint.system);
         Ok(EXIT_OK)
     })
 }
