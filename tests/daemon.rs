@@ -343,3 +343,52 @@ fn mavlink_reposition_goals_and_signing() {
     assert_eq!(done["goal"], serde_json::json!([11, 7]));
     assert_eq!(stored_xs(&ap), waypoint_xs(&done), "uploaded over a signed link");
 }
+
+#[test]
+fn on_an_ardupilot_that_streams_nothing_the_daemon_asks_for_its_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&["--flavour", "ardupilot", "--home", &home_at(Cell::new(2, 15))]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
+    let mut d = Daemon::start(dir.path(), &[]);
+    d.drop_goal("g1.json", r#"{"id": "g1", "goal": {"cell": [11, 7]}}"#);
+    wait_for("a result for g1", 30, || d.result("done", "g1").is_some() || d.result("failed", "g1").is_some());
+    let done = d.result("done", "g1").unwrap_or_else(|| panic!("{:?}", d.result("failed", "g1")));
+    assert_eq!(done["start"], serde_json::json!([2, 15]), "planned from the position it asked for");
+    let asked = || -> Vec<u64> {
+        ap.stored()["interval_requests"].as_array().unwrap().iter().map(|r| r["message"].as_u64().unwrap()).collect()
+    };
+    assert!(asked().contains(&33), "the goal asked for GLOBAL_POSITION_INT: {:?}", asked());
+    // HOME_POSITION and MISSION_CURRENT after their grace period.
+    wait_for("SET_MESSAGE_INTERVAL for 242 and 42", 10, || [242, 42].iter().all(|id| asked().contains(id)));
+    d.stop();
+}
+
+#[test]
+fn a_reused_id_fails_on_its_own_and_dot_files_wait_until_renamed() {
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
+    let mut d = Daemon::start(dir.path(), &[]);
+    d.drop_goal("first.json", r#"{"id": "same", "goal": {"cell": [11, 7]}}"#);
+    wait_for("done/same.json", 20, || d.result("done", "same").is_some());
+    let first = d.result("done", "same").unwrap();
+    // A file still being written under a dot name is not claimed.
+    let inbox = dir.path().join("inbox");
+    std::fs::write(inbox.join(".second.json"), r#"{"id": "same", "goal": {"cell": [5, 7]}}"#).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(200)); // several polls of 20 ms
+    assert!(inbox.join(".second.json").exists(), "a dot-file is left alone");
+    std::fs::rename(inbox.join(".second.json"), inbox.join("second.json")).unwrap();
+    let failed_dup = || {
+        std::fs::read_dir(inbox.join("failed"))
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.file_name().unwrap().to_string_lossy().starts_with("same.dup-second-"))
+    };
+    wait_for("the duplicate's failure", 20, || failed_dup().is_some());
+    let dup: Value = serde_json::from_str(&std::fs::read_to_string(failed_dup().unwrap()).unwrap()).unwrap();
+    assert!(dup["reason"].as_str().unwrap().contains("already used"), "{dup}");
+    assert_eq!(d.result("done", "same").unwrap(), first, "the first goal's result is kept");
+    assert_eq!(d.count("done"), 1);
+    d.stop();
+}

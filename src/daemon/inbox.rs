@@ -6,7 +6,11 @@
 //! `failed/ID.json` (to a temporary name, then renamed) and only then
 //! removing the claimed file. At start, anything left in `processing/` is
 //! taken up again first; a claimed goal whose result already exists is a
-//! goal that finished just before a crash, and is only tidied away.
+//! goal that finished just before a crash, and is only tidied away. A new
+//! goal whose id was used before is not: it fails under a name of its own.
+//! Only complete files are claimed: names starting with `.` (the usual
+//! "being written" name) are left alone until renamed. A goal whose result
+//! cannot be written is set aside instead of being taken up again.
 
 use crate::grid::{Cell, LatLon};
 use serde::Deserialize;
@@ -78,6 +82,8 @@ pub fn parse_goal(text: &str) -> Result<Goal, String> {
 /// A claimed goal file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Claimed {
+    /// Taken up again from `processing/` (left there by a crash), not freshly claimed.
+    pub recovered: bool,
     /// Its path under `processing/`.
     pub path: PathBuf,
     /// Its file stem (the result's name when the id cannot be read).
@@ -89,6 +95,8 @@ pub struct Claimed {
 pub struct Inbox {
     root: PathBuf,
     max_bytes: u64,
+    /// Claims set aside whose files could not even be renamed: never offered again.
+    stuck: std::collections::HashSet<PathBuf>,
 }
 
 impl Inbox {
@@ -97,7 +105,7 @@ impl Inbox {
         for d in ["", "processing", "done", "failed"] {
             std::fs::create_dir_all(root.join(d))?;
         }
-        Ok(Inbox { root: root.into(), max_bytes })
+        Ok(Inbox { root: root.into(), max_bytes, stuck: Default::default() })
     }
 
     fn dir(&self, d: &str) -> PathBuf {
@@ -110,6 +118,7 @@ impl Inbox {
                 rd.filter_map(Result::ok)
                     .map(|e| e.path())
                     .filter(|p| p.extension().is_some_and(|e| e == "json") && p.is_file())
+                    .filter(|p| !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
                     .collect()
             })
             .unwrap_or_default();
@@ -121,13 +130,16 @@ impl Inbox {
     /// oldest-named file of the inbox, claimed.
     pub fn next(&self) -> Option<Claimed> {
         let stem = |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        if let Some(p) = Self::json_files(&self.dir("processing")).into_iter().next() {
-            return Some(Claimed { stem: stem(&p), path: p });
+        if let Some(p) = Self::json_files(&self.dir("processing")).into_iter().find(|p| !self.stuck.contains(p)) {
+            return Some(Claimed { recovered: true, stem: stem(&p), path: p });
         }
         for p in Self::json_files(&self.root) {
             let to = self.dir("processing").join(p.file_name()?);
+            if to.exists() {
+                continue; // a claim of the same name is set aside
+            }
             if std::fs::rename(&p, &to).is_ok() {
-                return Some(Claimed { stem: stem(&to), path: to });
+                return Some(Claimed { recovered: false, stem: stem(&to), path: to });
             }
         }
         None
@@ -150,9 +162,32 @@ impl Inbox {
 
     /// Writes the result and removes the claimed file.
     pub fn finish(&self, c: &Claimed, id: &str, done: bool, result: &Value) -> std::io::Result<PathBuf> {
+        self.finish_as(c, id, done, result)
+    }
+
+    /// A goal whose id is already used: it fails as `failed/ID.dup-STEM-MS.json`,
+    /// and the first goal's result stays as it is.
+    pub fn finish_duplicate(&self, c: &Claimed, id: &str, result: &Value) -> std::io::Result<PathBuf> {
+        let ms = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_millis());
+        self.finish_as(c, &format!("{id}.dup-{}-{ms}", c.stem), false, result)
+    }
+
+    /// Sets a claim aside when its result cannot be written, so that it is
+    /// not taken up (and uploaded) again and again: renamed to
+    /// `processing/NAME.json.unfinished`, or, if even that fails, skipped
+    /// for as long as the daemon runs.
+    pub fn set_aside(&mut self, c: &Claimed) {
+        let mut aside = c.path.clone().into_os_string();
+        aside.push(".unfinished");
+        if std::fs::rename(&c.path, &aside).is_err() {
+            self.stuck.insert(c.path.clone());
+        }
+    }
+
+    fn finish_as(&self, c: &Claimed, name: &str, done: bool, result: &Value) -> std::io::Result<PathBuf> {
         let dir = self.dir(if done { "done" } else { "failed" });
-        let out = dir.join(format!("{id}.json"));
-        let tmp = dir.join(format!(".{id}.json.tmp"));
+        let out = dir.join(format!("{name}.json"));
+        let tmp = dir.join(format!(".{name}.json.tmp"));
         std::fs::write(&tmp, serde_json::to_vec_pretty(result).expect("serialisable"))?;
         std::fs::rename(&tmp, &out)?;
         std::fs::remove_file(&c.path)?;
@@ -200,6 +235,31 @@ mod tests {
         let second = inbox.next().unwrap();
         assert_eq!(second.path, d.path().join("processing/b.json"));
         assert!(!d.path().join("b.json").exists());
-        assert_eq!(inbox.next(), Some(second), "an unfinished claim is offered again");
+        assert_eq!(inbox.next().map(|c| c.path), Some(second.path.clone()), "an unfinished claim is offered again");
+        assert!(inbox.next().unwrap().recovered);
+    }
+
+    #[test]
+    fn files_being_written_are_left_alone_and_stuck_claims_set_aside() {
+        let d = tempfile::tempdir().unwrap();
+        let mut inbox = Inbox::open(d.path(), 1024).unwrap();
+        std::fs::write(d.path().join(".half.json"), "{").unwrap();
+        std::fs::write(d.path().join("goal.json.tmp"), "{").unwrap();
+        assert_eq!(inbox.next(), None, "dot-files and .tmp files are not goals yet");
+        std::fs::write(d.path().join("goal.json"), "{}").unwrap();
+        let c = inbox.next().unwrap();
+        assert!(!c.recovered);
+        inbox.set_aside(&c);
+        assert_eq!(inbox.next(), None, "a claim set aside is not offered again");
+        assert!(d.path().join("processing/goal.json.unfinished").exists());
+        std::fs::write(d.path().join("goal.json"), "{}").unwrap();
+        let again = inbox.next().unwrap();
+        let r = inbox.finish(&again, "a", true, &serde_json::json!({"first": true})).unwrap();
+        std::fs::write(d.path().join("goal.json"), "{}").unwrap();
+        let dup = inbox.next().unwrap();
+        let f = inbox.finish_duplicate(&dup, "a", &serde_json::json!({"status": "failed"})).unwrap();
+        assert_ne!(f, r);
+        assert!(f.file_name().unwrap().to_string_lossy().starts_with("a.dup-goal-"), "{f:?}");
+        assert!(std::fs::read_to_string(&r).unwrap().contains("first"), "the first result is kept");
     }
 }

@@ -20,7 +20,7 @@ use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_AC
 use serde_json::{json, Value};
 use std::sync::Arc;
 use std::time::Duration;
-use tracing::{info, warn};
+use tracing::{error, info, warn};
 
 /// The mission the autopilot flies now, as we uploaded it.
 #[derive(Debug, Clone)]
@@ -190,11 +190,20 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
     }))
 }
 
-fn fail(st: &State, c: &Claimed, id: &str, reason: String) -> Outcome {
+fn fail(st: &mut State, c: &Claimed, id: &str, reason: String) -> Outcome {
     warn!(goal = id, status = "failed", reason = %reason, "goal failed");
     st.events.write("failed", json!({"id": id, "reason": reason}));
-    if let Err(e) = st.inbox.finish(c, id, false, &json!({"id": id, "status": "failed", "reason": reason})) {
-        warn!(goal = id, cause = %e, "cannot write the result");
+    let written = st.inbox.finish(c, id, false, &json!({"id": id, "status": "failed", "reason": reason}));
+    result_written(st, c, id, written)
+}
+
+/// A result that cannot be written (a full disk, a read-only inbox) must not
+/// make the goal run again: say so loudly and set its claim aside.
+fn result_written(st: &mut State, c: &Claimed, id: &str, written: std::io::Result<std::path::PathBuf>) -> Outcome {
+    if let Err(e) = written {
+        error!(goal = id, cause = %e, claim = %c.path.display(), "CANNOT WRITE THE GOAL'S RESULT; the goal is set aside and will not be retried");
+        st.events.write("result_unwritable", json!({"id": id, "reason": e.to_string()}));
+        st.inbox.set_aside(c);
     }
     Outcome::Finished
 }
@@ -247,9 +256,16 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
     };
     let id = goal.id.clone();
     if st.inbox.finished(&id) {
-        info!(goal = %id, "already finished before a restart; tidying its claim");
-        st.inbox.discard(claimed);
-        return Outcome::Finished;
+        if claimed.recovered {
+            info!(goal = %id, "already finished before a restart; tidying its claim");
+            st.inbox.discard(claimed);
+            return Outcome::Finished;
+        }
+        let reason = format!("the id `{id}` was already used by an earlier goal, whose result is kept");
+        warn!(goal = %id, "{reason}");
+        st.events.write("failed", json!({"id": id, "reason": reason}));
+        let written = st.inbox.finish_duplicate(claimed, &id, &json!({"id": id, "status": "failed", "reason": reason}));
+        return result_written(st, claimed, &id, written);
     }
     st.events.write("goal", json!({"id": id}));
     if goal.start.is_none() {
@@ -272,10 +288,8 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         Ok(result) => {
             info!(goal = %id, status = "done", length = planned.route.len() - 1, safety = planned.safety, "goal done: mission verified on the autopilot");
             st.events.write("done", result.clone());
-            if let Err(e) = st.inbox.finish(claimed, &id, true, &result) {
-                warn!(goal = %id, cause = %e, "cannot write the result");
-            }
-            Outcome::Finished
+            let written = st.inbox.finish(claimed, &id, true, &result);
+            result_written(st, claimed, &id, written)
         }
         Err(DeliverError::Refused(r)) => fail(st, claimed, &id, r),
         Err(DeliverError::Cancelled) => {
