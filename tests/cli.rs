@@ -383,3 +383,18 @@ fn a_closed_pipe_ends_the_output_with_a_message_not_a_panic() {
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(err.contains("cannot write the output") && !err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn a_file_that_is_not_a_tlog_and_a_bad_link_address_are_input_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.tlog");
+    std::fs::write(&junk, b"this is not MAVLink at all, just text\n".repeat(20)).unwrap();
+    let o = riskplan(&["replay", junk.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a tlog"));
+    let map = root().join("maps/city/demo.json");
+    let o =
+        riskplan(&["upload", "--link", "bogus:xx", "--map", map.to_str().unwrap(), "--from", "2,15", "--to", "11,7"]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot open MAVLink link `bogus:xx`"));
+}

@@ -159,6 +159,9 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     assert_eq!(m["violations"], serde_json::json!([]));
     assert!(rep["track_points"].as_u64().unwrap() > 0);
     assert_eq!(riskplan(&args).stdout, first.stdout, "the same input gives the same output");
+    // Checked at a stricter threshold the same mission breaks it: its own exit code.
+    let strict = riskplan(&["replay", tlog.to_str().unwrap(), "--map", map.to_str().unwrap(), "--threshold", "0.95"]);
+    assert_eq!(strict.status.code(), Some(6), "{}", String::from_utf8_lossy(&strict.stdout));
 }
 
 #[test]

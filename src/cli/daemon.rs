@@ -1,7 +1,7 @@
 //! `riskplan daemon` and `riskplan replay`.
 
 use super::args::{DaemonArgs, ReplayArgs};
-use super::{InputError, EXIT_OK};
+use super::{InputError, EXIT_OK, EXIT_VIOLATIONS};
 use crate::daemon::{self, Config};
 use crate::grid::{load_map, LoadOptions};
 use crate::render::{render_png, Picture};
@@ -46,6 +46,9 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
     let records = read_tlog(std::io::BufReader::new(file)).with_context(|| format!("reading {}", a.tlog.display()))?;
     let map = a.map.as_ref().map(|p| load_map(p, &LoadOptions::default())).transpose()?;
     let rec = reconstruct(&records);
+    if rec.frames == 0 {
+        return Err(InputError(format!("{}: not a tlog (no MAVLink frame in it)", a.tlog.display())).into());
+    }
     let rep = report(&rec, map.as_ref(), a.threshold);
     if let (Some(png), Some(map)) = (&a.png, &map) {
         let cells: Vec<usize> = rep
@@ -100,5 +103,9 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
             );
         }
     }
-    Ok(EXIT_OK)
+    let broken = rep
+        .missions
+        .iter()
+        .any(|m| !m.violations.is_empty() || m.flight.as_ref().is_some_and(|f| !f.outside_route.is_empty()));
+    Ok(if broken { EXIT_VIOLATIONS } else { EXIT_OK })
 }

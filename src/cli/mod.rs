@@ -36,6 +36,9 @@ pub const EXIT_LINK: u8 = 4;
 /// Exit code: something failed after the autopilot accepted a change; the
 /// message (and `vehicle_state` in `--json`) says what it holds now.
 pub const EXIT_VEHICLE_CHANGED: u8 = 5;
+/// Exit code: `replay` found a mission that breaks the map, or a flight
+/// outside its mission's cells.
+pub const EXIT_VIOLATIONS: u8 = 6;
 
 /// Standard output could not be written (`riskplan ... | head`, a full disk).
 #[derive(Debug, thiserror::Error)]
@@ -99,6 +102,9 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
         }
         if let Some(e) = cause.downcast_ref::<crate::link::UploadError>() {
             return if e.state.changed() { EXIT_VEHICLE_CHANGED } else { EXIT_LINK };
+        }
+        if let Some(crate::link::LinkError::Open { .. }) = cause.downcast_ref::<crate::link::LinkError>() {
+            return EXIT_INVALID; // the address itself: a typo, a missing device
         }
         if cause.is::<crate::link::OpsError>() || cause.is::<crate::link::LinkError>() {
             return EXIT_LINK;
