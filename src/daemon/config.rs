@@ -233,9 +233,91 @@ impl Config {
         if cfg.goals.attempts == 0 {
             return bad("goals.attempts", "must be at least 1".into());
         }
+        let positive = [
+            ("link.timeout_ms", cfg.link.timeout_ms),
+            ("link.item_timeout_ms", cfg.link.item_timeout_ms),
+            ("link.silence_timeout_ms", cfg.link.silence_timeout_ms),
+            ("goals.poll_ms", cfg.goals.poll_ms),
+            ("goals.max_file_bytes", cfg.goals.max_file_bytes),
+            ("planner.fence_max_vertices", cfg.planner.fence_max_vertices as u64),
+        ];
+        if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {
+            return bad(key, "is 0; it must be positive".into());
+        }
+        let limits = crate::mission::GateLimits::default();
+        if let Some(alt) = cfg.planner.altitude_m {
+            if !(alt.is_finite() && (limits.min_alt_m..=limits.max_alt_m).contains(&alt)) {
+                let (lo, hi) = (limits.min_alt_m, limits.max_alt_m);
+                return bad("planner.altitude_m", format!("is {alt}; it must be in [{lo}, {hi}] m above home"));
+            }
+        }
+        if let Some(v) = cfg.planner.speed_mps {
+            if !(v.is_finite() && v > 0.0 && v <= limits.max_speed_mps) {
+                return bad("planner.speed_mps", format!("is {v}; it must be in (0, {}] m/s", limits.max_speed_mps));
+            }
+        }
+        if cfg.goals.inbox.exists() && !cfg.goals.inbox.is_dir() {
+            return bad("goals.inbox", format!("{} is a file, not a directory", cfg.goals.inbox.display()));
+        }
+        if cfg.record.dir.exists() && !cfg.record.dir.is_dir() {
+            return bad("record.dir", format!("{} is a file, not a directory", cfg.record.dir.display()));
+        }
+        if let Some(m) = &cfg.planner.models {
+            if !m.is_dir() {
+                return bad("planner.models", format!("{} is not a directory of ONNX models", m.display()));
+            }
+        }
         if !cfg.planner.map.exists() {
             return bad("planner.map", format!("{} does not exist", cfg.planner.map.display()));
         }
         Ok(cfg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Loads a configuration with `link_extra` in `[link]` and `planner_extra` in `[planner]`.
+    fn load(dir: &Path, link_extra: &str, planner_extra: &str, goals_extra: &str) -> Result<Config, ConfigError> {
+        let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/city/demo.json");
+        let text = format!(
+            "[link]\naddress = \"udpout:127.0.0.1:14550\"\n{link_extra}\n[planner]\nmap = \"{}\"\n{planner_extra}\n\
+             [goals]\ninbox = \"inbox\"\n{goals_extra}\n[record]\ndir = \"logs\"\n",
+            map.display()
+        );
+        let p = dir.join("d.toml");
+        std::fs::write(&p, text).unwrap();
+        Config::load(&p)
+    }
+
+    #[test]
+    fn values_that_make_no_sense_fail_at_start_naming_the_key() {
+        let d = tempfile::tempdir().unwrap();
+        assert!(load(d.path(), "", "", "").is_ok());
+        std::fs::write(d.path().join("afile"), "x").unwrap();
+        let cases = [
+            ("silence_timeout_ms = 0", "", "", "`link.silence_timeout_ms`"),
+            ("timeout_ms = 0", "", "", "`link.timeout_ms`"),
+            ("", "altitude_m = -5.0", "", "`planner.altitude_m`"),
+            ("", "altitude_m = 1000.0", "", "`planner.altitude_m`"),
+            ("", "speed_mps = 0.0", "", "`planner.speed_mps`"),
+            ("", "models = \"no-such-dir\"", "", "`planner.models`"),
+            ("", "threshold = 0.0", "", "`planner.threshold`"),
+            ("", "", "poll_ms = 0", "`goals.poll_ms`"),
+        ];
+        for (link, planner, goals, key) in cases {
+            let e = load(d.path(), link, planner, goals).unwrap_err().to_string();
+            assert!(e.contains(key), "{link} {planner} {goals}: {e}");
+        }
+        // An inbox that is a file.
+        let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/city/demo.json");
+        let text = format!(
+            "[link]\naddress = \"udpout:127.0.0.1:14550\"\n[planner]\nmap = \"{}\"\n[goals]\ninbox = \"afile\"\n[record]\ndir = \"logs\"\n",
+            map.display()
+        );
+        std::fs::write(d.path().join("f.toml"), text).unwrap();
+        let e = Config::load(&d.path().join("f.toml")).unwrap_err().to_string();
+        assert!(e.contains("`goals.inbox`") && e.contains("is a file"), "{e}");
     }
 }
