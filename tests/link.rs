@@ -357,3 +357,21 @@ fn replay_reads_a_tlog_written_by_pymavlinks_own_logger() {
     assert_eq!(m["replanned_length"], 21);
     assert_eq!(m["violations"], serde_json::json!([]));
 }
+
+#[test]
+fn a_map_without_georeference_is_never_flown() {
+    let ap = Sitl::mock(&[]);
+    let npy = root().join("tests/fixtures/small-f4.npy");
+    let npy = npy.to_str().unwrap();
+    let o = riskplan(&["upload", "--link", &ap.link, "--map", npy, "--from", "0,0", "--to", "3,0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("has no georeference"));
+    assert_eq!(ap.stored()["uploads"], 0, "nothing reached the autopilot");
+    let args =
+        ["upload", "--link", &ap.link, "--map", npy, "--from", "0,0", "--to", "3,0", "--origin", "32.7157,-117.1611"];
+    let o = riskplan(&[&args[..], &["--cell-size", "10", "--json"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let lat = v["items"][0]["x"].as_f64().unwrap() / 1e7;
+    assert!((lat - 32.7157).abs() < 0.001, "flown where --origin says: {lat}");
+}

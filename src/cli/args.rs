@@ -369,9 +369,16 @@ pub struct UploadArgs {
     /// (with --map, its legs are checked against the map first).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["from", "to"])]
     pub plan: Option<PathBuf>,
-    /// Plan on this map (.json or .npy) and upload the route.
+    /// Plan on this map (.json or .npy) and upload the route. A .npy map
+    /// needs --origin (and --cell-size): riskplan flies only georeferenced maps.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
+    /// Replace the map's origin (north-west corner of cell 0,0), e.g. 32.7157,-117.1611.
+    #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
+    pub origin: Option<LatLon>,
+    /// Replace the map's cell size in metres.
+    #[arg(long, value_name = "M")]
+    pub cell_size: Option<f64>,
     /// Start cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
     pub from: Option<Cell>,

@@ -61,6 +61,10 @@ fn check_lists(a: &UploadArgs, built: &Built, flavour: Flavour, map: Option<&Ris
     Ok(())
 }
 
+fn load_options(a: &UploadArgs) -> LoadOptions {
+    LoadOptions { origin: a.origin, cell_size_m: a.cell_size }
+}
+
 /// What to upload, or the exit code when there is nothing to upload.
 type Prepared = Result<Source, u8>;
 
@@ -76,9 +80,12 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
         check_items(&plan.fence)?;
         check_items(&plan.rally)?;
         let map = match &a.map {
-            Some(m) => Some(Box::new(load_map(m, &LoadOptions::default())?)),
+            Some(m) => Some(Box::new(load_map(m, &load_options(a))?)),
             None => None,
         };
+        if let Some(m) = &map {
+            m.require_georeference()?;
+        }
         return Ok(Ok(Source::Plan(plan, map)));
     }
     let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
@@ -87,7 +94,8 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     if !(a.threshold > 0.0 && a.threshold <= 1.0) {
         return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
     }
-    let map = load_map(map_path, &LoadOptions::default())?;
+    let map = load_map(map_path, &load_options(a))?;
+    map.require_georeference()?;
     let g = &map.grid;
     let start = g.check_endpoint("start", from, &map.source)?;
     let goal = g.check_endpoint("goal", to, &map.source)?;

@@ -133,6 +133,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         move |source| DaemonError::Io { path, source }
     };
     let map = load_map(&cfg.planner.map, &LoadOptions::default())?;
+    map.require_georeference()?;
     let inbox = Inbox::open(&cfg.goals.inbox, cfg.goals.max_file_bytes).map_err(io(&cfg.goals.inbox))?;
     std::fs::create_dir_all(&cfg.record.dir).map_err(io(&cfg.record.dir))?;
     let stamp = format!("riskplan-{}", now_ms());

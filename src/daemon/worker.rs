@@ -366,7 +366,8 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
         return;
     }
     st.map_stamp = stamp;
-    let map = match crate::grid::load_map(&st.cfg.planner.map, &Default::default()) {
+    let loaded = crate::grid::load_map(&st.cfg.planner.map, &Default::default());
+    let map = match loaded.and_then(|m| m.require_georeference().map(|()| m)) {
         Ok(m) => m,
         Err(e) => {
             warn!(cause = %e, "the changed map is invalid; keeping the previous one");

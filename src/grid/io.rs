@@ -44,13 +44,16 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
                 return Err(GridError::BadSize { file, width: a.cols, height: a.rows });
             }
             let grid = RiskGrid::new(a.cols, a.rows, a.data, &file)?;
-            RiskMap::new(grid, GeoRef::default(), DEFAULT_FLIGHT_ALT_M, &file)
+            let mut map = RiskMap::new(grid, GeoRef::default(), DEFAULT_FLIGHT_ALT_M, &file);
+            map.georeferenced = false;
+            map
         }
         Some("json") | Some("geojson") => parse_json(&bytes, &file, path)?,
         _ => return Err(GridError::UnknownFormat { file }),
     };
     if let Some(o) = opts.origin {
         map.georef.origin = o;
+        map.georeferenced = true;
     }
     if let Some(c) = opts.cell_size_m {
         if !(c.is_finite() && c > 0.0) {

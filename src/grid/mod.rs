@@ -306,9 +306,26 @@ pub struct RiskMap {
     fenced_risk: Vec<(usize, f64)>,
     /// The file the map came from (for messages).
     pub source: String,
+    /// False for a map whose georeference is only the default (a `.npy`
+    /// without `--origin`): it may be planned on, never flown.
+    pub georeferenced: bool,
 }
 
 impl RiskMap {
+    /// Refuses a map that has no georeference of its own, before anything is flown on it.
+    pub fn require_georeference(&self) -> Result<(), GridError> {
+        if self.georeferenced {
+            return Ok(());
+        }
+        Err(GridError::Field {
+            file: self.source.clone(),
+            field: "origin".into(),
+            reason: "the map has no georeference (a .npy file): give its north-west corner with --origin LAT,LON \
+                     and its cell size with --cell-size M, or convert it to a .json map with an origin"
+                .into(),
+        })
+    }
+
     /// A map without geofence, georeferenced by `georef`.
     pub fn new(grid: RiskGrid, georef: GeoRef, flight_alt_m: f64, source: &str) -> Self {
         let n = grid.len();
@@ -320,6 +337,7 @@ impl RiskMap {
             fenced: vec![false; n],
             fenced_risk: Vec::new(),
             source: source.into(),
+            georeferenced: true,
         }
     }
 
