@@ -108,6 +108,7 @@ def parse_args():
     p.add_argument("--silent", action="store_true", help="heartbeat, but never answer the mission protocol")
     p.add_argument("--signing-key", help="file with a 32-byte key: sign, and ignore unsigned messages")
     p.add_argument("--rerequest-ms", type=float, help="re-request interval (default: 250 PX4, 1000 ArduPilot)")
+    p.add_argument("--reposition-sysid", type=int, help="send --reposition as this system (a ground station) instead of the autopilot's")
     p.add_argument("--reposition", help="lat,lon: send COMMAND_INT MAV_CMD_DO_REPOSITION to system 245 component 191 once, 1 s after first contact")
     return p.parse_args()
 
@@ -280,6 +281,11 @@ class Autopilot:
     def handle(self, m):
         kind = m.get_type()
         src = (m.get_srcSystem(), m.get_srcComponent())
+        if kind == "COMMAND_ACK" and args.reposition_sysid is not None and m.target_system == args.reposition_sysid:
+            # The answer to the ground station the mock speaks for.
+            self.command_acks.append(dict(command=m.command, result=m.result))
+            self.save()
+            return
         target_ok = getattr(m, "target_system", args.sysid) in (0, args.sysid)
         if not target_ok or args.silent:
             return
@@ -402,8 +408,12 @@ class Autopilot:
         now = time.monotonic()
         if args.reposition and self.first_contact is not None and now - self.first_contact > 1.0:
             lat, lon = (float(v) for v in args.reposition.split(","))
-            self.send(self.mav.command_int_encode(245, 191, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_REPOSITION, 0, 0,
-                                                  -1, 0, 0, float("nan"), int(lat * 1e7), int(lon * 1e7), 30.0))
+            sender = self.mav
+            if args.reposition_sysid is not None:
+                sender = mavlink.MAVLink(None, srcSystem=args.reposition_sysid, srcComponent=190)
+            msg = sender.command_int_encode(245, 191, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_REPOSITION, 0, 0,
+                                            -1, 0, 0, float("nan"), int(lat * 1e7), int(lon * 1e7), 30.0)
+            self.t.send(msg.pack(sender))
             args.reposition = None
         if self.t.peer is not None or args.pty:
             if now - self.last_beat >= 1.0:

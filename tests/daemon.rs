@@ -395,3 +395,23 @@ fn a_reused_id_fails_on_its_own_and_dot_files_wait_until_renamed() {
     assert_eq!(d.count("done"), 1);
     d.stop();
 }
+
+#[test]
+fn reposition_goals_are_taken_only_from_the_autopilot_or_listed_ground_stations() {
+    let map = load_map(&demo_map(), &LoadOptions::default()).unwrap();
+    let goal = map.georef.cell_center(Cell::new(11, 7));
+    let to = format!("{},{}", goal.lat, goal.lon);
+    for (allowed, extra) in [(false, ""), (true, "goal_systems = [77]")] {
+        let dir = tempfile::tempdir().unwrap();
+        let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15)), "--reposition", &to, "--reposition-sysid", "77"]);
+        Daemon::config(dir.path(), &ap.link, &demo_map(), extra);
+        let mut d = Daemon::start(dir.path(), &[]);
+        wait_for("the COMMAND_ACK", 20, || ap.stored()["command_acks"].as_array().is_some_and(|a| !a.is_empty()));
+        // MAV_RESULT_ACCEPTED 0, MAV_RESULT_DENIED 2.
+        let want = if allowed { 0 } else { 2 };
+        assert_eq!(ap.stored()["command_acks"][0], serde_json::json!({"command": 192, "result": want}), "{extra}");
+        assert_eq!(d.count("done"), usize::from(allowed), "{extra}");
+        assert_eq!(ap.stored()["uploads"].as_u64().unwrap() > 0, allowed, "{extra}");
+        d.stop();
+    }
+}

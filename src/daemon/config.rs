@@ -67,6 +67,10 @@ pub struct LinkSection {
     pub reconnect_max_ms: u64,
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex digits).
     pub signing_key: Option<PathBuf>,
+    /// Systems besides the autopilot whose `DO_REPOSITION` goals are taken
+    /// (ground stations); goals from any other system are refused.
+    #[serde(default)]
+    pub goal_systems: Vec<u8>,
 }
 
 /// `[planner]`.

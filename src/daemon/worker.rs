@@ -325,6 +325,25 @@ pub(crate) async fn mavlink_goal(
     {
         return;
     }
+    let ack = |result| {
+        MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_DO_REPOSITION,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: from_system,
+            target_component: from_component,
+        })
+    };
+    if from_system != s.ap.endpoint.system && !st.cfg.link.goal_systems.contains(&from_system) {
+        warn!(
+            system = from_system,
+            "DO_REPOSITION from a system that is neither the autopilot nor in link.goal_systems; refused"
+        );
+        st.events.write("goal_refused", json!({"system": from_system, "reason": "not an allowed goal source"}));
+        let _ = s.link.send(&ack(MavResult::MAV_RESULT_DENIED)).await;
+        return;
+    }
     st.mavlink_goals += 1;
     let id = format!("mavlink-{}-{}", super::now_ms(), st.mavlink_goals);
     let target = Target::LatLon(crate::grid::LatLon { lat: c.x as f64 / 1e7, lon: c.y as f64 / 1e7 });
@@ -348,15 +367,8 @@ pub(crate) async fn mavlink_goal(
     };
     st.events.write(status, value);
     info!(goal = %id, status, "MAVLink goal finished");
-    let ack = MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-        command: MavCmd::MAV_CMD_DO_REPOSITION,
-        result: if ok { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_FAILED },
-        progress: 0,
-        result_param2: 0,
-        target_system: from_system,
-        target_component: from_component,
-    });
-    let _ = s.link.send(&ack).await;
+    let result = if ok { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_FAILED };
+    let _ = s.link.send(&ack(result)).await;
 }
 
 /// Reloads the map when its file changed; replans if the active mission now breaks it.
