@@ -25,11 +25,12 @@ $(VENV)/.installed: sitl/requirements.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r sitl/requirements.txt
 	touch $@
 
-## Formatting, lints and the whole test suite (installs what the tests need).
+## Formatting, lints and the whole test suite (installs what the tests need). The tests build
+## the binary with the `test-hooks` feature (a planning delay to kill -9 into); shipped builds lack it.
 test: setup
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --all-targets --release -- -D warnings
-	$(CARGO) test --release
+	$(CARGO) clippy --all-targets --release --features test-hooks -- -D warnings
+	$(CARGO) test --release --features test-hooks
 
 ## End to end against the real autopilots: ArduPilot's ArduCopter SITL and PX4's SIH SITL,
 ## built from their own source (../shared/sitl/, see the READMEs there). Each test starts its own
@@ -43,7 +44,7 @@ test-sitl: setup
 	[ -x "$(PX4_SITL)" ] || missing="$$missing\n  - PX4 SITL: no executable at $(PX4_SITL) (set PX4_SITL=...; see ../shared/sitl/px4/README.md)"; \
 	if [ -n "$$missing" ]; then printf "make test-sitl needs the real autopilots:$$missing\n" >&2; exit 1; fi
 	ARDUPILOT_SITL=$(abspath $(ARDUPILOT_SITL)) PX4_SITL=$(abspath $(PX4_SITL)) \
-	  $(CARGO) test --release --test tests real_sitl -- --ignored --test-threads $(SITL_THREADS)
+	  $(CARGO) test --release --features test-hooks --test tests real_sitl -- --ignored --test-threads $(SITL_THREADS)
 
 ## The whole story on the bundled defaults: plan and draw a route, then run
 ## the daemon against the mock PX4 autopilot, drop a goal, show the verified

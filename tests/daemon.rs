@@ -220,6 +220,7 @@ fn bad_goals_fail_with_their_reason_and_nothing_is_uploaded() {
 }
 
 #[test]
+#[cfg_attr(not(feature = "test-hooks"), ignore = "needs the planning delay of --features test-hooks (make test)")]
 fn kill_9_during_planning_and_during_upload_completes_each_goal_exactly_once() {
     // During planning: the planner is held for 3 s by a test hook.
     let dir = tempfile::tempdir().unwrap();

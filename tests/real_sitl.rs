@@ -366,6 +366,7 @@ fn daemon_goals(kind: Kind) {
     // fly.py speaks as system 246, a ground station the daemon is told to take goals from.
     Daemon::config(dir.path(), &s.link, &root().join(DEMO), "goal_systems = [246]");
     // Killed with -9 while it plans the first goal, then started again: the goal completes once.
+    // (The planning delay exists only with --features test-hooks, which make test-sitl sets.)
     let mut d = Daemon::start(dir.path(), &[("RISKPLAN_TEST_PLAN_DELAY_MS", "3000")]);
     d.drop_goal("with-start.json", r#"{"id": "with-start", "goal": {"cell": [11, 7]}, "start": {"cell": [2, 15]}}"#);
     wait_for("the first goal planned", 30, || d.count("goal") >= 1);

@@ -76,6 +76,7 @@ async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
     let (map, planner) = (Arc::clone(&st.map), Arc::clone(&st.planner));
     let threshold = st.cfg.planner.threshold;
     tokio::task::spawn_blocking(move || {
+        #[cfg(feature = "test-hooks")]
         if let Some(ms) = std::env::var("RISKPLAN_TEST_PLAN_DELAY_MS").ok().and_then(|v| v.parse().ok()) {
             std::thread::sleep(Duration::from_millis(ms)); // lets tests kill the daemon while it plans
         }
