@@ -190,10 +190,26 @@ fn heartbeat() -> MavMessage {
 /// Where a link records its traffic, both directions, as a tlog.
 pub type Recorder = Arc<Mutex<TlogWriter<std::io::BufWriter<std::fs::File>>>>;
 
+/// Set once a recording write has failed, so that it is said once, loudly.
+static RECORDING_FAILED: AtomicBool = AtomicBool::new(false);
+
+/// True once writing the recording has failed (a full disk, a removed directory).
+pub fn recording_failed() -> bool {
+    RECORDING_FAILED.load(Ordering::Relaxed)
+}
+
+fn recording_error(e: &std::io::Error) {
+    if !RECORDING_FAILED.swap(true, Ordering::Relaxed) {
+        tracing::error!(cause = %e, "CANNOT WRITE THE RECORDING (tlog); MAVLink traffic from now on is not recorded");
+    }
+}
+
 fn record(rec: &Option<Recorder>, frame: &[u8]) {
     if let Some(r) = rec {
         if let Ok(mut w) = r.lock() {
-            let _ = w.write_frame(frame);
+            if let Err(e) = w.write_frame(frame) {
+                recording_error(&e);
+            }
         }
     }
 }
@@ -328,7 +344,9 @@ impl Link {
     pub fn flush_recording(&self) {
         if let Some(r) = &self.recorder {
             if let Ok(mut w) = r.lock() {
-                let _ = w.flush();
+                if let Err(e) = w.flush() {
+                    recording_error(&e);
+                }
             }
         }
     }
