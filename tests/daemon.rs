@@ -162,6 +162,15 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     // Checked at a stricter threshold the same mission breaks it: its own exit code.
     let strict = riskplan(&["replay", tlog.to_str().unwrap(), "--map", map.to_str().unwrap(), "--threshold", "0.95"]);
     assert_eq!(strict.status.code(), Some(6), "{}", String::from_utf8_lossy(&strict.stdout));
+    // A recording cut mid-record (a crash, a full disk) replays up to the cut and says so.
+    let bytes = std::fs::read(&tlog).unwrap();
+    let cut = dir.path().join("cut.tlog");
+    std::fs::write(&cut, &bytes[..bytes.len() - 5]).unwrap();
+    let o = riskplan(&["replay", cut.to_str().unwrap(), "--map", map.to_str().unwrap(), "--json"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is cut"), "{}", String::from_utf8_lossy(&o.stderr));
+    let rep: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(rep["missions"][0]["cells"], done["route"], "read up to the cut");
 }
 
 #[test]

@@ -5,7 +5,7 @@ use super::{InputError, EXIT_OK, EXIT_VIOLATIONS};
 use crate::daemon::{self, Config};
 use crate::grid::{load_map, LoadOptions};
 use crate::render::{render_png, Picture};
-use crate::replay::{reconstruct, report, tlog::read_tlog};
+use crate::replay::{reconstruct, report, tlog::read_tlog_contents};
 use anyhow::Context;
 
 /// Resolves on SIGINT or SIGTERM.
@@ -43,7 +43,16 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
         return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
     }
     let file = std::fs::File::open(&a.tlog).map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
-    let records = read_tlog(std::io::BufReader::new(file)).with_context(|| format!("reading {}", a.tlog.display()))?;
+    let contents =
+        read_tlog_contents(std::io::BufReader::new(file)).with_context(|| format!("reading {}", a.tlog.display()))?;
+    if contents.cut_bytes > 0 {
+        eprintln!(
+            "warning: {} is cut: its last {} bytes are not a whole record; it is read up to the cut",
+            a.tlog.display(),
+            contents.cut_bytes
+        );
+    }
+    let records = contents.records;
     let map = a.map.as_ref().map(|p| load_map(p, &LoadOptions::default())).transpose()?;
     let rec = reconstruct(&records);
     if rec.frames == 0 {

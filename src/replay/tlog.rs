@@ -57,25 +57,41 @@ pub fn frame_len(buf: &[u8]) -> Option<usize> {
     }
 }
 
+/// What a tlog held.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct TlogContents {
+    /// The whole records, in order.
+    pub records: Vec<TlogRecord>,
+    /// Bytes after the last whole record: the recording was cut there (a
+    /// crash, a full disk) and is read up to the cut.
+    pub cut_bytes: usize,
+}
+
 /// Reads every record of a tlog. Bytes that do not start a frame after a
 /// timestamp are skipped one at a time until the records line up again, so
 /// a torn last record or stray bytes do not stop the read.
-pub fn read_tlog(mut input: impl Read) -> io::Result<Vec<TlogRecord>> {
+pub fn read_tlog(input: impl Read) -> io::Result<Vec<TlogRecord>> {
+    read_tlog_contents(input).map(|c| c.records)
+}
+
+/// Like [`read_tlog`], also saying whether the recording was cut.
+pub fn read_tlog_contents(mut input: impl Read) -> io::Result<TlogContents> {
     let mut buf = Vec::new();
     input.read_to_end(&mut buf)?;
     let mut out = Vec::new();
-    let mut i = 0;
+    let (mut i, mut end) = (0, 0);
     while i + 9 <= buf.len() {
         let micros = u64::from_be_bytes(buf[i..i + 8].try_into().expect("8 bytes"));
         match frame_len(&buf[i + 8..]) {
             Some(n) if i + 8 + n <= buf.len() => {
                 out.push(TlogRecord { micros, frame: buf[i + 8..i + 8 + n].to_vec() });
                 i += 8 + n;
+                end = i;
             }
             _ => i += 1,
         }
     }
-    Ok(out)
+    Ok(TlogContents { records: out, cut_bytes: buf.len() - end })
 }
 
 #[cfg(test)]
@@ -93,6 +109,7 @@ mod tests {
             w.write_frame_at(2, &v2_signed).unwrap();
         }
         bytes.extend_from_slice(&[0x00, 0x13]); // a torn tail
+        assert_eq!(read_tlog_contents(&bytes[..]).unwrap().cut_bytes, 2);
         let r = read_tlog(&bytes[..]).unwrap();
         assert_eq!(r, vec![TlogRecord { micros: 1, frame: v1.to_vec() }, TlogRecord { micros: 2, frame: v2_signed }]);
     }
