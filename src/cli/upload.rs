@@ -161,14 +161,7 @@ fn build(a: &UploadArgs, source: &Source, flavour: Flavour) -> anyhow::Result<Bu
 
 /// A fence from a file is sent as it is: refuse it when the autopilot cannot hold it.
 fn check_fence_fits(fence: &[MissionItem], capacity: FenceCapacity, max_vertices: usize) -> Result<(), InputError> {
-    let mut polygons = Vec::new();
-    let mut k = 0;
-    while k < fence.len() {
-        let n = (fence[k].params[0].max(1.0) as usize).min(fence.len() - k);
-        polygons.push(n);
-        k += n;
-    }
-    let used = capacity.used(polygons.iter().copied());
+    let used = capacity.used_by(fence);
     if used > capacity.limit() || fence.len() > max_vertices {
         return Err(InputError(format!(
             "the plan's fence has {} items ({used} {}), more than the autopilot holds ({} {}) or --fence-max-vertices {max_vertices}; nothing uploaded",

@@ -52,6 +52,24 @@ impl FenceCapacity {
         }
     }
 
+    /// The space a fence list as sent takes: polygons are runs of vertices
+    /// whose param1 is the run's length, circles one item each.
+    pub fn used_by(&self, fence: &[MissionItem]) -> usize {
+        let mut used = 0;
+        let mut k = 0;
+        while k < fence.len() {
+            let polygon = matches!(fence[k].command, CMD_FENCE_POLYGON_INCLUSION | CMD_FENCE_POLYGON_EXCLUSION);
+            let n = if polygon { (fence[k].params[0].max(1.0) as usize).min(fence.len() - k) } else { 1 };
+            used += match (self, polygon) {
+                (FenceCapacity::Items(_), _) => n,
+                (FenceCapacity::Bytes(_), true) => 2 + 8 * n,
+                (FenceCapacity::Bytes(_), false) => 14,
+            };
+            k += n;
+        }
+        used
+    }
+
     /// The limit, in this capacity's unit.
     pub fn limit(&self) -> usize {
         match *self {
@@ -348,7 +366,8 @@ mod tests {
             assert!(f.rectangles < 36 && f.merge_note().is_some(), "{capacity:?}");
             assert!(f.items.iter().all(|it| it.params[0] == 4.0), "quadrilaterals only");
             let polygons = vec![4; f.items.len() / 4];
-            assert!(capacity.used(polygons) <= capacity.limit(), "{capacity:?}: {} items", f.items.len());
+            assert_eq!(capacity.used(polygons), capacity.used_by(&f.items));
+            assert!(capacity.used_by(&f.items) <= capacity.limit(), "{capacity:?}: {} items", f.items.len());
             // Every exclusion rectangle, as cells.
             let mut covered = [false; 144];
             for rect in f.items[4..].chunks(4) {
