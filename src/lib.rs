@@ -6,6 +6,7 @@
 //! route with ASD A* (Xiang & Chen), guided by a [`heuristic`]; [`check`]
 //! verifies any route independently of the search that found it.
 
+pub mod bounded;
 pub mod check;
 pub mod cli;
 pub mod daemon;

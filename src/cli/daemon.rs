@@ -42,9 +42,9 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
     if !(a.threshold > 0.0 && a.threshold <= 1.0) {
         return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
     }
-    let file = std::fs::File::open(&a.tlog).map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
-    let contents =
-        read_tlog_contents(std::io::BufReader::new(file)).with_context(|| format!("reading {}", a.tlog.display()))?;
+    let bytes = crate::bounded::read_bounded(&a.tlog, crate::bounded::MAX_TLOG_BYTES)
+        .map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
+    let contents = read_tlog_contents(&bytes[..]).with_context(|| format!("reading {}", a.tlog.display()))?;
     if contents.cut_bytes > 0 {
         eprintln!(
             "warning: {} is cut: its last {} bytes are not a whole record; it is read up to the cut",

@@ -38,7 +38,7 @@ pub(super) fn run(a: GenMapsArgs) -> anyhow::Result<u8> {
     let fence = match &a.geofence {
         None => None,
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|source| GridError::Io { path: p.clone(), source })?;
+            let text = std::fs::read_to_string(p).map_err(|cause| GridError::Io { path: p.clone(), cause })?;
             let name = p.display().to_string();
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| GridError::Json {
                 file: name.clone(),

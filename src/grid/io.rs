@@ -36,7 +36,8 @@ pub struct LoadOptions {
 pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
     let file = path.display().to_string();
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let bytes = std::fs::read(path).map_err(|source| GridError::Io { path: path.into(), source })?;
+    let bytes = crate::bounded::read_bounded(path, crate::bounded::MAX_MAP_BYTES)
+        .map_err(|cause| GridError::Io { path: path.into(), cause })?;
     let mut map = match ext.as_deref() {
         Some("npy") => {
             let a = npy::parse(&bytes, &file)?;
@@ -157,7 +158,7 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
         Some(Value::String(rel)) => {
             let fpath = path.parent().unwrap_or(Path::new(".")).join(rel);
             let ftext =
-                std::fs::read_to_string(&fpath).map_err(|source| GridError::Io { path: fpath.clone(), source })?;
+                std::fs::read_to_string(&fpath).map_err(|cause| GridError::Io { path: fpath.clone(), cause })?;
             let fname = fpath.display().to_string();
             let fv: Value = serde_json::from_str(&ftext).map_err(|e| json_error(e, &ftext, &fname))?;
             Some(Geofence::from_json(&fv, &fname)?)
@@ -194,7 +195,7 @@ pub fn save_map_json(map: &RiskMap, path: &Path, name: &str, generator: Option<V
         s.push_str(&format!("    [{}]{}\n", row.join(", "), if y + 1 < g.height() { "," } else { "" }));
     }
     s.push_str("  ]\n}\n");
-    std::fs::write(path, s).map_err(|source| GridError::Io { path: path.into(), source })
+    std::fs::write(path, s).map_err(|cause| GridError::Io { path: path.into(), cause })
 }
 
 fn fmt_risk(r: f64) -> String {

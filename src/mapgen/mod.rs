@@ -33,7 +33,7 @@ pub fn write_map(
     format: Format,
     generator: serde_json::Value,
 ) -> Result<PathBuf, GridError> {
-    std::fs::create_dir_all(dir).map_err(|source| GridError::Io { path: dir.into(), source })?;
+    std::fs::create_dir_all(dir).map_err(|cause| GridError::Io { path: dir.into(), cause })?;
     match format {
         Format::Json => {
             let path = dir.join(format!("{name}.json"));
@@ -44,7 +44,7 @@ pub fn write_map(
             let path = dir.join(format!("{name}.npy"));
             let g = &map.grid;
             let bytes = crate::grid::npy::write_f64(g.height(), g.width(), g.risks());
-            std::fs::write(&path, bytes).map_err(|source| GridError::Io { path: path.clone(), source })?;
+            std::fs::write(&path, bytes).map_err(|cause| GridError::Io { path: path.clone(), cause })?;
             Ok(path)
         }
     }

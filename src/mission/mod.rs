@@ -190,12 +190,12 @@ pub enum MissionError {
         capacity: String,
     },
     /// A plan file could not be read or written.
-    #[error("{file}: {source}")]
+    #[error("{file}: {cause}")]
     Io {
         /// The file.
         file: String,
-        /// Why.
-        source: std::io::Error,
+        /// Why (in the message, so not a `source`, which would say it twice).
+        cause: std::io::Error,
     },
     /// A plan file is malformed.
     #[error("{file}: {reason}")]

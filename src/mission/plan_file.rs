@@ -105,13 +105,14 @@ pub fn write_plan_file(plan: &PlanFile, path: &Path, flavour: Flavour) -> Result
         Some("waypoints") | Some("txt") => to_wpl(plan),
         _ => return Err(MissionError::Format { file, reason: "unknown plan format (use .plan or .waypoints)".into() }),
     };
-    std::fs::write(path, text).map_err(|source| MissionError::Io { file, source })
+    std::fs::write(path, text).map_err(|cause| MissionError::Io { file, cause })
 }
 
 /// Reads a `.plan` or `.waypoints` file.
 pub fn read_plan_file(path: &Path) -> Result<PlanFile, MissionError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| MissionError::Io { file: file.clone(), source })?;
+    let text = crate::bounded::read_bounded_text(path, crate::bounded::MAX_PLAN_BYTES)
+        .map_err(|cause| MissionError::Io { file: file.clone(), cause })?;
     match extension(path).as_deref() {
         Some("plan") => from_qgc_plan(&text, &file),
         Some("waypoints") | Some("txt") => from_wpl(&text, &file),
