@@ -4,8 +4,9 @@ use super::args::{DaemonArgs, ReplayArgs};
 use super::{InputError, EXIT_OK, EXIT_VIOLATIONS};
 use crate::daemon::{self, Config};
 use crate::grid::{load_map, LoadOptions};
+use crate::link::tlog::read_tlog_contents;
 use crate::render::{render_png, Picture};
-use crate::replay::{reconstruct, report, tlog::read_tlog_contents};
+use crate::replay::{reconstruct, report};
 use anyhow::Context;
 
 /// Resolves on SIGINT or SIGTERM.

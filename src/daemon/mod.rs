@@ -20,8 +20,8 @@ use crate::grid::{load_map, LatLon, LoadOptions, RiskMap};
 use crate::heuristic::{by_name, Heuristic};
 use crate::link::conn::Recorder;
 use crate::link::ops::Cancel;
+use crate::link::tlog::TlogWriter;
 use crate::link::{Link, LinkConfig, SigningKey, TransferConfig};
-use crate::replay::tlog::TlogWriter;
 use crate::search::Solver;
 use inbox::Inbox;
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -234,7 +234,9 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                         }
                         _ => {}
                     },
-                    Err(TryRecvError::Lagged(_)) => {}
+                    Err(TryRecvError::Lagged(n)) => {
+                        warn!(missed = n, "the daemon fell behind the link and missed messages (telemetry, goals)");
+                    }
                     Err(_) => break,
                 }
             }

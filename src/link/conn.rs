@@ -4,9 +4,9 @@
 //! the autopilot from its heartbeat (PX4 or ArduPilot, MAVLink 1 or 2),
 //! and fanning every decoded message out to subscribers.
 
+use super::tlog::TlogWriter;
 use super::transfer::Endpoint;
 use crate::mission::Flavour;
-use crate::replay::tlog::TlogWriter;
 use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA, HEARTBEAT_DATA,
 };

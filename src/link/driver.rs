@@ -47,7 +47,9 @@ pub async fn drive(
                         actions = transfer.on_message(&env);
                     }
                 }
-                Err(RecvError::Lagged(_)) => {}
+                Err(RecvError::Lagged(n)) => {
+                    tracing::warn!(missed = n, "the transfer fell behind the link and missed messages; retries cover it");
+                }
                 Err(RecvError::Closed) => return Err(LinkError::Closed.into()),
             },
             _ = sleep_until(deadline) => actions = transfer.on_timeout(),

@@ -8,11 +8,10 @@
 //! product over them and every cell outside the mission's. The same input
 //! gives the same output.
 
-pub mod tlog;
-
 use crate::grid::{Cell, LatLon, RiskMap};
 use crate::heuristic::ExactDistance;
 use crate::link::codec::{decode, item_from};
+use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
 use crate::mission::{trace_mission, Flavour, MissionItem, MissionType};
 use crate::search::{solve, Algorithm, SearchOptions};
@@ -20,7 +19,6 @@ use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage};
 use mavlink::{MavlinkVersion, Message};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
-use tlog::TlogRecord;
 
 /// A mission list sent to an autopilot, as recorded.
 #[derive(Debug, Clone, PartialEq)]
