@@ -375,3 +375,26 @@ fn a_map_without_georeference_is_never_flown() {
     let lat = v["items"][0]["x"].as_f64().unwrap() / 1e7;
     assert!((lat - 32.7157).abs() < 0.001, "flown where --origin says: {lat}");
 }
+
+#[test]
+fn a_fence_too_big_for_the_autopilot_is_merged_to_fit_or_refused_before_sending() {
+    let map = root().join("maps/random16/random-16-001.json");
+    let map = map.to_str().unwrap();
+    for flavour in ["ardupilot", "px4"] {
+        let ap = Sitl::mock(&["--flavour", flavour]);
+        let args = ["upload", "--link", &ap.link, "--map", map, "--from", "3,0", "--to", "12,15", "--fence", "--json"];
+        let o = riskplan(&args);
+        assert!(o.status.success(), "{flavour}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stderr).contains("merged into"), "{flavour}: says what was merged");
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["verified"], true);
+        let stored = ap.stored()["fence"].as_array().unwrap().len();
+        assert!(stored <= 64, "{flavour}: {stored} fence items stored");
+        // Even merged, 20 vertices cannot hold it: refused before anything is sent.
+        let before = ap.stored()["uploads"].clone();
+        let o = riskplan(&[&args[..], &["--fence-max-vertices", "20"]].concat());
+        assert_eq!(o.status.code(), Some(2), "{flavour}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("does not fit"), "{flavour}");
+        assert_eq!(ap.stored()["uploads"], before, "{flavour}: nothing sent");
+    }
+}
