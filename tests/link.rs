@@ -395,6 +395,8 @@ fn a_fence_too_big_for_the_autopilot_is_merged_to_fit_or_refused_before_sending(
         let o = riskplan(&[&args[..], &["--fence-max-vertices", "20"]].concat());
         assert_eq!(o.status.code(), Some(2), "{flavour}");
         assert!(String::from_utf8_lossy(&o.stderr).contains("does not fit"), "{flavour}");
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!((v["status"].as_str(), v["vehicle_changed"].as_bool()), (Some("refused"), Some(false)));
         assert_eq!(ap.stored()["uploads"], before, "{flavour}: nothing sent");
     }
 }

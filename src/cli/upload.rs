@@ -182,12 +182,21 @@ pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
     };
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
-        let built = build(&a, &source, ap.flavour)?;
         let map = match &source {
             Source::Plan(_, map) => map.as_deref(),
             Source::Route { map, .. } => Some(&**map),
         };
-        check_lists(&a, &built, ap.flavour, map)?;
+        let checked = build(&a, &source, ap.flavour)
+            .and_then(|built| check_lists(&a, &built, ap.flavour, map).map(|()| built).map_err(Into::into));
+        let built = match checked {
+            Ok(b) => b,
+            Err(e) => {
+                if a.json {
+                    say!("{}", json!({"status": "refused", "error": format!("{e:#}"), "vehicle_changed": false}));
+                }
+                return Err(e);
+            }
+        };
         let (trigger, cancel) = Cancel::new();
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {
