@@ -66,10 +66,7 @@ fn plan_with_rally(dir: &Path) -> std::path::PathBuf {
 }
 
 fn lists_round_trip(kind: Kind) {
-    let s = match kind {
-        Kind::ArduPilot => RealSitl::ardupilot("", 1),
-        Kind::Px4 => RealSitl::px4(),
-    };
+    let s = RealSitl::start(kind, 1);
     upload_demo(&s, &[]);
     upload_demo(&s, &["--speed", "4", "--end", "rtl"]);
     let dir = tempfile::tempdir().unwrap();
@@ -177,11 +174,8 @@ fn read_back(link_addr: &str, lists: &[(MissionType, Vec<MissionItem>)]) -> Vec<
 }
 
 fn differential(kind: Kind) {
-    let real = match kind {
-        Kind::ArduPilot => RealSitl::ardupilot("", 1),
-        Kind::Px4 => RealSitl::px4(),
-    };
-    let flavour = if kind == Kind::ArduPilot { "ardupilot" } else { "px4" };
+    let real = RealSitl::start(kind, 1);
+    let flavour = kind.name();
     let home = format!("{},{},{}", HOME.0, HOME.1, HOME.2);
     let mock = Sitl::mock(&["--flavour", flavour, "--home", &home]);
     let lists = differential_lists(kind);
@@ -275,10 +269,8 @@ fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 
 }
 
 fn fly(kind: Kind, cell_m: f64) {
-    let s = match kind {
-        Kind::ArduPilot => RealSitl::ardupilot("", 10),
-        Kind::Px4 => RealSitl::px4_at(5),
-    };
+    // ArduCopter at 10x, PX4 at 5x (its lockstep simulation keeps up there on 2 cores).
+    let s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
     let dir = tempfile::tempdir().unwrap();
     let map_path = demo_at(cell_m, dir.path());
     let map_arg = map_path.to_str().unwrap();
@@ -296,7 +288,7 @@ fn fly(kind: Kind, cell_m: f64) {
     assert_eq!(code, 0, "{v}");
     let track_path = dir.path().join("track.json");
     let py_link = s.link.replace("tcpout:", "tcp:");
-    let flavour = if kind == Kind::ArduPilot { "ardupilot" } else { "px4" };
+    let flavour = kind.name();
     let st = Command::new(python())
         .arg(root().join("sitl/fly.py"))
         .args(["--link", &py_link, "--flavour", flavour, "--out", track_path.to_str().unwrap()])
@@ -358,10 +350,7 @@ fn px4_flies_inside_the_route_at_5_m_cells() {
 }
 
 fn daemon_goals(kind: Kind) {
-    let mut s = match kind {
-        Kind::ArduPilot => RealSitl::ardupilot("", 5),
-        Kind::Px4 => RealSitl::px4_at(5),
-    };
+    let mut s = RealSitl::start(kind, 5);
     let dir = tempfile::tempdir().unwrap();
     // fly.py speaks as system 246, a ground station the daemon is told to take goals from.
     Daemon::config(dir.path(), &s.link, &root().join(DEMO), "goal_systems = [246]");
@@ -387,7 +376,7 @@ fn daemon_goals(kind: Kind) {
     let map = riskplan::grid::load_map(&root().join(DEMO), &Default::default()).unwrap();
     let to = map.georef.cell_center(Cell::new(11, 7));
     let track = dir.path().join("track.json");
-    let flavour = if kind == Kind::ArduPilot { "ardupilot" } else { "px4" };
+    let flavour = kind.name();
     let st = Command::new(python())
         .arg(root().join("sitl/fly.py"))
         .args(["--link", &s.gcs(), "--flavour", flavour, "--out", track.to_str().unwrap()])

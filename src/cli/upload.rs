@@ -61,8 +61,12 @@ fn check_lists(a: &UploadArgs, built: &Built, flavour: Flavour, map: Option<&Ris
     Ok(())
 }
 
-fn load_options(a: &UploadArgs) -> LoadOptions {
-    LoadOptions { origin: a.origin, cell_size_m: a.cell_size }
+/// Loads a map to fly on: with `--origin` and `--cell-size` applied, and
+/// refused when it has no georeference.
+fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate::grid::GridError> {
+    let map = load_map(path, &LoadOptions { origin: a.origin, cell_size_m: a.cell_size })?;
+    map.require_georeference()?;
+    Ok(map)
 }
 
 /// What to upload, or the exit code when there is nothing to upload.
@@ -79,13 +83,7 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
         check_items(&plan.mission)?;
         check_items(&plan.fence)?;
         check_items(&plan.rally)?;
-        let map = match &a.map {
-            Some(m) => Some(Box::new(load_map(m, &load_options(a))?)),
-            None => None,
-        };
-        if let Some(m) = &map {
-            m.require_georeference()?;
-        }
+        let map = a.map.as_deref().map(|m| flyable_map(m, a).map(Box::new)).transpose()?;
         return Ok(Ok(Source::Plan(plan, map)));
     }
     let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
@@ -94,8 +92,7 @@ fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
     if !(a.threshold > 0.0 && a.threshold <= 1.0) {
         return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
     }
-    let map = load_map(map_path, &load_options(a))?;
-    map.require_georeference()?;
+    let map = flyable_map(map_path, a)?;
     let g = &map.grid;
     let start = g.check_endpoint("start", from, &map.source)?;
     let goal = g.check_endpoint("goal", to, &map.source)?;

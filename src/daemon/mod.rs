@@ -219,7 +219,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                                 worker::reverify_active(&mut st, &session).await;
                             }
                             st.boot_ms = Some(p.time_boot_ms);
-                            if let Some(pos) = worker::fix(p) {
+                            if let Some(pos) = crate::link::codec::position_fix(p) {
                                 st.position = Some(pos);
                             }
                         }

@@ -16,9 +16,11 @@ pub const MISSION_CURRENT: u32 = 42;
 /// MAVLink message id of HOME_POSITION.
 pub const HOME_POSITION: u32 = 242;
 
+/// GLOBAL_POSITION_INT at 5 Hz: (message id, interval µs).
+pub const POSITION: (u32, u32) = (GLOBAL_POSITION_INT, 200_000);
+
 /// The messages wanted, with the interval asked for (µs).
-pub const WANTED: [(u32, u32); 3] =
-    [(GLOBAL_POSITION_INT, 200_000), (HOME_POSITION, 1_000_000), (MISSION_CURRENT, 1_000_000)];
+pub const WANTED: [(u32, u32); 3] = [POSITION, (HOME_POSITION, 1_000_000), (MISSION_CURRENT, 1_000_000)];
 
 /// The longest wait between two requests for a message that does not come.
 const MAX_GAP: Duration = Duration::from_secs(60);

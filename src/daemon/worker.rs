@@ -7,6 +7,7 @@ use super::inbox::{Claimed, Target};
 use super::State;
 use crate::check::check_route;
 use crate::grid::{Cell, RiskMap};
+use crate::link::codec::position_fix;
 use crate::link::driver::DriveError;
 use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
@@ -209,12 +210,6 @@ fn result_written(st: &mut State, c: &Claimed, id: &str, written: std::io::Resul
     Outcome::Finished
 }
 
-/// The vehicle's position, unless the autopilot has no fix yet (it then
-/// reports 0°, 0°, as ArduPilot does in the first seconds after boot).
-pub(crate) fn fix(p: &mavlink::dialects::ardupilotmega::GLOBAL_POSITION_INT_DATA) -> Option<crate::grid::LatLon> {
-    (p.lat != 0 || p.lon != 0).then(|| crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 })
-}
-
 /// Gives the telemetry a moment (after a (re)connect) to report where the vehicle is.
 async fn await_position(st: &mut State, s: &Session<'_>) {
     if st.position.is_some() {
@@ -222,13 +217,13 @@ async fn await_position(st: &mut State, s: &Session<'_>) {
     }
     let mut rx = s.link.subscribe();
     // ArduPilot streams nothing on a link whose rates are 0: ask at once.
-    let (id, us) = super::streams::WANTED[0];
+    let (id, us) = super::streams::POSITION;
     let _ = s.link.request_interval(&s.ap, id, us).await;
     let _ = tokio::time::timeout(Duration::from_secs(10), async {
         while let Ok(m) = rx.recv().await {
             if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
                 if m.system == s.ap.endpoint.system {
-                    if let Some(pos) = fix(p) {
+                    if let Some(pos) = position_fix(p) {
                         st.position = Some(pos);
                         break;
                     }

@@ -8,9 +8,9 @@
 use super::transfer::{Endpoint, Envelope, Incoming, Outgoing};
 use crate::mission::{MissionItem, MissionType};
 use mavlink::dialects::ardupilotmega::{
-    MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_CLEAR_ALL_DATA,
-    MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA, MISSION_REQUEST_LIST_DATA,
-    MISSION_SET_CURRENT_DATA,
+    MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType, GLOBAL_POSITION_INT_DATA, MISSION_ACK_DATA,
+    MISSION_CLEAR_ALL_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
+    MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA,
 };
 use num_traits::{FromPrimitive, ToPrimitive};
 
@@ -45,6 +45,13 @@ fn mission_type(t: MissionType) -> MavMissionType {
 
 fn wire_type(t: MavMissionType) -> u8 {
     t.to_u8().unwrap_or(255)
+}
+
+/// The vehicle's position from GLOBAL_POSITION_INT, unless the autopilot
+/// has no fix yet (it then reports 0°, 0°, as ArduPilot does in the first
+/// seconds after boot).
+pub fn position_fix(p: &GLOBAL_POSITION_INT_DATA) -> Option<crate::grid::LatLon> {
+    (p.lat != 0 || p.lon != 0).then(|| crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 })
 }
 
 /// Checks that every item can be encoded (command and frame known).

@@ -10,7 +10,7 @@
 
 use crate::grid::{Cell, LatLon, RiskMap};
 use crate::heuristic::ExactDistance;
-use crate::link::codec::{decode, item_from};
+use crate::link::codec::{decode, item_from, position_fix};
 use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
 use crate::mission::{trace_mission, Flavour, MissionItem, MissionType};
@@ -99,8 +99,7 @@ pub fn reconstruct(records: &[TlogRecord]) -> Recording {
                 continue;
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
-                if p.lat != 0 || p.lon != 0 {
-                    let pos = LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 };
+                if let Some(pos) = position_fix(p) {
                     rec.track.push(TrackPoint { pos, alt_m: p.relative_alt as f64 / 1e3, micros: r.micros });
                 }
                 continue;

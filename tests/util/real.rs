@@ -22,6 +22,16 @@ pub enum Kind {
     Px4,
 }
 
+impl Kind {
+    /// The flavour's name as the mock and `sitl/fly.py` take it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::ArduPilot => "ardupilot",
+            Kind::Px4 => "px4",
+        }
+    }
+}
+
 fn binary(var: &str, default: &str) -> PathBuf {
     let p = std::env::var_os(var).map(PathBuf::from).unwrap_or_else(|| super::root().join(default));
     assert!(
@@ -89,6 +99,14 @@ pub struct RealSitl {
 }
 
 impl RealSitl {
+    /// Starts the autopilot of `kind` with default parameters, `speedup` times real time.
+    pub fn start(kind: Kind, speedup: u32) -> RealSitl {
+        match kind {
+            Kind::ArduPilot => Self::ardupilot("", speedup),
+            Kind::Px4 => Self::px4_at(speedup),
+        }
+    }
+
     /// Starts ArduCopter with extra parameters (`NAME VALUE` lines) at `speedup`.
     pub fn ardupilot(extra_params: &str, speedup: u32) -> RealSitl {
         let dir = tempfile::tempdir().unwrap();
@@ -188,11 +206,6 @@ impl RealSitl {
             || std::fs::read_to_string(&log_path).is_ok_and(|t| t.contains("Startup script returned successfully")),
             "its start-up script",
         );
-    }
-
-    /// Starts PX4 (SIH) in real time.
-    pub fn px4() -> RealSitl {
-        Self::px4_at(1)
     }
 
     fn wait_until(&mut self, mut ok: impl FnMut() -> bool, what: &str) {
