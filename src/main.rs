@@ -1,5 +1,5 @@
 //! The `riskplan` executable: parse flags, run, map the outcome to an exit
-//! code (0 done, 1 failure, 2 invalid input, 3 no feasible route).
+//! code (the README's table; the kind of each error picks it).
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -9,8 +9,8 @@ fn main() -> ExitCode {
     match riskplan::cli::run(cli) {
         Ok(code) => ExitCode::from(code),
         Err(err) => {
-            eprintln!("error: {err:#}");
-            ExitCode::from(riskplan::cli::exit_code(&err))
+            eprintln!("error: {err}");
+            ExitCode::from(err.exit_code())
         }
     }
 }

@@ -87,6 +87,30 @@ pub enum SearchName {
     AsdPaper,
 }
 
+impl SearchName {
+    /// The name `--search` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            SearchName::Asd => "asd",
+            SearchName::AsdPaper => "asd-paper",
+        }
+    }
+}
+
+impl SearchArgs {
+    /// The raw settings, for [`crate::request::SearchSettings::new`].
+    pub fn raw(&self, heuristic: &str) -> crate::request::RawSearch {
+        crate::request::RawSearch {
+            heuristic: heuristic.into(),
+            search: self.search.name().into(),
+            threshold: self.threshold,
+            risk_bound: !self.no_risk_bound,
+            shortcut: !self.no_shortcut,
+            focal_w: self.focal_w,
+        }
+    }
+}
+
 /// How a map file is read.
 #[derive(Debug, Clone, Args)]
 pub struct MapArgs {
@@ -349,6 +373,17 @@ pub enum EndName {
     None,
 }
 
+impl EndName {
+    /// The name `--end` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            EndName::Rtl => "rtl",
+            EndName::Land => "land",
+            EndName::None => "none",
+        }
+    }
+}
+
 /// Mission list names.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum TypeName {
@@ -385,12 +420,12 @@ pub struct UploadArgs {
     /// Goal cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
     pub to: Option<Cell>,
-    /// Heuristic for planning.
+    /// Heuristic for planning, as for `riskplan plan` (every route is
+    /// checked independently before upload, whatever found it).
     #[arg(long, default_value = "exact")]
     pub heuristic: String,
-    /// Minimum accumulated safety, in (0, 1].
-    #[arg(long, default_value_t = 0.9)]
-    pub threshold: f64,
+    #[command(flatten)]
+    pub search: SearchArgs,
     /// Flight altitude above home, m (default: the map's flight_alt_m).
     #[arg(long)]
     pub alt: Option<f32>,

@@ -1,13 +1,13 @@
 //! `riskplan daemon` and `riskplan replay`.
 
 use super::args::{DaemonArgs, ReplayArgs};
-use super::{InputError, EXIT_OK, EXIT_VIOLATIONS};
+use super::{Failure, InputError, EXIT_OK, EXIT_VIOLATIONS};
 use crate::daemon::{self, Config};
 use crate::grid::{load_map, LoadOptions};
 use crate::link::tlog::read_tlog_contents;
 use crate::render::{render_png, Picture};
 use crate::replay::{reconstruct, report};
-use anyhow::Context;
+use crate::request::{Names, Threshold};
 
 /// Resolves on SIGINT or SIGTERM.
 async fn shutdown_signal() {
@@ -24,7 +24,7 @@ async fn shutdown_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
-pub(super) fn daemon(a: DaemonArgs) -> anyhow::Result<u8> {
+pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
     let cfg = Config::load(&a.config)?;
@@ -39,13 +39,12 @@ pub(super) fn daemon(a: DaemonArgs) -> anyhow::Result<u8> {
     Ok(EXIT_OK)
 }
 
-pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
-    if !(a.threshold > 0.0 && a.threshold <= 1.0) {
-        return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
-    }
+pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
+    let threshold = Threshold::new(a.threshold, Names::Flags)?;
     let bytes = crate::bounded::read_bounded(&a.tlog, crate::bounded::MAX_TLOG_BYTES)
         .map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
-    let contents = read_tlog_contents(&bytes[..]).with_context(|| format!("reading {}", a.tlog.display()))?;
+    let contents =
+        read_tlog_contents(&bytes[..]).map_err(|e| InputError(format!("{}: not a tlog: {e}", a.tlog.display())))?;
     if contents.cut_bytes > 0 {
         eprintln!(
             "warning: {} is cut: its last {} bytes are not a whole record; it is read up to the cut",
@@ -59,7 +58,7 @@ pub(super) fn replay(a: ReplayArgs) -> anyhow::Result<u8> {
     if rec.frames == 0 {
         return Err(InputError(format!("{}: not a tlog (no MAVLink frame in it)", a.tlog.display())).into());
     }
-    let rep = report(&rec, map.as_ref(), a.threshold);
+    let rep = report(&rec, map.as_ref(), threshold);
     if let (Some(png), Some(map)) = (&a.png, &map) {
         let cells: Vec<usize> = rep
             .missions

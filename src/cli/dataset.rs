@@ -1,9 +1,10 @@
 //! `riskplan dataset riskmap2` and `riskplan dataset state`.
 
 use super::args::{DatasetArgs, DatasetCommon, DatasetKind, MapKind};
-use super::{InputError, EXIT_OK};
+use super::{Failure, InputError, EXIT_OK};
 use crate::dataset::{riskmap2, state, MapSource, Riskmap2Params, Split, StateParams};
 use crate::mapgen::{CityParams, RandomParams};
+use crate::request::{Names, Threshold};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn source(c: &DatasetCommon, size: usize) -> Result<MapSource, InputError> {
@@ -30,18 +31,13 @@ fn bar(n: usize, what: &str) -> ProgressBar {
     b
 }
 
-pub(super) fn run(a: DatasetArgs) -> anyhow::Result<u8> {
+pub(super) fn run(a: DatasetArgs) -> Result<u8, Failure> {
     let threads =
         |c: &DatasetCommon| c.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let split = |c: &DatasetCommon| {
         Split::from_name(&c.split).ok_or_else(|| InputError(format!("--split `{}`: use train, val or test", c.split)))
     };
-    let check = |c: &DatasetCommon| -> Result<(), InputError> {
-        if !(c.threshold > 0.0 && c.threshold <= 1.0) {
-            return Err(InputError(format!("--threshold {} is not in (0, 1]", c.threshold)));
-        }
-        Ok(())
-    };
+    let check = |c: &DatasetCommon| Threshold::new(c.threshold, Names::Flags).map(|_| ());
     match a.kind {
         DatasetKind::Riskmap2(r) => {
             check(&r.common)?;

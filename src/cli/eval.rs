@@ -1,10 +1,10 @@
 //! `riskplan eval`.
 
 use super::args::EvalArgs;
-use super::plan::search_settings;
-use super::{InputError, EXIT_OK};
+use super::{Failure, InputError, EXIT_OK};
 use crate::eval::{evaluate, format_table, EvalConfig};
 use crate::grid::{load_map, LoadOptions, RiskMap};
+use crate::request::{Names, SearchSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -27,8 +27,10 @@ fn expand(patterns: &[String]) -> Result<Vec<PathBuf>, InputError> {
     Ok(out)
 }
 
-pub(super) fn run(a: EvalArgs) -> anyhow::Result<u8> {
-    let (algorithm, options) = search_settings(&a.search, false)?;
+pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
+    // Each heuristic is checked by name in `evaluate`; the rest of the settings here.
+    let settings = SearchSettings::new(&a.search.raw("exact"), Names::Flags)?;
+    let (algorithm, options) = (settings.algorithm(), settings.options(false));
     if a.tasks == 0 {
         return Err(InputError("--tasks must be at least 1".into()).into());
     }
@@ -54,12 +56,12 @@ pub(super) fn run(a: EvalArgs) -> anyhow::Result<u8> {
     bar.finish_and_clear();
     if let Some(path) = &a.json_out {
         std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+            .map_err(|e| InputError(format!("cannot write {}: {e}", path.display())))?;
     }
     if a.json {
         say!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{}", format_table(&report));
+        say!("{}", format_table(&report).trim_end());
     }
     Ok(EXIT_OK)
 }

@@ -1,7 +1,7 @@
 //! `riskplan gen-maps`.
 
 use super::args::{FormatName, GenMapsArgs, MapKind};
-use super::{InputError, EXIT_OK};
+use super::{Failure, InputError, EXIT_OK};
 use crate::grid::{GeoRef, Geofence, GridError, RiskMap};
 use crate::mapgen::{city_map, map_seed, random_map, write_map, CityParams, Format, RandomParams};
 use serde_json::json;
@@ -33,7 +33,7 @@ fn check(a: &GenMapsArgs) -> Result<(), InputError> {
     Ok(())
 }
 
-pub(super) fn run(a: GenMapsArgs) -> anyhow::Result<u8> {
+pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
     check(&a)?;
     let fence = match &a.geofence {
         None => None,

@@ -20,8 +20,7 @@ mod upload;
 
 pub use args::{Cli, Command};
 
-use crate::grid::GridError;
-use crate::heuristic::HeuristicError;
+use crate::error::{ErrorKind, Kind};
 
 /// Exit code: a route was found / the job is done.
 pub const EXIT_OK: u8 = 0;
@@ -58,7 +57,7 @@ pub(crate) fn say(args: std::fmt::Arguments) -> Result<(), OutputError> {
 pub struct InputError(pub String);
 
 /// Runs a parsed command line, returning the exit code.
-pub fn run(cli: Cli) -> anyhow::Result<u8> {
+pub fn run(cli: Cli) -> Result<u8, Failure> {
     if cli.ort_threads == 0 {
         return Err(InputError("--ort-threads must be at least 1".into()).into());
     }
@@ -81,34 +80,36 @@ pub fn run(cli: Cli) -> anyhow::Result<u8> {
     }
 }
 
-/// The exit code for an error: 2 when the input was at fault.
-pub fn exit_code(err: &anyhow::Error) -> u8 {
-    for cause in err.chain() {
-        if cause.is::<GridError>() || cause.is::<InputError>() {
-            return EXIT_INVALID;
-        }
-        if let Some(HeuristicError::Unknown { .. }) = cause.downcast_ref::<HeuristicError>() {
-            return EXIT_INVALID;
-        }
-        if cause.is::<crate::mission::MissionError>() || cause.is::<crate::link::codec::CodecError>() {
-            return EXIT_INVALID;
-        }
-        if let Some(e) = cause.downcast_ref::<crate::daemon::DaemonError>() {
-            use crate::daemon::DaemonError as D;
-            return if matches!(e, D::Config(_) | D::Map(_) | D::Key(_)) { EXIT_INVALID } else { EXIT_FAILURE };
-        }
-        if cause.is::<crate::daemon::ConfigError>() {
-            return EXIT_INVALID;
-        }
-        if let Some(e) = cause.downcast_ref::<crate::link::UploadError>() {
-            return if e.state.changed() { EXIT_VEHICLE_CHANGED } else { EXIT_LINK };
-        }
-        if let Some(crate::link::LinkError::Open { .. }) = cause.downcast_ref::<crate::link::LinkError>() {
-            return EXIT_INVALID; // the address itself: a typo, a missing device
-        }
-        if cause.is::<crate::link::OpsError>() || cause.is::<crate::link::LinkError>() {
-            return EXIT_LINK;
+/// A failed command: the error, with its causes, and the kind that picks
+/// the exit code. Every module error converts into it with `?`.
+#[derive(Debug)]
+pub struct Failure {
+    /// What kind of failure.
+    pub kind: ErrorKind,
+    /// The error and its causes.
+    pub error: anyhow::Error,
+}
+
+impl<E: Kind + std::error::Error + Send + Sync + 'static> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure { kind: e.kind(), error: e.into() }
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:#}", self.error)
+    }
+}
+
+impl Failure {
+    /// The exit code for this failure's kind.
+    pub fn exit_code(&self) -> u8 {
+        match self.kind {
+            ErrorKind::Input => EXIT_INVALID,
+            ErrorKind::Link => EXIT_LINK,
+            ErrorKind::VehicleChanged => EXIT_VEHICLE_CHANGED,
+            ErrorKind::Failure => EXIT_FAILURE,
         }
     }
-    EXIT_FAILURE
 }

@@ -1,38 +1,12 @@
 //! `riskplan plan` and `riskplan render`.
 
-use super::args::{PlanArgs, RenderArgs, SearchArgs, SearchName};
-use super::{InputError, EXIT_INFEASIBLE, EXIT_OK};
-use crate::check::check_route;
+use super::args::{PlanArgs, RenderArgs};
+use super::{Failure, EXIT_INFEASIBLE, EXIT_OK};
 use crate::grid::{load_map, Cell};
-use crate::heuristic::by_name;
+use crate::planner::Planner;
 use crate::render::{render_png, Picture};
-use crate::search::{guarantee, solve, Algorithm, SearchOptions};
-use anyhow::Context;
+use crate::request::{Names, PlanRequest, SearchSettings};
 use serde::Serialize;
-
-/// Validated search settings from the flags.
-pub(super) fn search_settings(a: &SearchArgs, record: bool) -> Result<(Algorithm, SearchOptions), InputError> {
-    if !(a.threshold > 0.0 && a.threshold <= 1.0) {
-        return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)));
-    }
-    if !(a.focal_w >= 1.0 && a.focal_w.is_finite()) {
-        return Err(InputError(format!("--focal-w {} must be a number >= 1 (1 keeps routes optimal)", a.focal_w)));
-    }
-    let alg = match a.search {
-        SearchName::Asd => Algorithm::Asd,
-        SearchName::AsdPaper => Algorithm::AsdPaper,
-    };
-    Ok((
-        alg,
-        SearchOptions {
-            threshold: a.threshold,
-            risk_bound: !a.no_risk_bound,
-            shortcut: !a.no_shortcut,
-            record_expansions: record,
-            focal_w: a.focal_w,
-        },
-    ))
-}
 
 #[derive(Serialize)]
 struct PlanJson<'a> {
@@ -52,78 +26,69 @@ struct PlanJson<'a> {
     guarantee: String,
 }
 
-pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
+pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
+    let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags)?;
     let map = load_map(&a.map.map, &a.map.load_options())?;
+    let req = PlanRequest::new(&map, a.from, a.to)?;
+    let mut planner = Planner::new(settings)?;
+    let res = planner.plan(&map.grid, &req, a.png.is_some())?;
     let grid = &map.grid;
-    let start = grid.check_endpoint("start", a.from, &map.source)?;
-    let goal = grid.check_endpoint("goal", a.to, &map.source)?;
-    let (alg, opts) = search_settings(&a.search, a.png.is_some())?;
-    let mut h = by_name(&a.heuristic)?;
-    let res = solve(grid, start, goal, h.as_mut(), alg, &opts)?;
-    let path: Vec<Cell> = res.route.as_ref().map(|r| r.to_cells(grid)).unwrap_or_default();
-    if res.route.is_some() {
-        let verdict = check_route(grid, &path, a.from, a.to, opts.threshold);
-        if !verdict.ok() {
-            anyhow::bail!(
-                "the {} search returned a route that fails the independent check ({}); it was discarded. \
-                 Use --search asd for an exact answer",
-                alg.name(),
-                verdict.explain()
-            );
-        }
-    }
+    let route = res.route.as_ref();
+    let path: &[Cell] = route.map(|r| r.cells()).unwrap_or_default();
     if let Some(png) = &a.png {
-        let cells = res.route.as_ref().map(|r| r.cells.as_slice());
+        let cells: Option<Vec<usize>> = route.map(|r| r.cells().iter().map(|&c| grid.index(c)).collect());
         let pic = Picture {
             grid,
             fenced: Some(&map.fenced),
-            start: Some(start),
-            goal: Some(goal),
-            route: cells,
+            start: Some(grid.index(a.from)),
+            goal: Some(grid.index(a.to)),
+            route: cells.as_deref(),
             expansions: Some(&res.expansions),
         };
         render_png(&pic, png)?;
     }
+    let s = planner.settings();
+    let (alg, threshold) = (s.algorithm(), s.threshold().get());
     let search_ms = res.stats.total_time.as_secs_f64() * 1e3;
     let heuristic_ms = res.stats.heuristic_time.as_secs_f64() * 1e3;
     if a.json {
         let out = PlanJson {
             status: if res.route.is_some() { "ok" } else { "infeasible" },
             path: path.iter().map(|c| [c.x, c.y]).collect(),
-            length: res.route.as_ref().map(|r| r.length()),
-            safety: res.route.as_ref().map(|r| r.safety),
+            length: route.map(|r| r.length()),
+            safety: route.map(|r| r.safety()),
             nodes_explored: res.stats.nodes_explored,
             nodes_generated: res.stats.nodes_generated,
             search_ms,
             heuristic_ms,
-            heuristic: h.name(),
+            heuristic: s.heuristic(),
             search: alg.name(),
-            focal_w: opts.focal_w,
-            guarantee: guarantee(h.properties(), alg, &opts),
+            focal_w: s.options(false).focal_w,
+            guarantee: planner.guarantee(),
         };
         say!("{}", serde_json::to_string(&out)?);
     } else {
-        match &res.route {
+        match route {
             Some(r) => {
-                say!("route: {} moves, safety {:.6} (threshold {})", r.length(), r.safety, opts.threshold);
+                say!("route: {} moves, safety {:.6} (threshold {threshold})", r.length(), r.safety());
                 let cells: Vec<String> = path.iter().map(|c| c.to_string()).collect();
                 say!("path: {}", cells.join(" -> "));
             }
             None => {
-                say!("no feasible route from {} to {}: every route's safety is below {}", a.from, a.to, opts.threshold)
+                say!("no feasible route from {} to {}: every route's safety is below {threshold}", a.from, a.to)
             }
         }
         say!(
             "search: {} with the {} heuristic, {} labels expanded, {} generated, {:.3} ms (heuristic {:.3} ms)",
             alg.name(),
-            h.name(),
+            s.heuristic(),
             res.stats.nodes_explored,
             res.stats.nodes_generated,
             search_ms,
             heuristic_ms
         );
         if res.route.is_some() {
-            say!("length guarantee: {}", guarantee(h.properties(), alg, &opts));
+            say!("length guarantee: {}", planner.guarantee());
         }
         if let Some(png) = &a.png {
             say!("picture: {}", png.display());
@@ -132,11 +97,11 @@ pub(super) fn run(a: PlanArgs) -> anyhow::Result<u8> {
     Ok(if res.route.is_some() { EXIT_OK } else { EXIT_INFEASIBLE })
 }
 
-pub(super) fn render(a: RenderArgs) -> anyhow::Result<u8> {
+pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
     let map = load_map(&a.map.map, &a.map.load_options())?;
     let pic =
         Picture { grid: &map.grid, fenced: Some(&map.fenced), start: None, goal: None, route: None, expansions: None };
-    render_png(&pic, &a.png).with_context(|| format!("drawing {}", map.source))?;
+    render_png(&pic, &a.png)?;
     say!("{}", a.png.display());
     Ok(EXIT_OK)
 }

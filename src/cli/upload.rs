@@ -1,19 +1,18 @@
 //! `riskplan upload`, `download` and `clear`: everything is validated
 //! before the link is opened, so bad input never reaches the autopilot.
 
-use super::args::{ClearArgs, DownloadArgs, EndName, LinkArgs, TypeName, UploadArgs};
-use super::{InputError, EXIT_INFEASIBLE, EXIT_OK};
-use crate::check::check_route;
-use crate::grid::{load_map, Cell, LoadOptions, RiskMap};
-use crate::heuristic::by_name;
+use super::args::{ClearArgs, DownloadArgs, LinkArgs, TypeName, UploadArgs};
+use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};
+use crate::grid::{load_map, LoadOptions, RiskMap};
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, Lists, SigningKey, TransferConfig, UploadError};
 use crate::mission::{
-    fence_items, gate, read_plan_file, route_to_mission, write_plan_file, EndAction, FenceCapacity, FenceOptions,
-    Flavour, GateInput, GateLimits, MissionItem, MissionOptions, MissionType, PlanFile,
+    fence_items, gate, read_plan_file, route_to_mission, write_plan_file, FenceCapacity, FenceOptions, Flavour,
+    GateError, GateInput, MissionItem, MissionOptions, MissionType, PlanFile,
 };
-use crate::search::{solve, Algorithm, SearchOptions};
+use crate::planner::{CheckedRoute, Planner};
+use crate::request::{MissionSettings, Names, PlanRequest, RawMission, SearchSettings, Threshold};
 use serde_json::json;
 use std::time::Duration;
 
@@ -44,17 +43,27 @@ fn runtime() -> tokio::runtime::Runtime {
 /// on the autopilot's flavour (ArduPilot's home item), so it is built once
 /// the autopilot is known.
 enum Source {
-    Route { map: Box<RiskMap>, route: Vec<Cell>, options: MissionOptions },
+    Route { map: Box<RiskMap>, route: CheckedRoute },
     Plan(PlanFile, Option<Box<RiskMap>>),
+}
+
+/// Everything `upload` was asked, validated before the link is opened.
+struct UploadRequest {
+    source: Source,
+    threshold: Threshold,
+    mission: MissionSettings,
 }
 
 /// The mission gate over what will actually be uploaded: every list, checked
 /// against the map, before the first byte goes out.
-fn check_lists(a: &UploadArgs, built: &Built, flavour: Flavour, map: Option<&RiskMap>) -> Result<(), InputError> {
+fn check_lists(req: &UploadRequest, built: &Built, flavour: Flavour) -> Result<(), GateError> {
+    let map = match &req.source {
+        Source::Plan(_, map) => map.as_deref(),
+        Source::Route { map, .. } => Some(&**map),
+    };
     let input =
         GateInput { mission: &built.mission, fence: built.fence.as_deref(), rally: built.rally.as_deref(), flavour };
-    let limits = GateLimits { max_alt_m: a.max_alt, allow_unchecked: a.allow_unchecked, ..GateLimits::default() };
-    let report = gate(&input, map, a.threshold, &limits).map_err(|e| InputError(e.to_string()))?;
+    let report = gate(&input, map, req.threshold.get(), req.mission.limits())?;
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
@@ -70,52 +79,33 @@ fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate:
 }
 
 /// What to upload, or the exit code when there is nothing to upload.
-type Prepared = Result<Source, u8>;
+type Prepared = Result<UploadRequest, u8>;
 
-fn prepare(a: &UploadArgs) -> anyhow::Result<Prepared> {
-    let end = match a.end {
-        EndName::Rtl => EndAction::ReturnToLaunch,
-        EndName::Land => EndAction::Land,
-        EndName::None => EndAction::None,
-    };
+fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
+    let raw = RawMission { altitude_m: a.alt, speed_mps: a.speed, end: a.end.name().into(), max_alt_m: a.max_alt };
+    let mission = MissionSettings::new(&raw, a.allow_unchecked, Names::Flags)?;
+    let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags)?;
+    let threshold = settings.threshold();
     if let Some(p) = &a.plan {
         let plan = read_plan_file(p)?;
         check_items(&plan.mission)?;
         check_items(&plan.fence)?;
         check_items(&plan.rally)?;
         let map = a.map.as_deref().map(|m| flyable_map(m, a).map(Box::new)).transpose()?;
-        return Ok(Ok(Source::Plan(plan, map)));
+        return Ok(Ok(UploadRequest { source: Source::Plan(plan, map), threshold, mission }));
     }
     let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
         return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
     };
-    if !(a.threshold > 0.0 && a.threshold <= 1.0) {
-        return Err(InputError(format!("--threshold {} is not in (0, 1]", a.threshold)).into());
-    }
     let map = flyable_map(map_path, a)?;
-    let g = &map.grid;
-    let start = g.check_endpoint("start", from, &map.source)?;
-    let goal = g.check_endpoint("goal", to, &map.source)?;
-    let mut h = by_name(&a.heuristic)?;
-    let opts = SearchOptions { threshold: a.threshold, ..SearchOptions::default() };
-    let res = solve(g, start, goal, h.as_mut(), Algorithm::Asd, &opts)?;
-    let Some(route) = res.route else {
-        eprintln!("no feasible route from {from} to {to} at threshold {}; nothing uploaded", a.threshold);
+    mission.altitude_over(&map)?;
+    let req = PlanRequest::new(&map, from, to)?;
+    let planned = Planner::new(settings)?.plan(&map.grid, &req, false)?;
+    let Some(route) = planned.route else {
+        eprintln!("no feasible route from {from} to {to} at threshold {}; nothing uploaded", threshold.get());
         return Ok(Err(EXIT_INFEASIBLE));
     };
-    let cells = route.to_cells(g);
-    let verdict = check_route(g, &cells, from, to, a.threshold);
-    if !verdict.ok() {
-        anyhow::bail!("the route failed the independent safety check ({}); nothing uploaded", verdict.explain());
-    }
-    let options = MissionOptions {
-        altitude_m: a.alt.unwrap_or(map.flight_alt_m as f32),
-        end,
-        speed_mps: a.speed,
-        flavour: crate::mission::Flavour::Px4,
-        home: None,
-    };
-    Ok(Ok(Source::Route { map: Box::new(map), route: cells, options }))
+    Ok(Ok(UploadRequest { source: Source::Route { map: Box::new(map), route }, threshold, mission }))
 }
 
 /// The lists to send to this autopilot, built and checked: the mission
@@ -127,9 +117,9 @@ struct Built {
     rally: Option<Vec<MissionItem>>,
 }
 
-fn build(a: &UploadArgs, source: &Source, flavour: Flavour) -> anyhow::Result<Built> {
+fn build(a: &UploadArgs, req: &UploadRequest, flavour: Flavour) -> Result<Built, Failure> {
     let capacity = FenceCapacity::of(flavour);
-    match source {
+    match &req.source {
         Source::Plan(plan, _) => {
             let mission = plan.mission_for(flavour);
             let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
@@ -139,10 +129,18 @@ fn build(a: &UploadArgs, source: &Source, flavour: Flavour) -> anyhow::Result<Bu
             let rally = (!plan.rally.is_empty()).then(|| plan.rally.clone());
             Ok(Built { mission, fence, rally })
         }
-        Source::Route { map, route, options } => {
-            let mission = route_to_mission(route, &map.georef, &MissionOptions { flavour, ..*options })?;
+        Source::Route { map, route } => {
+            let options = MissionOptions {
+                altitude_m: req.mission.altitude_over(map)?,
+                end: req.mission.end(),
+                speed_mps: req.mission.speed_mps(),
+                flavour,
+                home: None,
+            };
+            let mission = route_to_mission(route.cells(), &map.georef, &options)?;
             let fence = if a.fence {
-                let opts = FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.clone() };
+                let opts =
+                    FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.cells().to_vec() };
                 let f = fence_items(map, &opts)?;
                 if let Some(note) = f.merge_note() {
                     eprintln!("note: {note}");
@@ -171,20 +169,16 @@ fn check_fence_fits(fence: &[MissionItem], capacity: FenceCapacity, max_vertices
     Ok(())
 }
 
-pub(super) fn upload(a: UploadArgs) -> anyhow::Result<u8> {
+pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
     let (link_cfg, tcfg) = link_config(&a.link)?;
-    let source = match prepare(&a)? {
+    let req = match prepare(&a)? {
         Ok(x) => x,
         Err(code) => return Ok(code),
     };
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
-        let map = match &source {
-            Source::Plan(_, map) => map.as_deref(),
-            Source::Route { map, .. } => Some(&**map),
-        };
-        let checked = build(&a, &source, ap.flavour)
-            .and_then(|built| check_lists(&a, &built, ap.flavour, map).map(|()| built).map_err(Into::into));
+        let checked = build(&a, &req, ap.flavour)
+            .and_then(|built| check_lists(&req, &built, ap.flavour).map(|()| built).map_err(Into::into));
         let built = match checked {
             Ok(b) => b,
             Err(e) => {
@@ -264,13 +258,13 @@ fn mission_type(t: TypeName) -> MissionType {
     }
 }
 
-async fn connect(a: &LinkArgs) -> anyhow::Result<(Link, Autopilot, TransferConfig)> {
+async fn connect(a: &LinkArgs) -> Result<(Link, Autopilot, TransferConfig), Failure> {
     let (cfg, t) = link_config(a)?;
     let (link, ap) = Link::connect(&cfg).await?;
     Ok((link, ap, t))
 }
 
-pub(super) fn download(a: DownloadArgs) -> anyhow::Result<u8> {
+pub(super) fn download(a: DownloadArgs) -> Result<u8, Failure> {
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("");
     if !matches!(ext, "plan" | "waypoints") {
         return Err(InputError(format!("--out {}: use a .plan or .waypoints file", a.out.display())).into());
@@ -298,7 +292,7 @@ pub(super) fn download(a: DownloadArgs) -> anyhow::Result<u8> {
     })
 }
 
-pub(super) fn clear(a: ClearArgs) -> anyhow::Result<u8> {
+pub(super) fn clear(a: ClearArgs) -> Result<u8, Failure> {
     let t = mission_type(a.kind);
     runtime().block_on(async {
         let (link, ap, tcfg) = connect(&a.link).await?;

@@ -1,6 +1,7 @@
 //! The daemon's TOML configuration, validated at start with errors that
 //! name the key and the reason. Every key is documented in the README.
 
+use crate::request::{MissionSettings, Names, RawMission, RawSearch, RequestError, SearchSettings};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -79,12 +80,27 @@ pub struct LinkSection {
 pub struct PlannerSection {
     /// The map file.
     pub map: PathBuf,
-    /// Heuristic name.
+    /// Heuristic name, as `riskplan plan --heuristic`.
     #[serde(default = "d_heuristic")]
     pub heuristic: String,
+    /// Search algorithm, as `--search`: `asd` or `asd-paper`.
+    #[serde(default = "d_search")]
+    pub search: String,
     /// Minimum accumulated safety.
     #[serde(default = "d_threshold")]
     pub threshold: f64,
+    /// FOCAL bound, as `--focal-w` (1 keeps routes optimal).
+    #[serde(default = "d_focal_w")]
+    pub focal_w: f64,
+    /// Prune by the least remaining risk (`--no-risk-bound` turns it off).
+    #[serde(default = "d_true")]
+    pub risk_bound: bool,
+    /// Settle queries in set-up when possible (`--no-shortcut` turns it off).
+    #[serde(default = "d_true")]
+    pub shortcut: bool,
+    /// Highest altitude above home any item may have, m.
+    #[serde(default = "d_max_alt")]
+    pub max_alt_m: f32,
     /// Flight altitude above home, m (default: the map's).
     pub altitude_m: Option<f32>,
     /// `land`, `rtl` or `none`.
@@ -142,6 +158,12 @@ pub struct Config {
     pub goals: GoalsSection,
     /// The recordings.
     pub record: RecordSection,
+    /// `[planner]`'s search settings, validated.
+    #[serde(skip)]
+    pub search: SearchSettings,
+    /// `[planner]`'s mission settings, validated.
+    #[serde(skip)]
+    pub mission: MissionSettings,
 }
 
 fn d_system() -> u8 {
@@ -173,6 +195,15 @@ fn d_heuristic() -> String {
 }
 fn d_threshold() -> f64 {
     0.9
+}
+fn d_search() -> String {
+    "asd".into()
+}
+fn d_focal_w() -> f64 {
+    1.0
+}
+fn d_max_alt() -> f32 {
+    crate::mission::GateLimits::default().max_alt_m
 }
 fn d_end() -> String {
     "land".into()
@@ -216,15 +247,20 @@ impl Config {
             fix(m);
         }
         let bad = |key: &str, reason: String| Err(ConfigError::Invalid { file: file.clone(), key: key.into(), reason });
-        if !(cfg.planner.threshold > 0.0 && cfg.planner.threshold <= 1.0) {
-            return bad("planner.threshold", format!("is {}; it must be in (0, 1]", cfg.planner.threshold));
-        }
-        if !matches!(cfg.planner.end.as_str(), "land" | "rtl" | "none") {
-            return bad("planner.end", format!("is \"{}\"; use \"land\", \"rtl\" or \"none\"", cfg.planner.end));
-        }
-        if let Err(e) = crate::heuristic::by_name(&cfg.planner.heuristic) {
-            return bad("planner.heuristic", e.to_string());
-        }
+        let p = &cfg.planner;
+        let invalid = |e: RequestError| ConfigError::Invalid { file: file.clone(), key: e.field, reason: e.reason };
+        let raw = RawSearch {
+            heuristic: p.heuristic.clone(),
+            search: p.search.clone(),
+            threshold: p.threshold,
+            risk_bound: p.risk_bound,
+            shortcut: p.shortcut,
+            focal_w: p.focal_w,
+        };
+        cfg.search = SearchSettings::new(&raw, Names::Section("planner")).map_err(invalid)?;
+        let raw =
+            RawMission { altitude_m: p.altitude_m, speed_mps: p.speed_mps, end: p.end.clone(), max_alt_m: p.max_alt_m };
+        cfg.mission = MissionSettings::new(&raw, false, Names::Section("planner")).map_err(invalid)?;
         if cfg.link.address.split(':').count() < 2 {
             return bad(
                 "link.address",
@@ -247,18 +283,6 @@ impl Config {
         ];
         if let Some((key, _)) = positive.iter().find(|(_, v)| *v == 0) {
             return bad(key, "is 0; it must be positive".into());
-        }
-        let limits = crate::mission::GateLimits::default();
-        if let Some(alt) = cfg.planner.altitude_m {
-            if !(alt.is_finite() && (limits.min_alt_m..=limits.max_alt_m).contains(&alt)) {
-                let (lo, hi) = (limits.min_alt_m, limits.max_alt_m);
-                return bad("planner.altitude_m", format!("is {alt}; it must be in [{lo}, {hi}] m above home"));
-            }
-        }
-        if let Some(v) = cfg.planner.speed_mps {
-            if !(v.is_finite() && v > 0.0 && v <= limits.max_speed_mps) {
-                return bad("planner.speed_mps", format!("is {v}; it must be in (0, {}] m/s", limits.max_speed_mps));
-            }
         }
         if cfg.goals.inbox.exists() && !cfg.goals.inbox.is_dir() {
             return bad("goals.inbox", format!("{} is a file, not a directory", cfg.goals.inbox.display()));

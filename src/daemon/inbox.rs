@@ -13,6 +13,7 @@
 //! cannot be written is set aside instead of being taken up again.
 
 use crate::grid::{Cell, LatLon};
+use crate::request::GoalId;
 use serde::Deserialize;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -46,7 +47,7 @@ struct GoalJson {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Goal {
     /// Its id (safe as a file name).
-    pub id: String,
+    pub id: GoalId,
     /// Where to go.
     pub goal: Target,
     /// Where to start (default: the vehicle's position).
@@ -69,14 +70,8 @@ fn target(t: TargetJson, field: &str) -> Result<Target, String> {
 /// Parses goal file text; the error says, in words, what is wrong.
 pub fn parse_goal(text: &str) -> Result<Goal, String> {
     let g: GoalJson = serde_json::from_str(text).map_err(|e| format!("not a valid goal file: {e}"))?;
-    if g.id.is_empty()
-        || g.id.len() > 64
-        || !g.id.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
-        || g.id.starts_with('.')
-    {
-        return Err(format!("`id` \"{}\" must be 1 to 64 letters, digits, '-', '_' or '.'", g.id));
-    }
-    Ok(Goal { id: g.id, goal: target(g.goal, "goal")?, start: g.start.map(|s| target(s, "start")).transpose()? })
+    let id = GoalId::new(&g.id).map_err(|e| format!("`id` {}", e.reason))?;
+    Ok(Goal { id, goal: target(g.goal, "goal")?, start: g.start.map(|s| target(s, "start")).transpose()? })
 }
 
 /// A claimed goal file.

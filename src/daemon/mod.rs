@@ -17,12 +17,11 @@ mod worker;
 pub use config::{Config, ConfigError};
 
 use crate::grid::{load_map, LatLon, LoadOptions, RiskMap};
-use crate::heuristic::{by_name, Heuristic};
 use crate::link::conn::Recorder;
 use crate::link::ops::Cancel;
 use crate::link::tlog::TlogWriter;
 use crate::link::{Link, LinkConfig, SigningKey, TransferConfig};
-use crate::search::Solver;
+use crate::planner::Planner;
 use inbox::Inbox;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use serde_json::{json, Value};
@@ -98,7 +97,7 @@ pub(crate) struct State {
     pub(crate) mavlink_goals: u32,
     /// The search buffers and the heuristic (with its model sessions),
     /// made once and reused by every goal on the planner thread.
-    pub(crate) planner: Arc<Mutex<(Solver, Box<dyn Heuristic>)>>,
+    pub(crate) planner: Arc<Mutex<Planner>>,
 }
 
 fn map_stamp(p: &std::path::Path) -> Option<(SystemTime, u64)> {
@@ -145,7 +144,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
     let (link_cfg, tcfg) = link_config(&cfg)?;
     // Validated in Config::load; made here once, not per goal.
-    let heuristic = by_name(&cfg.planner.heuristic).map_err(|e| {
+    let planner = Planner::new(cfg.search.clone()).map_err(|e| {
         DaemonError::Config(ConfigError::Invalid {
             file: "config".into(),
             key: "planner.heuristic".into(),
@@ -166,7 +165,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         active: None,
         attempts: Default::default(),
         mavlink_goals: 0,
-        planner: Arc::new(Mutex::new((Solver::new(), heuristic))),
+        planner: Arc::new(Mutex::new(planner)),
     };
 
     let (trigger, cancel) = Cancel::new();

@@ -5,7 +5,6 @@
 
 use super::inbox::{Claimed, Target};
 use super::State;
-use crate::check::check_route;
 use crate::grid::{Cell, RiskMap};
 use crate::link::codec::position_fix;
 use crate::link::driver::DriveError;
@@ -13,10 +12,12 @@ use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError};
 use crate::mission::{
-    fence_items, gate, route_to_mission, trace_mission, EndAction, FenceCapacity, FenceOptions, Flavour, GateInput,
-    GateLimits, MissionItem, MissionOptions, MissionType,
+    fence_items, gate, route_to_mission, trace_mission, FenceCapacity, FenceOptions, Flavour, GateInput, MissionItem,
+    MissionOptions, MissionType,
 };
-use crate::search::{Algorithm, SearchOptions, SearchStats};
+use crate::planner::CheckedRoute;
+use crate::request::PlanRequest;
+use crate::search::SearchStats;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA};
 use serde_json::{json, Value};
 use std::sync::Arc;
@@ -53,8 +54,7 @@ pub(crate) enum Outcome {
 struct Planned {
     start: Cell,
     goal: Cell,
-    route: Vec<Cell>,
-    safety: f64,
+    route: CheckedRoute,
     stats: SearchStats,
 }
 
@@ -75,27 +75,19 @@ fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String>
 
 async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
     let (map, planner) = (Arc::clone(&st.map), Arc::clone(&st.planner));
-    let threshold = st.cfg.planner.threshold;
+    let threshold = st.cfg.search.threshold();
     tokio::task::spawn_blocking(move || {
         #[cfg(feature = "test-hooks")]
         if let Some(ms) = std::env::var("RISKPLAN_TEST_PLAN_DELAY_MS").ok().and_then(|v| v.parse().ok()) {
             std::thread::sleep(Duration::from_millis(ms)); // lets tests kill the daemon while it plans
         }
-        let g = &map.grid;
-        let (s, t) = (g.index(start), g.index(goal));
-        let mut guard = planner.lock().map_err(|_| "the planner crashed earlier".to_string())?;
-        let (solver, h) = &mut *guard;
-        let opts = SearchOptions { threshold, ..SearchOptions::default() };
-        let res = solver.solve(g, s, t, h.as_mut(), Algorithm::Asd, &opts).map_err(|e| e.to_string())?;
+        let req = PlanRequest::new(&map, start, goal).map_err(|e| e.to_string())?;
+        let mut planner = planner.lock().map_err(|_| "the planner crashed earlier".to_string())?;
+        let res = planner.plan(&map.grid, &req, false).map_err(|e| e.to_string())?;
         let route = res.route.ok_or_else(|| {
-            format!("no feasible route from {start} to {goal}: every route's safety is below {threshold}")
+            format!("no feasible route from {start} to {goal}: every route's safety is below {}", threshold.get())
         })?;
-        let cells = route.to_cells(g);
-        let verdict = check_route(g, &cells, start, goal, threshold);
-        if !verdict.ok() {
-            return Err(format!("the route failed the independent safety check: {}", verdict.explain()));
-        }
-        Ok(Planned { start, goal, route: cells, safety: route.safety, stats: res.stats })
+        Ok(Planned { start, goal, route, stats: res.stats })
     })
     .await
     .map_err(|e| format!("the planner crashed: {e}"))?
@@ -125,25 +117,21 @@ fn classify_upload(e: UploadError) -> DeliverError {
 }
 
 async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Result<Value, DeliverError> {
-    let c = &st.cfg.planner;
-    let end = match c.end.as_str() {
-        "rtl" => EndAction::ReturnToLaunch,
-        "none" => EndAction::None,
-        _ => EndAction::Land,
-    };
+    let (c, m) = (&st.cfg.planner, &st.cfg.mission);
     let opts = MissionOptions {
-        altitude_m: c.altitude_m.unwrap_or(st.map.flight_alt_m as f32),
-        end,
-        speed_mps: c.speed_mps,
+        altitude_m: m.altitude_over(&st.map).map_err(|e| DeliverError::Refused(e.to_string()))?,
+        end: m.end(),
+        speed_mps: m.speed_mps(),
         flavour: s.ap.flavour,
         home: None,
     };
-    let items = route_to_mission(&p.route, &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
+    let items =
+        route_to_mission(p.route.cells(), &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
     let fence = if c.fence {
         let opts = FenceOptions {
             max_vertices: c.fence_max_vertices,
             capacity: FenceCapacity::of(s.ap.flavour),
-            protect: p.route.clone(),
+            protect: p.route.cells().to_vec(),
         };
         let f = fence_items(&st.map, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
         if let Some(note) = f.merge_note() {
@@ -154,7 +142,7 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         None
     };
     let input = GateInput { mission: &items, fence: fence.as_deref(), rally: None, flavour: s.ap.flavour };
-    let report = gate(&input, Some(&st.map), c.threshold, &GateLimits::default())
+    let report = gate(&input, Some(&st.map), st.cfg.search.threshold().get(), m.limits())
         .map_err(|e| DeliverError::Refused(format!("the mission gate refused the mission: {e}")))?;
     for w in &report.warnings {
         warn!(goal = id, "{w}");
@@ -171,12 +159,13 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         "status": "done",
         "start": [p.start.x, p.start.y],
         "goal": [p.goal.x, p.goal.y],
-        "route": p.route.iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
-        "length": p.route.len() - 1,
-        "safety": p.safety,
+        "route": p.route.cells().iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
+        "length": p.route.length(),
+        "safety": p.route.safety(),
         "waypoints": waypoints,
         "statistics": {
-            "heuristic": st.cfg.planner.heuristic,
+            "heuristic": st.cfg.search.heuristic(),
+            "search": st.cfg.search.algorithm().name(),
             "nodes_explored": p.stats.nodes_explored,
             "nodes_generated": p.stats.nodes_generated,
             "search_ms": p.stats.total_time.as_secs_f64() * 1e3,
@@ -250,7 +239,7 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         Ok(g) => g,
         Err(reason) => return fail(st, claimed, &claimed.stem.clone(), reason),
     };
-    let id = goal.id.clone();
+    let id = goal.id.as_str().to_string();
     if st.inbox.finished(&id) {
         if claimed.recovered {
             info!(goal = %id, "already finished before a restart; tidying its claim");
@@ -279,10 +268,10 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         Ok(p) => p,
         Err(r) => return fail(st, claimed, &id, r),
     };
-    st.events.write("planned", json!({"id": id, "start": [start.x, start.y], "goal": [target.x, target.y], "length": planned.route.len() - 1, "safety": planned.safety}));
+    st.events.write("planned", json!({"id": id, "start": [start.x, start.y], "goal": [target.x, target.y], "length": planned.route.length(), "safety": planned.route.safety()}));
     match deliver(st, s, &planned, &id).await {
         Ok(result) => {
-            info!(goal = %id, status = "done", length = planned.route.len() - 1, safety = planned.safety, "goal done: mission verified on the autopilot");
+            info!(goal = %id, status = "done", length = planned.route.length(), safety = planned.route.safety(), "goal done: mission verified on the autopilot");
             st.events.write("done", result.clone());
             let written = st.inbox.finish(claimed, &id, true, &result);
             result_written(st, claimed, &id, written)
@@ -387,7 +376,7 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
     st.events.write("map_reloaded", json!({}));
     info!("map reloaded");
     let Some(active) = st.active.clone() else { return };
-    let trace = trace_mission(&active.items, s.ap.flavour, &st.map, st.cfg.planner.threshold);
+    let trace = trace_mission(&active.items, s.ap.flavour, &st.map, st.cfg.search.threshold().get());
     if trace.violations.is_empty() {
         return;
     }

@@ -9,12 +9,12 @@
 //! gives the same output.
 
 use crate::grid::{Cell, LatLon, RiskMap};
-use crate::heuristic::ExactDistance;
 use crate::link::codec::{decode, item_from, position_fix};
 use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
 use crate::mission::{trace_mission, Flavour, MissionItem, MissionType};
-use crate::search::{solve, Algorithm, SearchOptions};
+use crate::planner::Planner;
+use crate::request::{PlanRequest, SearchSettings, Threshold};
 use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage};
 use mavlink::{MavlinkVersion, Message};
 use serde::Serialize;
@@ -232,7 +232,7 @@ pub fn flight_report(track: &[TrackPoint], (since, until): (u64, u64), map: &Ris
 }
 
 /// Builds the report: each mission checked against `map` and planned again.
-pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayReport {
+pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> ReplayReport {
     let uploads: Vec<&RecordedUpload> = rec.uploads.iter().filter(|u| u.mission_type == MissionType::Mission).collect();
     let missions: Vec<MissionReport> = uploads
         .iter()
@@ -256,7 +256,7 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayR
             };
             if let Some(map) = map {
                 let flavour = if rec.ardupilots.contains(&u.to) { Flavour::ArduPilot } else { Flavour::Px4 };
-                let t = trace_mission(&u.items, flavour, map, threshold);
+                let t = trace_mission(&u.items, flavour, map, threshold.get());
                 m.cells = t.cells.iter().map(|c| [c.x, c.y]).collect();
                 m.safety = Some(t.safety);
                 m.violations = t.violations;
@@ -271,13 +271,12 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: f64) -> ReplayR
     ReplayReport { missions, track_points: rec.track.len() }
 }
 
-fn replan(map: &RiskMap, cells: &[Cell], threshold: f64) -> Option<usize> {
-    let g = &map.grid;
-    let (first, last) = (*cells.first()?, *cells.last()?);
-    let start = g.check_endpoint("start", first, &map.source).ok()?;
-    let goal = g.check_endpoint("goal", last, &map.source).ok()?;
-    let opts = SearchOptions { threshold, ..SearchOptions::default() };
-    solve(g, start, goal, &mut ExactDistance::default(), Algorithm::Asd, &opts).ok()?.route.map(|r| r.length())
+/// The optimal length between the mission's first and last cells, by the
+/// same planner every other entry point uses (exact settings).
+fn replan(map: &RiskMap, cells: &[Cell], threshold: Threshold) -> Option<usize> {
+    let req = PlanRequest::new(map, *cells.first()?, *cells.last()?).ok()?;
+    let mut planner = Planner::new(SearchSettings::exact(threshold)).ok()?;
+    planner.plan(&map.grid, &req, false).ok()?.route.map(|r| r.length())
 }
 
 #[cfg(test)]

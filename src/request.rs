@@ -1,0 +1,384 @@
+//! Validated requests: what the command line, the daemon's TOML and goal
+//! files say, checked once into types that cannot hold a bad value.
+//!
+//! Every entry point (`plan`, `upload`, the daemon, `replay`) fills a raw
+//! struct ([`RawSearch`], [`RawMission`]) from its own syntax and calls the
+//! one validation here, which names the offending field the way that entry
+//! point spells it (`--threshold` or `planner.threshold`).
+
+use crate::grid::{Cell, GridError, RiskMap};
+use crate::heuristic;
+use crate::mission::{EndAction, GateLimits};
+use crate::search::{Algorithm, SearchOptions};
+
+/// A value that does not make sense, with the field as its source spells it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field}: {reason}")]
+pub struct RequestError {
+    /// The flag or key, e.g. `--threshold` or `planner.threshold`.
+    pub field: String,
+    /// Why the value is refused.
+    pub reason: String,
+}
+
+/// How an entry point spells its fields.
+#[derive(Debug, Clone, Copy)]
+pub enum Names<'a> {
+    /// Command-line flags: `altitude_m` is `--alt`, `focal_w` is `--focal-w`.
+    Flags,
+    /// Keys of a TOML section: `planner.threshold`.
+    Section(&'a str),
+}
+
+impl Names<'_> {
+    /// The name of canonical field `key` for this entry point.
+    pub fn of(self, key: &str) -> String {
+        match self {
+            Names::Flags => match key {
+                "altitude_m" => "--alt".into(),
+                "speed_mps" => "--speed".into(),
+                "max_alt_m" => "--max-alt".into(),
+                _ => format!("--{}", key.replace('_', "-")),
+            },
+            Names::Section(s) => format!("{s}.{key}"),
+        }
+    }
+
+    fn bad<T>(self, key: &str, reason: String) -> Result<T, RequestError> {
+        Err(RequestError { field: self.of(key), reason })
+    }
+}
+
+/// A safety threshold in (0, 1].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Threshold(f64);
+
+impl Threshold {
+    /// Checks `v`, naming field `threshold` as `names` spells it.
+    pub fn new(v: f64, names: Names) -> Result<Self, RequestError> {
+        if v > 0.0 && v <= 1.0 {
+            Ok(Threshold(v))
+        } else {
+            names.bad("threshold", format!("{v} is not in (0, 1]"))
+        }
+    }
+
+    /// The value.
+    pub fn get(self) -> f64 {
+        self.0
+    }
+}
+
+impl Default for Threshold {
+    /// The paper's epsilon, 0.9.
+    fn default() -> Self {
+        Threshold(0.9)
+    }
+}
+
+/// Raw search settings, as an entry point read them.
+#[derive(Debug, Clone)]
+pub struct RawSearch {
+    /// Heuristic name (see [`heuristic::NAMES`]).
+    pub heuristic: String,
+    /// `asd` or `asd-paper`.
+    pub search: String,
+    /// Safety threshold.
+    pub threshold: f64,
+    /// Prune by the least remaining risk.
+    pub risk_bound: bool,
+    /// Settle queries in set-up when the least-risk shortest route is feasible.
+    pub shortcut: bool,
+    /// FOCAL bound.
+    pub focal_w: f64,
+}
+
+impl Default for RawSearch {
+    fn default() -> Self {
+        RawSearch {
+            heuristic: "exact".into(),
+            search: "asd".into(),
+            threshold: 0.9,
+            risk_bound: true,
+            shortcut: true,
+            focal_w: 1.0,
+        }
+    }
+}
+
+/// Validated search settings: every option `plan` has, for every entry point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SearchSettings {
+    heuristic: &'static str,
+    algorithm: Algorithm,
+    threshold: Threshold,
+    risk_bound: bool,
+    shortcut: bool,
+    focal_w: f64,
+}
+
+impl SearchSettings {
+    /// Validates `raw`.
+    pub fn new(raw: &RawSearch, names: Names) -> Result<Self, RequestError> {
+        let Some(&heuristic) = heuristic::NAMES.iter().find(|n| **n == raw.heuristic) else {
+            return names.bad(
+                "heuristic",
+                format!("unknown heuristic `{}`; use one of {}", raw.heuristic, heuristic::NAMES.join(", ")),
+            );
+        };
+        let Some(algorithm) = Algorithm::from_name(&raw.search) else {
+            return names.bad("search", format!("unknown search \"{}\"; use asd or asd-paper", raw.search));
+        };
+        let threshold = Threshold::new(raw.threshold, names)?;
+        if !(raw.focal_w >= 1.0 && raw.focal_w.is_finite()) {
+            return names.bad("focal_w", format!("{} must be a number >= 1 (1 keeps routes optimal)", raw.focal_w));
+        }
+        Ok(SearchSettings {
+            heuristic,
+            algorithm,
+            threshold,
+            risk_bound: raw.risk_bound,
+            shortcut: raw.shortcut,
+            focal_w: raw.focal_w,
+        })
+    }
+
+    /// Exact ASD A* with the exact-distance heuristic at `threshold`.
+    pub fn exact(threshold: Threshold) -> Self {
+        SearchSettings { threshold, ..SearchSettings::default() }
+    }
+
+    /// The heuristic's name.
+    pub fn heuristic(&self) -> &'static str {
+        self.heuristic
+    }
+
+    /// The search algorithm.
+    pub fn algorithm(&self) -> Algorithm {
+        self.algorithm
+    }
+
+    /// The safety threshold.
+    pub fn threshold(&self) -> Threshold {
+        self.threshold
+    }
+
+    /// The options for one search; `record` keeps the expansion order (pictures).
+    pub fn options(&self, record: bool) -> SearchOptions {
+        SearchOptions {
+            threshold: self.threshold.get(),
+            risk_bound: self.risk_bound,
+            shortcut: self.shortcut,
+            record_expansions: record,
+            focal_w: self.focal_w,
+        }
+    }
+}
+
+impl Default for SearchSettings {
+    /// Exact ASD A*, exact heuristic, threshold 0.9.
+    fn default() -> Self {
+        SearchSettings::new(&RawSearch::default(), Names::Flags).expect("the defaults are valid")
+    }
+}
+
+/// One planning query: start and goal on a map, both free cells on its grid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanRequest {
+    start: Cell,
+    goal: Cell,
+}
+
+impl PlanRequest {
+    /// Checks that `start` and `goal` lie on `map` and are not blocked.
+    pub fn new(map: &RiskMap, start: Cell, goal: Cell) -> Result<Self, GridError> {
+        map.grid.check_endpoint("start", start, &map.source)?;
+        map.grid.check_endpoint("goal", goal, &map.source)?;
+        Ok(PlanRequest { start, goal })
+    }
+
+    /// The start cell.
+    pub fn start(&self) -> Cell {
+        self.start
+    }
+
+    /// The goal cell.
+    pub fn goal(&self) -> Cell {
+        self.goal
+    }
+}
+
+/// Raw mission settings, as an entry point read them.
+#[derive(Debug, Clone)]
+pub struct RawMission {
+    /// Flight altitude above home, m (default: the map's).
+    pub altitude_m: Option<f32>,
+    /// Ground speed, m/s (default: the autopilot's).
+    pub speed_mps: Option<f32>,
+    /// `land`, `rtl` or `none`.
+    pub end: String,
+    /// Highest altitude above home any item may have, m.
+    pub max_alt_m: f32,
+}
+
+impl Default for RawMission {
+    fn default() -> Self {
+        RawMission { altitude_m: None, speed_mps: None, end: "land".into(), max_alt_m: GateLimits::default().max_alt_m }
+    }
+}
+
+/// Validated mission settings: finite altitudes within the limits, a finite
+/// positive speed, a known end action.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissionSettings {
+    altitude_m: Option<f32>,
+    speed_mps: Option<f32>,
+    end: EndAction,
+    limits: GateLimits,
+}
+
+impl MissionSettings {
+    /// Validates `raw`; `allow_unchecked` is the operator's explicit flag.
+    pub fn new(raw: &RawMission, allow_unchecked: bool, names: Names) -> Result<Self, RequestError> {
+        let defaults = GateLimits::default();
+        if !(raw.max_alt_m.is_finite() && raw.max_alt_m >= defaults.min_alt_m) {
+            return names.bad(
+                "max_alt_m",
+                format!("{} m is not a ceiling of at least {} m", raw.max_alt_m, defaults.min_alt_m),
+            );
+        }
+        let limits = GateLimits { max_alt_m: raw.max_alt_m, allow_unchecked, ..defaults };
+        if let Some(alt) = raw.altitude_m {
+            altitude_in(alt, &limits).map_err(|reason| RequestError { field: names.of("altitude_m"), reason })?;
+        }
+        if let Some(v) = raw.speed_mps {
+            if !(v.is_finite() && v > 0.0 && v <= limits.max_speed_mps) {
+                return names.bad("speed_mps", format!("{v} m/s is not in (0, {}]", limits.max_speed_mps));
+            }
+        }
+        let end = match raw.end.as_str() {
+            "land" => EndAction::Land,
+            "rtl" => EndAction::ReturnToLaunch,
+            "none" => EndAction::None,
+            e => return names.bad("end", format!("\"{e}\" is not an end action; use land, rtl or none")),
+        };
+        Ok(MissionSettings { altitude_m: raw.altitude_m, speed_mps: raw.speed_mps, end, limits })
+    }
+
+    /// The flight altitude over `map`: the requested one, else the map's own
+    /// (checked against the limits, as a map file is input too).
+    pub fn altitude_over(&self, map: &RiskMap) -> Result<f32, RequestError> {
+        if let Some(a) = self.altitude_m {
+            return Ok(a);
+        }
+        let alt = map.flight_alt_m as f32;
+        altitude_in(alt, &self.limits).map_err(|reason| RequestError {
+            field: format!("{}: flight_alt_m", map.source),
+            reason: format!("{reason}; give an altitude explicitly"),
+        })?;
+        Ok(alt)
+    }
+
+    /// The ground speed, if one was asked for.
+    pub fn speed_mps(&self) -> Option<f32> {
+        self.speed_mps
+    }
+
+    /// What the mission does at the goal.
+    pub fn end(&self) -> EndAction {
+        self.end
+    }
+
+    /// The limits the mission gate applies.
+    pub fn limits(&self) -> &GateLimits {
+        &self.limits
+    }
+}
+
+impl Default for MissionSettings {
+    fn default() -> Self {
+        MissionSettings::new(&RawMission::default(), false, Names::Flags).expect("the defaults are valid")
+    }
+}
+
+fn altitude_in(alt: f32, limits: &GateLimits) -> Result<(), String> {
+    if alt.is_finite() && (limits.min_alt_m..=limits.max_alt_m).contains(&alt) {
+        Ok(())
+    } else {
+        Err(format!("{alt} m is not in [{}, {}] m above home", limits.min_alt_m, limits.max_alt_m))
+    }
+}
+
+/// A goal id: 1 to 64 characters of letters, digits, `-`, `_` and `.`, not
+/// starting with `.` (it names result files).
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct GoalId(String);
+
+impl GoalId {
+    /// Checks `s`.
+    pub fn new(s: &str) -> Result<Self, RequestError> {
+        let ok = !s.is_empty()
+            && s.len() <= 64
+            && !s.starts_with('.')
+            && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+        if ok {
+            Ok(GoalId(s.into()))
+        } else {
+            Err(RequestError {
+                field: "id".into(),
+                reason: format!(
+                    "{s:?} is not a goal id (1-64 letters, digits, '-', '_' or '.', not starting with '.')"
+                ),
+            })
+        }
+    }
+
+    /// The id.
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for GoalId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_values_name_their_field_as_the_entry_point_spells_it() {
+        let raw = RawSearch { threshold: 0.0, ..RawSearch::default() };
+        assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--threshold");
+        assert_eq!(SearchSettings::new(&raw, Names::Section("planner")).unwrap_err().field, "planner.threshold");
+        for t in [f64::NAN, -0.1, 1.5, f64::INFINITY] {
+            assert!(Threshold::new(t, Names::Flags).is_err(), "{t}");
+        }
+        let raw = RawSearch { focal_w: 0.5, ..RawSearch::default() };
+        assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--focal-w");
+        let raw = RawSearch { heuristic: "magic".into(), ..RawSearch::default() };
+        assert!(SearchSettings::new(&raw, Names::Flags).unwrap_err().reason.contains("exact"));
+        let raw = RawSearch { search: "dijkstra".into(), ..RawSearch::default() };
+        assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--search");
+        for (alt, speed, end, field) in [
+            (Some(f32::NAN), None, "land", "--alt"),
+            (Some(-3.0), None, "land", "--alt"),
+            (Some(500.0), None, "land", "--alt"),
+            (None, Some(0.0), "land", "--speed"),
+            (None, Some(f32::INFINITY), "land", "--speed"),
+            (None, None, "hover", "--end"),
+        ] {
+            let raw = RawMission { altitude_m: alt, speed_mps: speed, end: end.into(), ..RawMission::default() };
+            assert_eq!(MissionSettings::new(&raw, false, Names::Flags).unwrap_err().field, field);
+        }
+        let raw = RawMission { max_alt_m: f32::NAN, ..RawMission::default() };
+        assert_eq!(MissionSettings::new(&raw, false, Names::Flags).unwrap_err().field, "--max-alt");
+        for id in ["", ".hidden", "a/b", "..", &"x".repeat(65), "é"] {
+            assert!(GoalId::new(id).is_err(), "{id:?}");
+        }
+        assert!(GoalId::new("mission-1.a_b").is_ok());
+    }
+}
