@@ -2,7 +2,7 @@
 
 use super::args::{FormatName, GenMapsArgs, MapKind};
 use super::{Failure, InputError, EXIT_OK};
-use crate::grid::{GeoRef, Geofence, GridError, RiskMap};
+use crate::grid::{GeoRef, Geofence, RiskMap};
 use crate::mapgen::{city_map, map_seed, random_map, write_map, CityParams, Format, RandomParams};
 use serde_json::json;
 
@@ -35,20 +35,7 @@ fn check(a: &GenMapsArgs) -> Result<(), InputError> {
 
 pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
     check(&a)?;
-    let fence = match &a.geofence {
-        None => None,
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|cause| GridError::Io { path: p.clone(), cause })?;
-            let name = p.display().to_string();
-            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| GridError::Json {
-                file: name.clone(),
-                line: e.line(),
-                column: e.column(),
-                message: e.to_string(),
-            })?;
-            Some(Geofence::from_json(&v, &name)?)
-        }
-    };
+    let fence = a.geofence.as_deref().map(Geofence::read).transpose()?;
     let kind = match a.kind {
         MapKind::Random => "random",
         MapKind::City => "city",
@@ -93,7 +80,7 @@ pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
         };
         let mut map = RiskMap::new(grid, GeoRef { origin: a.origin, cell_size_m: cell_size }, a.alt, "generated");
         if let Some(f) = &fence {
-            map.apply_geofence(f.clone());
+            map.apply_geofence(f.clone())?;
         }
         let name = if a.count == 1 { stem.clone() } else { format!("{stem}-{i:03}") };
         let path = write_map(&map, &a.out, &name, format, generator)?;

@@ -67,7 +67,7 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
         map.georef.cell_size_m = c;
     }
     if let Some(f) = map.geofence.take() {
-        map.apply_geofence(f);
+        map.apply_geofence(f)?;
     }
     Ok(map)
 }
@@ -155,14 +155,7 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
     let mut map = RiskMap::new(grid, georef, flight_alt_m, file);
     map.geofence = match obj.get("geofence") {
         None | Some(Value::Null) => None,
-        Some(Value::String(rel)) => {
-            let fpath = path.parent().unwrap_or(Path::new(".")).join(rel);
-            let ftext =
-                std::fs::read_to_string(&fpath).map_err(|cause| GridError::Io { path: fpath.clone(), cause })?;
-            let fname = fpath.display().to_string();
-            let fv: Value = serde_json::from_str(&ftext).map_err(|e| json_error(e, &ftext, &fname))?;
-            Some(Geofence::from_json(&fv, &fname)?)
-        }
+        Some(Value::String(rel)) => Some(Geofence::read(&path.parent().unwrap_or(Path::new(".")).join(rel))?),
         Some(g) => Some(Geofence::from_json(g, file)?),
     };
     Ok(map)

@@ -343,7 +343,9 @@ impl RiskMap {
 
     /// Applies a geofence: cells not entirely inside the inclusion polygon or
     /// touching an exclusion polygon become blocked.
-    pub fn apply_geofence(&mut self, fence: Geofence) {
+    /// A fence with a vertex more than a cell beyond the map is refused.
+    pub fn apply_geofence(&mut self, fence: Geofence) -> Result<(), GridError> {
+        fence.check_within(&self.georef, self.grid.width(), self.grid.height(), &self.source)?;
         let mask = fence.rasterize(&self.georef, self.grid.width(), self.grid.height());
         for (i, &m) in mask.iter().enumerate() {
             if m && !self.grid.is_blocked(i) {
@@ -353,6 +355,7 @@ impl RiskMap {
         }
         self.grid.block_where(&mask);
         self.geofence = Some(fence);
+        Ok(())
     }
 
     /// The cell's own risk, before any geofence blocked it.

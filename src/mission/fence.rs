@@ -245,13 +245,17 @@ pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Fence, MissionE
     let g = &map.grid;
     let (w, h) = (g.width(), g.height());
     let corner = |x: usize, y: usize| map.georef.grid_to_latlon(x as f64, y as f64);
-    let inclusion: Vec<LatLon> = match map.geofence.as_ref().and_then(|f| f.inclusion.clone()) {
-        Some(p) => p,
-        None => vec![corner(0, 0), corner(w, 0), corner(w, h), corner(0, h)],
+    // The map's own polygons, as an autopilot holds them; every blocked cell
+    // they do not cover (its own risk, an exclusion with holes) is covered
+    // by rectangles.
+    let (inclusion, own) = map.geofence.as_ref().map(|f| f.autopilot_polygons()).unwrap_or_default();
+    let sent = crate::grid::Geofence {
+        inclusion: inclusion.clone().map(crate::grid::geofence::Zone::ring),
+        exclusions: own.iter().cloned().map(crate::grid::geofence::Zone::ring).collect(),
     };
-    let own: Vec<Vec<LatLon>> = map.geofence.as_ref().map(|f| f.exclusions.clone()).unwrap_or_default();
-    // Cells blocked by their own risk (fenced cells are covered by the map's polygons).
-    let blocked: Vec<bool> = (0..g.len()).map(|i| g.is_blocked(i) && !map.fenced[i]).collect();
+    let sent_covers = sent.rasterize(&map.georef, w, h);
+    let inclusion = inclusion.unwrap_or_else(|| vec![corner(0, 0), corner(w, 0), corner(w, h), corner(0, h)]);
+    let blocked: Vec<bool> = (0..g.len()).map(|i| g.is_blocked(i) && !sent_covers[i]).collect();
     let exact = blocked_rectangles(&blocked, w, h);
     let fixed: Vec<usize> = std::iter::once(inclusion.len()).chain(own.iter().map(Vec::len)).collect();
     let cap = opts.capacity;
@@ -404,5 +408,35 @@ mod tests {
         // Without a limit it is the exact fence.
         let exact = fence_items(&map, &FenceOptions::default()).unwrap();
         assert_eq!((exact.rectangles, exact.free_cells_covered), (36, 0));
+    }
+
+    #[test]
+    fn an_exclusion_with_a_hole_goes_up_as_rectangles_that_leave_the_hole_flyable() {
+        use crate::grid::geofence::{Geofence, Zone};
+        let grid = RiskGrid::new(10, 10, vec![0.0; 100], "holed").unwrap();
+        let g = GeoRef { origin: LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 10.0 };
+        let mut map = RiskMap::new(grid, g, 30.0, "holed");
+        let sq = |x0: f64, y0: f64, x1: f64, y1: f64| {
+            vec![g.grid_to_latlon(x0, y0), g.grid_to_latlon(x1, y0), g.grid_to_latlon(x1, y1), g.grid_to_latlon(x0, y1)]
+        };
+        let zone = Zone { outer: sq(1.5, 1.5, 8.5, 8.5), holes: vec![sq(3.5, 3.5, 6.5, 6.5)] };
+        map.apply_geofence(Geofence { inclusion: None, exclusions: vec![zone] }).unwrap();
+        let opts = FenceOptions { max_vertices: 256, capacity: FenceCapacity::Items(64), protect: vec![] };
+        let f = fence_items(&map, &opts).unwrap();
+        let mut covered = [false; 100];
+        for rect in f.items[4..].chunks(4) {
+            assert_eq!(rect[0].params[0], 4.0, "rectangles only: the holed polygon itself is not sent");
+            let (x0, y0) = cell_of(&map, LatLon { lat: rect[0].lat(), lon: rect[0].lon() });
+            let (x1, y1) = cell_of(&map, LatLon { lat: rect[2].lat(), lon: rect[2].lon() });
+            for y in y0.round() as usize..y1.round() as usize {
+                for x in x0.round() as usize..x1.round() as usize {
+                    covered[y * 10 + x] = true;
+                }
+            }
+        }
+        for (i, &c) in covered.iter().enumerate() {
+            assert_eq!(c, map.grid.is_blocked(i), "cell {i}");
+        }
+        assert!(!covered[4 * 10 + 4] && !covered[5 * 10 + 5], "the hole stays flyable");
     }
 }
