@@ -400,3 +400,69 @@ fn a_fence_too_big_for_the_autopilot_is_merged_to_fit_or_refused_before_sending(
         assert_eq!(ap.stored()["uploads"], before, "{flavour}: nothing sent");
     }
 }
+
+/// An autopilot heartbeat from `system`, as bytes on the wire.
+fn autopilot_heartbeat(system: u8) -> Vec<u8> {
+    use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+    let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    });
+    let header = mavlink::MavHeader { system_id: system.into(), component_id: 1, sequence: 0 };
+    let mut out = Vec::new();
+    mavlink::write_versioned_msg(&mut out, mavlink::MavlinkVersion::V2, header, &msg).unwrap();
+    out
+}
+
+#[tokio::test]
+async fn a_udpout_link_takes_datagrams_only_from_the_address_it_sends_to() {
+    let ap = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let stranger = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let mut cfg = LinkConfig::new(&format!("udpout:{}", ap.local_addr().unwrap()));
+    cfg.discover_timeout = Duration::from_millis(1500);
+    let connecting = tokio::spawn(async move { Link::connect(&cfg).await.map(|(_, ap)| ap) });
+    // Our first heartbeat says which port we send from; the stranger then
+    // poses as an autopilot there while the real one stays silent.
+    let mut buf = [0u8; 512];
+    let (_, ours) = ap.recv_from(&mut buf).await.unwrap();
+    let hb = autopilot_heartbeat(9);
+    while !connecting.is_finished() {
+        stranger.send_to(&hb, ours).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let r = connecting.await.unwrap();
+    assert!(matches!(r, Err(riskplan::link::LinkError::NoAutopilot { .. })), "{r:?}");
+}
+
+#[tokio::test]
+async fn a_udpin_link_with_an_allow_list_takes_only_the_listed_peers() {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ap = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let stranger = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let mut cfg = LinkConfig::new(&format!("udpin:127.0.0.1:{port}"));
+    cfg.allow_peers = vec![riskplan::link::Peer::Socket(ap.local_addr().unwrap())];
+    cfg.discover_timeout = Duration::from_secs(10);
+    let connecting = tokio::spawn(async move { Link::connect(&cfg).await });
+    let target = format!("127.0.0.1:{port}");
+    // The stranger's heartbeats come first and keep coming; only the
+    // listed peer's may be taken.
+    for _ in 0..5 {
+        stranger.send_to(&autopilot_heartbeat(9), &target).await.unwrap();
+    }
+    let (hb_ap, hb_stranger) = (autopilot_heartbeat(1), autopilot_heartbeat(9));
+    while !connecting.is_finished() {
+        stranger.send_to(&hb_stranger, &target).await.unwrap();
+        ap.send_to(&hb_ap, &target).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let (_link, found) = connecting.await.unwrap().unwrap();
+    assert_eq!(found.endpoint.system, 1, "the autopilot found must be the listed peer");
+    // Our heartbeats go to the listed peer.
+    let mut buf = [0u8; 512];
+    let (_, from) = tokio::time::timeout(Duration::from_secs(5), ap.recv_from(&mut buf)).await.unwrap().unwrap();
+    assert_eq!(from.port(), port);
+}

@@ -360,6 +360,15 @@ pub struct LinkArgs {
     /// MAVLink 2 signing key: a file holding 32 bytes (raw, or 64 hex digits).
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
+    /// udpin only: take datagrams only from this peer, IP or IP:PORT (repeat
+    /// for several). Without it a udpin link answers whoever sent last.
+    /// (A udpout link always takes datagrams only from the address it sends to.)
+    #[arg(long, value_name = "IP[:PORT]", value_parser = parse_peer)]
+    pub allow_peer: Vec<crate::link::Peer>,
+}
+
+fn parse_peer(s: &str) -> Result<crate::link::Peer, String> {
+    crate::link::Peer::parse(s)
 }
 
 /// End-of-mission behaviour names.

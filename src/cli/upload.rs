@@ -21,6 +21,7 @@ fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError>
     cfg.system_id = a.system_id;
     cfg.component_id = a.component_id;
     cfg.discover_timeout = Duration::from_millis(a.discover_timeout_ms);
+    cfg.allow_peers = a.allow_peer.clone();
     if let Some(p) = &a.signing_key {
         cfg.signing = Some(SigningKey::from_file(p).map_err(InputError)?);
         if SigningKey::readable_by_others(p) {

@@ -72,6 +72,10 @@ pub struct LinkSection {
     /// (ground stations); goals from any other system are refused.
     #[serde(default)]
     pub goal_systems: Vec<u8>,
+    /// `udpin` only: peers (`IP` or `IP:PORT`) whose datagrams are taken;
+    /// empty takes any. A `udpout` link takes only its destination's.
+    #[serde(default)]
+    pub allow_peers: Vec<String>,
 }
 
 /// `[planner]`.
@@ -164,6 +168,9 @@ pub struct Config {
     /// `[planner]`'s mission settings, validated.
     #[serde(skip)]
     pub mission: MissionSettings,
+    /// `link.allow_peers`, validated.
+    #[serde(skip)]
+    pub peers: Vec<crate::link::Peer>,
 }
 
 fn d_system() -> u8 {
@@ -265,6 +272,18 @@ impl Config {
             return bad(
                 "link.address",
                 format!("\"{}\" is not an address like udpout:HOST:PORT or serial:PORT:BAUD", cfg.link.address),
+            );
+        }
+        for (k, p) in cfg.link.allow_peers.iter().enumerate() {
+            match crate::link::Peer::parse(p) {
+                Ok(peer) => cfg.peers.push(peer),
+                Err(reason) => return bad(&format!("link.allow_peers[{k}]"), reason),
+            }
+        }
+        if !cfg.link.allow_peers.is_empty() && !cfg.link.address.starts_with("udpin:") {
+            return bad(
+                "link.allow_peers",
+                "applies to udpin links only (a udpout link takes only its destination's datagrams)".into(),
             );
         }
         if cfg.link.reconnect_min_ms == 0 || cfg.link.reconnect_max_ms < cfg.link.reconnect_min_ms {

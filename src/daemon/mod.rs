@@ -110,6 +110,7 @@ fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError
     l.system_id = cfg.link.system_id;
     l.component_id = cfg.link.component_id;
     l.discover_timeout = Duration::from_millis(cfg.link.silence_timeout_ms.max(1000));
+    l.allow_peers = cfg.peers.clone();
     if let Some(p) = &cfg.link.signing_key {
         let key = SigningKey::from_file(p).map_err(DaemonError::Key)?;
         if SigningKey::readable_by_others(p) {

@@ -11,6 +11,7 @@ use mavlink::dialects::ardupilotmega::{
     MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, COMMAND_LONG_DATA, HEARTBEAT_DATA,
 };
 use mavlink::{AsyncConnection, AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
+use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -92,6 +93,37 @@ pub struct LinkConfig {
     pub discover_timeout: Duration,
     /// Sign outgoing frames and accept only signed ones.
     pub signing: Option<SigningKey>,
+    /// `udpin` only: the peers whose datagrams are taken (others are dropped
+    /// and logged once); empty takes any peer, as rust-mavlink does.
+    pub allow_peers: Vec<Peer>,
+}
+
+/// A peer allowed to talk to a `udpin` link: an IP address, with or without a port.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Peer {
+    /// Any port of this address.
+    Host(std::net::IpAddr),
+    /// Exactly this address and port.
+    Socket(SocketAddr),
+}
+
+impl Peer {
+    /// Parses `IP` or `IP:PORT` (`[v6]:PORT` for IPv6).
+    pub fn parse(s: &str) -> Result<Peer, String> {
+        if let Ok(a) = s.parse::<SocketAddr>() {
+            return Ok(Peer::Socket(a));
+        }
+        s.parse::<std::net::IpAddr>()
+            .map(Peer::Host)
+            .map_err(|_| format!("\"{s}\" is not an IP address or IP:PORT (host names are not resolved)"))
+    }
+
+    fn admits(&self, from: SocketAddr) -> bool {
+        match self {
+            Peer::Host(ip) => *ip == from.ip(),
+            Peer::Socket(a) => *a == from,
+        }
+    }
 }
 
 impl LinkConfig {
@@ -104,6 +136,7 @@ impl LinkConfig {
             heartbeat: Duration::from_secs(1),
             discover_timeout: Duration::from_secs(5),
             signing: None,
+            allow_peers: Vec::new(),
         }
     }
 }
@@ -235,6 +268,70 @@ impl Drop for Link {
     }
 }
 
+/// Opens the transport. `udpout` sockets are connected to the autopilot's
+/// address, so the kernel drops datagrams from anyone else; a `udpin` link
+/// with an allow-list is fed through a relay that drops everyone else's.
+/// Everything else is rust-mavlink's own.
+async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>, Option<JoinHandle<()>>)> {
+    use mavlink::{AsyncConnectable, ConnectionAddress, UdpConfig, UdpMode};
+    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    let (scheme, rest) = cfg.address.split_once(':').unwrap_or((&cfg.address, ""));
+    if !cfg.allow_peers.is_empty() && scheme != "udpin" {
+        return Err(invalid(format!("an allow-list of peers applies to udpin links only, not {scheme}")));
+    }
+    match scheme {
+        "udpout" => {
+            let dest = tokio::net::lookup_host(rest)
+                .await?
+                .next()
+                .ok_or_else(|| invalid(format!("{rest} resolves to no address")))?;
+            let any: SocketAddr = if dest.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" }.parse().expect("literal");
+            let socket = std::net::UdpSocket::bind(any)?;
+            socket.connect(dest)?;
+            let c = ConnectionAddress::Udp(UdpConfig::from_socket(socket, UdpMode::Udpout)?);
+            Ok((c.connect_async::<MavMessage>().await?, None))
+        }
+        "udpin" if !cfg.allow_peers.is_empty() => {
+            let public = tokio::net::UdpSocket::bind(rest).await?;
+            let inner = std::net::UdpSocket::bind("127.0.0.1:0")?;
+            let relay = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
+            relay.connect(inner.local_addr()?).await?;
+            let c = ConnectionAddress::Udp(UdpConfig::from_socket(inner, UdpMode::Udpin)?);
+            let conn = c.connect_async::<MavMessage>().await?;
+            let task = tokio::spawn(relay_allowed(public, relay, cfg.allow_peers.clone()));
+            Ok((conn, Some(task)))
+        }
+        _ => Ok((mavlink::connect_async::<MavMessage>(&cfg.address).await?, None)),
+    }
+}
+
+/// Passes datagrams from allowed peers to the link and its replies back to
+/// the last allowed peer; drops the rest, logging each stranger once.
+async fn relay_allowed(public: tokio::net::UdpSocket, relay: tokio::net::UdpSocket, allow: Vec<Peer>) {
+    let (mut up, mut down) = (vec![0u8; 65_536], vec![0u8; 65_536]);
+    let mut peer: Option<SocketAddr> = None;
+    let mut strangers = std::collections::HashSet::new();
+    loop {
+        tokio::select! {
+            r = public.recv_from(&mut up) => {
+                let Ok((n, from)) = r else { continue };
+                if allow.iter().any(|p| p.admits(from)) {
+                    peer = Some(from);
+                    let _ = relay.send(&up[..n]).await;
+                } else if strangers.insert(from) {
+                    tracing::warn!(peer = %from, "dropping MAVLink from a peer not in the allow-list");
+                }
+            }
+            r = relay.recv(&mut down) => {
+                let Ok(n) = r else { continue };
+                if let Some(to) = peer {
+                    let _ = public.send_to(&down[..n], to).await;
+                }
+            }
+        }
+    }
+}
+
 impl Link {
     /// Opens the link and waits for an autopilot's heartbeat.
     pub async fn connect(cfg: &LinkConfig) -> Result<(Link, Autopilot), LinkError> {
@@ -246,9 +343,8 @@ impl Link {
         cfg: &LinkConfig,
         recorder: Option<Recorder>,
     ) -> Result<(Link, Autopilot), LinkError> {
-        let mut conn = mavlink::connect_async::<MavMessage>(&cfg.address)
-            .await
-            .map_err(|source| LinkError::Open { address: cfg.address.clone(), source })?;
+        let (mut conn, relay) =
+            open(cfg).await.map_err(|source| LinkError::Open { address: cfg.address.clone(), source })?;
         conn.set_allow_recv_any_version(true);
         conn.set_protocol_version(MavlinkVersion::V2);
         if let Some(s) = &cfg.signing {
@@ -324,8 +420,8 @@ impl Link {
             })
         };
         last_heartbeat_ms.store(0, Ordering::Relaxed);
-        let link =
-            Link { conn, me, version, tx, tasks: vec![reader, beat], alive, last_heartbeat_ms, started, recorder };
+        let tasks = [reader, beat].into_iter().chain(relay).collect();
+        let link = Link { conn, me, version, tx, tasks, alive, last_heartbeat_ms, started, recorder };
         Ok((link, autopilot))
     }
 

@@ -14,7 +14,7 @@ pub mod readback;
 pub mod tlog;
 pub mod transfer;
 
-pub use conn::{Autopilot, Link, LinkConfig, LinkError, SigningKey};
+pub use conn::{Autopilot, Link, LinkConfig, LinkError, Peer, SigningKey};
 pub use ops::{Held, Lists, OpsError, UploadError, UploadReport, VehicleState};
 pub use transfer::{Endpoint, TransferConfig};
 
