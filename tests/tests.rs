@@ -4,6 +4,7 @@ mod util;
 
 mod cli;
 mod daemon;
+mod daemon_clock;
 mod learned;
 mod link;
 mod real_sitl;

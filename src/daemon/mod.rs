@@ -60,6 +60,32 @@ pub enum DaemonError {
     Key(String),
 }
 
+/// Reconnect delays: `min`, doubling up to `max`, back to `min` once connected.
+#[derive(Debug, Clone)]
+pub(crate) struct Backoff {
+    min: Duration,
+    max: Duration,
+    next: Duration,
+}
+
+impl Backoff {
+    pub(crate) fn new(min: Duration, max: Duration) -> Self {
+        Backoff { min, max, next: min }
+    }
+
+    /// The wait before the next attempt.
+    pub(crate) fn next(&mut self) -> Duration {
+        let wait = self.next;
+        self.next = (self.next * 2).min(self.max);
+        wait
+    }
+
+    /// Connected: start again from `min`.
+    pub(crate) fn reset(&mut self) {
+        self.next = self.min;
+    }
+}
+
 fn now_ms() -> u64 {
     SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as u64)
 }
@@ -176,7 +202,10 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         trigger.cancel();
     });
     let poll = Duration::from_millis(st.cfg.goals.poll_ms.max(10));
-    let mut backoff = Duration::from_millis(st.cfg.link.reconnect_min_ms);
+    let mut backoff = Backoff::new(
+        Duration::from_millis(st.cfg.link.reconnect_min_ms),
+        Duration::from_millis(st.cfg.link.reconnect_max_ms),
+    );
     'connect: loop {
         let connected = tokio::select! {
             r = Link::connect_recorded(&link_cfg, Some(recorder.clone())) => r,
@@ -185,21 +214,23 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         let (link, ap) = match connected {
             Ok(x) => x,
             Err(e) => {
-                warn!(cause = %e, retry_ms = backoff.as_millis() as u64, "no autopilot; retrying");
+                let wait = backoff.next();
+                warn!(cause = %e, retry_ms = wait.as_millis() as u64, "no autopilot; retrying");
+                st.events
+                    .write("connect_failed", json!({"reason": e.to_string(), "retry_ms": wait.as_millis() as u64}));
                 tokio::select! {
-                    _ = tokio::time::sleep(backoff) => {}
+                    _ = tokio::time::sleep(wait) => {}
                     _ = stop.cancelled() => break 'connect,
                 }
-                backoff = (backoff * 2).min(Duration::from_millis(st.cfg.link.reconnect_max_ms));
                 continue;
             }
         };
-        backoff = Duration::from_millis(st.cfg.link.reconnect_min_ms);
+        backoff.reset();
         info!(system = ap.endpoint.system, flavour = ?ap.flavour, mavlink1 = ap.mavlink1, "autopilot connected");
         st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": format!("{:?}", ap.flavour)}));
         let mut rx = link.subscribe();
         let mut tick = tokio::time::interval(poll);
-        let mut streams = Streams::new(std::time::Instant::now(), STREAM_GRACE);
+        let mut streams = Streams::new(tokio::time::Instant::now(), STREAM_GRACE);
         let session = Session { link: &link, ap, tcfg, cancel: &cancel };
         loop {
             tokio::select! {
@@ -211,11 +242,11 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                 match rx.try_recv() {
                     Ok(m) => match &m.msg {
                         MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
-                            streams.seen(streams::GLOBAL_POSITION_INT, std::time::Instant::now());
+                            streams.seen(streams::GLOBAL_POSITION_INT, tokio::time::Instant::now());
                             if st.boot_ms.is_some_and(|b| p.time_boot_ms + 1000 < b) {
                                 warn!(system = m.system, "the autopilot rebooted");
                                 st.events.write("autopilot_rebooted", json!({"system": m.system}));
-                                streams.reset(std::time::Instant::now());
+                                streams.reset(tokio::time::Instant::now());
                                 worker::reverify_active(&mut st, &session).await;
                             }
                             st.boot_ms = Some(p.time_boot_ms);
@@ -224,10 +255,10 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                             }
                         }
                         MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {
-                            streams.seen(streams::HOME_POSITION, std::time::Instant::now());
+                            streams.seen(streams::HOME_POSITION, tokio::time::Instant::now());
                         }
                         MavMessage::MISSION_CURRENT(_) if m.system == ap.endpoint.system => {
-                            streams.seen(streams::MISSION_CURRENT, std::time::Instant::now());
+                            streams.seen(streams::MISSION_CURRENT, tokio::time::Instant::now());
                         }
                         MavMessage::COMMAND_INT(c) => {
                             worker::mavlink_goal(&mut st, &session, m.system, m.component, c).await;
@@ -240,7 +271,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                     Err(_) => break,
                 }
             }
-            for (id, us) in streams.due(std::time::Instant::now()) {
+            for (id, us) in streams.due(tokio::time::Instant::now()) {
                 info!(message = id, interval_us = us, "asking the autopilot for a telemetry stream it does not send");
                 let _ = link.request_interval(&ap, id, us).await;
             }
@@ -250,7 +281,10 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                     alive = link.is_alive(),
                     "link lost; reconnecting"
                 );
-                st.events.write("link_lost", json!({}));
+                st.events.write(
+                    "link_lost",
+                    json!({"silent_ms": link.silence().as_millis() as u64, "alive": link.is_alive()}),
+                );
                 link.flush_recording();
                 continue 'connect;
             }

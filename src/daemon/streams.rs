@@ -7,7 +7,8 @@
 //! minute), so an autopilot that lacks one is not flooded. Pure: the
 //! caller passes the time in and sends what [`Streams::due`] returns.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
+use tokio::time::Instant;
 
 /// MAVLink message id of GLOBAL_POSITION_INT.
 pub const GLOBAL_POSITION_INT: u32 = 33;
