@@ -101,7 +101,7 @@ impl Kind for crate::daemon::DaemonError {
     fn kind(&self) -> ErrorKind {
         use crate::daemon::DaemonError as D;
         match self {
-            D::Config(_) | D::Map(_) | D::Key(_) => ErrorKind::Input,
+            D::Config(_) | D::Map(_) | D::Key(_) | D::Goal { .. } => ErrorKind::Input,
             _ => ErrorKind::Failure,
         }
     }

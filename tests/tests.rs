@@ -3,6 +3,7 @@
 mod util;
 
 mod cli;
+mod corpus;
 mod daemon;
 mod daemon_clock;
 mod learned;

@@ -499,6 +499,14 @@ pub struct DaemonArgs {
     /// The TOML configuration (see the README for every key).
     #[arg(long, value_name = "FILE")]
     pub config: PathBuf,
+    /// Check the configuration (map, georeference, heuristic, key) and exit
+    /// without opening the link: 0 when the daemon would start, 2 if not.
+    #[arg(long)]
+    pub check: bool,
+    /// With --check: also check this goal file against the map (and plan it,
+    /// when it names a start).
+    #[arg(long, value_name = "FILE", requires = "check")]
+    pub goal: Option<PathBuf>,
 }
 
 /// `riskplan replay`.

@@ -28,6 +28,10 @@ pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
     let cfg = Config::load(&a.config)?;
+    if a.check {
+        say!("{}", daemon::check(&cfg, a.goal.as_deref())?);
+        return Ok(EXIT_OK);
+    }
     if let Some(dir) = &cfg.planner.models {
         crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
             models: Some(dir.clone()),

@@ -53,6 +53,7 @@ struct UploadRequest {
     source: Source,
     threshold: Threshold,
     mission: MissionSettings,
+    set_current: Option<u16>,
 }
 
 /// The mission gate over what will actually be uploaded: every list, checked
@@ -62,8 +63,13 @@ fn check_lists(req: &UploadRequest, built: &Built, flavour: Flavour) -> Result<(
         Source::Plan(_, map) => map.as_deref(),
         Source::Route { map, .. } => Some(&**map),
     };
-    let input =
-        GateInput { mission: &built.mission, fence: built.fence.as_deref(), rally: built.rally.as_deref(), flavour };
+    let input = GateInput {
+        mission: &built.mission,
+        fence: built.fence.as_deref(),
+        rally: built.rally.as_deref(),
+        flavour,
+        set_current: req.set_current,
+    };
     let report = gate(&input, map, req.threshold.get(), req.mission.limits())?;
     for w in &report.warnings {
         eprintln!("warning: {w}");
@@ -93,7 +99,12 @@ fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
         check_items(&plan.fence)?;
         check_items(&plan.rally)?;
         let map = a.map.as_deref().map(|m| flyable_map(m, a).map(Box::new)).transpose()?;
-        return Ok(Ok(UploadRequest { source: Source::Plan(plan, map), threshold, mission }));
+        return Ok(Ok(UploadRequest {
+            source: Source::Plan(plan, map),
+            threshold,
+            mission,
+            set_current: a.set_current,
+        }));
     }
     let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
         return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
@@ -106,7 +117,12 @@ fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
         eprintln!("no feasible route from {from} to {to} at threshold {}; nothing uploaded", threshold.get());
         return Ok(Err(EXIT_INFEASIBLE));
     };
-    Ok(Ok(UploadRequest { source: Source::Route { map: Box::new(map), route }, threshold, mission }))
+    Ok(Ok(UploadRequest {
+        source: Source::Route { map: Box::new(map), route },
+        threshold,
+        mission,
+        set_current: a.set_current,
+    }))
 }
 
 /// The lists to send to this autopilot, built and checked: the mission

@@ -74,6 +74,13 @@ pub fn parse_goal(text: &str) -> Result<Goal, String> {
     Ok(Goal { id, goal: target(g.goal, "goal")?, start: g.start.map(|s| target(s, "start")).transpose()? })
 }
 
+/// Reads and parses a goal file of at most `max_bytes` (UTF-8 JSON).
+pub fn read_goal_file(path: &Path, max_bytes: u64) -> Result<Goal, String> {
+    let text =
+        crate::bounded::read_bounded_text(path, max_bytes).map_err(|e| format!("cannot read the goal file: {e}"))?;
+    parse_goal(&text)
+}
+
 /// A claimed goal file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Claimed {
@@ -142,12 +149,7 @@ impl Inbox {
 
     /// Reads and validates a claimed goal (size-limited).
     pub fn read(&self, c: &Claimed) -> Result<Goal, String> {
-        let len = std::fs::metadata(&c.path).map_err(|e| format!("cannot read the goal file: {e}"))?.len();
-        if len > self.max_bytes {
-            return Err(format!("the goal file is {len} bytes, over the limit of {}", self.max_bytes));
-        }
-        let text = std::fs::read_to_string(&c.path).map_err(|e| format!("cannot read the goal file: {e}"))?;
-        parse_goal(&text)
+        read_goal_file(&c.path, self.max_bytes)
     }
 
     /// True when a result for `id` exists already.

@@ -58,6 +58,60 @@ pub enum DaemonError {
     /// The signing key is unusable.
     #[error("{0}")]
     Key(String),
+    /// A goal file is malformed or cannot be flown on the map.
+    #[error("{file}: {reason}")]
+    Goal {
+        /// The goal file.
+        file: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// The planner, made once (a learned heuristic loads its model here).
+fn make_planner(cfg: &Config) -> Result<Planner, DaemonError> {
+    Planner::new(cfg.search.clone()).map_err(|e| {
+        let reason = e.to_string();
+        DaemonError::Config(ConfigError::Invalid { file: "config".into(), key: "planner.heuristic".into(), reason })
+    })
+}
+
+/// `riskplan daemon --check`: everything the daemon validates at start (the
+/// configuration, the map and its georeference, the heuristic and its
+/// model, the signing key), and a goal file if one is given, without
+/// opening the link. Returns what would be done.
+pub fn check(cfg: &Config, goal: Option<&std::path::Path>) -> Result<String, DaemonError> {
+    let map = load_map(&cfg.planner.map, &LoadOptions::default())?;
+    map.require_georeference()?;
+    link_config(cfg)?;
+    let mut planner = make_planner(cfg)?;
+    let mut said = format!(
+        "configuration ok: map {} ({} x {} cells), {} heuristic, {} search, threshold {}",
+        map.source,
+        map.grid.width(),
+        map.grid.height(),
+        cfg.search.heuristic(),
+        cfg.search.algorithm().name(),
+        cfg.search.threshold().get()
+    );
+    let Some(path) = goal else { return Ok(said) };
+    let file = path.display().to_string();
+    let bad = |reason: String| DaemonError::Goal { file: file.clone(), reason };
+    let g = inbox::read_goal_file(path, cfg.goals.max_file_bytes).map_err(bad)?;
+    let target = worker::resolve(&map, g.goal, "goal").map_err(bad)?;
+    said.push_str(&format!("\ngoal {}: cell {target}", g.id));
+    if let Some(start) = g.start {
+        let start = worker::resolve(&map, start, "start").map_err(bad)?;
+        let req = crate::request::PlanRequest::new(&map, start, target)?;
+        let planned = planner.plan(&map.grid, &req, false).map_err(|e| bad(e.to_string()))?;
+        match planned.route {
+            Some(r) => said.push_str(&format!(" from {start}: {} moves, safety {:.6}", r.length(), r.safety())),
+            None => return Err(bad(format!("no feasible route from {start} to {target} at the threshold"))),
+        }
+    } else {
+        said.push_str(" (the start is the vehicle's position at the time)");
+    }
+    Ok(said)
 }
 
 /// Reconnect delays: `min`, doubling up to `max`, back to `min` once connected.
@@ -171,13 +225,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
     let (link_cfg, tcfg) = link_config(&cfg)?;
     // Validated in Config::load; made here once, not per goal.
-    let planner = Planner::new(cfg.search.clone()).map_err(|e| {
-        DaemonError::Config(ConfigError::Invalid {
-            file: "config".into(),
-            key: "planner.heuristic".into(),
-            reason: e.to_string(),
-        })
-    })?;
+    let planner = make_planner(&cfg)?;
     events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
     info!(map = %cfg.planner.map.display(), link = %cfg.link.address, tlog = %tlog_path.display(), "daemon started");
     let map_stamp = map_stamp(&cfg.planner.map);

@@ -58,7 +58,7 @@ struct Planned {
     stats: SearchStats,
 }
 
-fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String> {
+pub(crate) fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String> {
     let cell = match t {
         Target::Cell(c) => c,
         Target::LatLon(p) => {
@@ -141,7 +141,14 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
     } else {
         None
     };
-    let input = GateInput { mission: &items, fence: fence.as_deref(), rally: None, flavour: s.ap.flavour };
+    let first = u16::from(s.ap.flavour == Flavour::ArduPilot);
+    let input = GateInput {
+        mission: &items,
+        fence: fence.as_deref(),
+        rally: None,
+        flavour: s.ap.flavour,
+        set_current: Some(first),
+    };
     let report = gate(&input, Some(&st.map), st.cfg.search.threshold().get(), m.limits())
         .map_err(|e| DeliverError::Refused(format!("the mission gate refused the mission: {e}")))?;
     for w in &report.warnings {
@@ -150,7 +157,6 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
     st.events.write("uploading", json!({"id": id, "items": items.len()}));
     let lists = Lists { mission: &items, fence: fence.as_deref(), rally: None };
     let report = ops::upload(s.link, &s.ap, lists, true, s.tcfg, s.cancel).await.map_err(classify_upload)?;
-    let first = u16::from(s.ap.flavour == Flavour::ArduPilot);
     ops::set_current(s.link, &s.ap, first, s.tcfg).await.map_err(classify)?;
     st.active = Some(ActiveMission { id: id.into(), goal: p.goal, start: p.start, items: items.clone() });
     let waypoints: Vec<Value> = items.iter().map(MissionItem::summary_json).collect();

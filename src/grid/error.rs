@@ -64,7 +64,9 @@ pub enum GridError {
         reason: &'static str,
     },
     /// Width or height is zero or larger than 4096.
-    #[error("{file}: map size {width} x {height} is not allowed (each side must be 1 to 4096 cells)")]
+    #[error(
+        "{file}: map size {width} x {height} (`width` x `height`) is not allowed (each side must be 1 to 4096 cells)"
+    )]
     BadSize {
         /// The file.
         file: String,

@@ -126,6 +126,12 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
         return Err(field("origin.lon", format!("is {lon}; longitude must be in [-180, 180]")));
     }
     let flight_alt_m = num("flight_alt_m", obj.get("flight_alt_m"))?;
+    if !(flight_alt_m > 0.0 && flight_alt_m <= 10_000.0) {
+        return Err(field(
+            "flight_alt_m",
+            format!("is {flight_alt_m}; it must be a height above home in (0, 10000] m"),
+        ));
+    }
     let rows = obj.get("risk").ok_or_else(|| field("risk", "is missing".into()))?;
     let rows = rows.as_array().ok_or_else(|| field("risk", "must be an array of rows".into()))?;
     if rows.len() != height {

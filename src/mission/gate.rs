@@ -93,6 +93,8 @@ pub struct GateInput<'a> {
     pub rally: Option<&'a [MissionItem]>,
     /// The autopilot family (ArduPilot's seq 0 is home, not flown to).
     pub flavour: Flavour,
+    /// The item to make current after the upload (`--set-current`).
+    pub set_current: Option<u16>,
 }
 
 /// Why the gate refused.
@@ -158,6 +160,14 @@ pub fn gate(
     let home = usize::from(input.flavour == Flavour::ArduPilot);
     if input.mission.len() <= home {
         f.refuse("the mission is empty (use `riskplan clear` to clear the vehicle's mission)".into());
+    }
+    if let Some(seq) = input.set_current {
+        if usize::from(seq) >= input.mission.len() {
+            f.refuse(format!(
+                "--set-current {seq} is not an item of the mission (seq 0 to {})",
+                input.mission.len().saturating_sub(1)
+            ));
+        }
     }
     let lists = [("mission", Some(input.mission)), ("fence", input.fence), ("rally", input.rally)];
     for (name, items) in lists {
@@ -357,7 +367,7 @@ mod tests {
     }
 
     fn check(map: &RiskMap, m: &[MissionItem]) -> Result<GateReport, GateError> {
-        let input = GateInput { mission: m, fence: None, rally: None, flavour: Flavour::Px4 };
+        let input = GateInput { mission: m, fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
         gate(&input, Some(map), 0.9, &GateLimits::default())
     }
 
@@ -375,7 +385,7 @@ mod tests {
             let opts =
                 MissionOptions { altitude_m: 30.0, end: EndAction::Land, speed_mps: Some(5.0), flavour, home: None };
             let m = route_to_mission(&route, &map.georef, &opts).unwrap();
-            let input = GateInput { mission: &m, fence: None, rally: None, flavour };
+            let input = GateInput { mission: &m, fence: None, rally: None, flavour, set_current: None };
             assert!(gate(&input, Some(&map), 0.9, &GateLimits::default()).is_ok(), "{flavour:?}");
         }
         assert!(check(&map, &mission(&map, None)).is_ok());
@@ -412,17 +422,18 @@ mod tests {
         let unknown = at(&map, 183, 2, 0.0, 0.0, 0.0); // DO_SET_SERVO
         refused(&map, &mission(&map, Some(unknown)), "mission item 2 (a command riskplan does not know, command 183)");
         let input_ok = mission(&map, Some(unknown));
-        let input = GateInput { mission: &input_ok, fence: None, rally: None, flavour: Flavour::Px4 };
+        let input =
+            GateInput { mission: &input_ok, fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
         let loud = GateLimits { allow_unchecked: true, ..GateLimits::default() };
         let r = gate(&input, Some(&map), 0.9, &loud).unwrap();
         assert!(r.warnings.iter().any(|w| w.contains("--allow-unchecked")), "{:?}", r.warnings);
-        let input = GateInput { mission: &[], fence: None, rally: None, flavour: Flavour::Px4 };
+        let input = GateInput { mission: &[], fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
         assert!(gate(&input, Some(&map), 0.9, &GateLimits::default())
             .unwrap_err()
             .to_string()
             .contains("the mission is empty"));
         let good = mission(&map, None);
-        let input = GateInput { mission: &good, fence: None, rally: None, flavour: Flavour::Px4 };
+        let input = GateInput { mission: &good, fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
         assert!(gate(&input, Some(&map), 0.0, &GateLimits::default()).unwrap_err().to_string().contains("threshold 0"));
         assert!(gate(&input, None, 0.9, &GateLimits::default()).unwrap_err().to_string().contains("no map was given"));
     }
@@ -445,6 +456,7 @@ mod tests {
             fence: Some(&fence),
             rally: Some(std::slice::from_ref(&rally)),
             flavour: Flavour::Px4,
+            set_current: None,
         };
         assert!(gate(&input, Some(&map), 0.9, &GateLimits::default()).is_ok());
         let short = vec![vertex(0.0, 0.0, 4.0), vertex(5.0, 0.0, 4.0), vertex(5.0, 5.0, 4.0)];

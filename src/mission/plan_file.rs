@@ -8,6 +8,7 @@
 //! apart from the mission items ([`PlanFile::home`]); ArduPilot's seq 0
 //! is made from it when uploading ([`PlanFile::mission_for`]).
 
+use super::gate::POSITIONAL;
 use super::{
     degrees_to_e7, renumber, Flavour, MissionError, MissionItem, MissionType, CMD_FENCE_POLYGON_EXCLUSION,
     CMD_FENCE_POLYGON_INCLUSION, CMD_NAV_WAYPOINT, CMD_RALLY_POINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT,
@@ -211,9 +212,20 @@ fn from_qgc_plan(text: &str, file: &str) -> Result<PlanFile, MissionError> {
             .filter(|p| p.len() == 7)
             .ok_or_else(|| bad(format!("mission.items[{k}].params must have 7 values")))?;
         let f = |j: usize| p[j].as_f64().map_or(f32::NAN, |x| x as f32);
-        let command =
-            it["command"].as_u64().ok_or_else(|| bad(format!("mission.items[{k}].command is missing")))? as u16;
-        let frame = it["frame"].as_u64().ok_or_else(|| bad(format!("mission.items[{k}].frame is missing")))? as u8;
+        let command = it["command"].as_u64().and_then(|c| u16::try_from(c).ok()).ok_or_else(|| {
+            bad(format!("mission.items[{k}].command {} is not a MAV_CMD number (0 to 65535)", it["command"]))
+        })?;
+        let frame = it["frame"].as_u64().and_then(|c| u8::try_from(c).ok()).ok_or_else(|| {
+            bad(format!("mission.items[{k}].frame {} is not a MAV_FRAME number (0 to 255)", it["frame"]))
+        })?;
+        let degrees = |j: usize, what: &str| -> Result<f64, MissionError> {
+            match p[j].as_f64() {
+                Some(d) if d.abs() <= if j == 4 { 90.0 } else { 180.0 } => Ok(d),
+                None if !POSITIONAL.contains(&command) => Ok(0.0),
+                _ => Err(bad(format!("mission.items[{k}].params[{j}] ({what}) is {}, not a {what} in degrees", p[j]))),
+            }
+        };
+        let (lat, lon) = (degrees(4, "latitude")?, degrees(5, "longitude")?);
         plan.mission.push(MissionItem {
             seq: k as u16,
             frame: wire_frame(frame),
@@ -221,8 +233,8 @@ fn from_qgc_plan(text: &str, file: &str) -> Result<PlanFile, MissionError> {
             current: 0,
             autocontinue: it["autoContinue"].as_bool().unwrap_or(true) as u8,
             params: [f(0), f(1), f(2), f(3)],
-            x: degrees_to_e7(p[4].as_f64().unwrap_or(0.0)),
-            y: degrees_to_e7(p[5].as_f64().unwrap_or(0.0)),
+            x: degrees_to_e7(lat),
+            y: degrees_to_e7(lon),
             z: f(6),
             mission_type: MissionType::Mission,
         });
@@ -321,8 +333,19 @@ fn from_wpl(text: &str, file: &str) -> Result<PlanFile, MissionError> {
         let num = |k: usize| {
             f[k].parse::<f64>().map_err(|_| bad(line_no, format!("field {} `{}` is not a number", k + 1, f[k])))
         };
-        let (frame, command) = (num(2)? as u8, num(3)? as u16);
+        let int = |k: usize, max: f64, what: &str| {
+            let v = num(k)?;
+            if v.fract() == 0.0 && (0.0..=max).contains(&v) {
+                Ok(v)
+            } else {
+                Err(bad(line_no, format!("field {} `{}` is not a {what} number (0 to {max})", k + 1, f[k])))
+            }
+        };
+        let (frame, command) = (int(2, 255.0, "MAV_FRAME")? as u8, int(3, 65535.0, "MAV_CMD")? as u16);
         let (lat, lon, alt) = (num(8)?, num(9)?, num(10)?);
+        if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) {
+            return Err(bad(line_no, format!("position ({lat}, {lon}) is not a latitude and longitude in degrees")));
+        }
         if plan.home.is_none() && plan.mission.is_empty() && num(0)? == 0.0 {
             plan.home = Some([lat, lon, alt]);
             continue;

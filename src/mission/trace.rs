@@ -81,20 +81,34 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
         .filter(|it| positioned(it))
         .map(|it| (it.seq, map.georef.latlon_to_grid(LatLon { lat: it.lat(), lon: it.lon() })))
         .collect();
+    let mut violations = Vec::new();
+    // A point far off the map is refused as it is: a leg to it is not walked
+    // cell by cell (a leg to 0°, 0° would cross millions of cells).
+    let (w, h) = (g.width() as f64, g.height() as f64);
+    let near = |(x, y): (f64, f64)| x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0;
+    for (seq, p) in points.iter().filter(|(_, p)| !near(*p)) {
+        violations.push(format!(
+            "mission item {seq} lies outside the map, at grid position ({:.0}, {:.0}) of a {} x {} map",
+            p.0,
+            p.1,
+            g.width(),
+            g.height()
+        ));
+    }
     let mut raw: Vec<(i64, i64)> = Vec::new();
-    for pair in points.windows(2) {
+    for pair in points.windows(2).filter(|p| near(p[0].1) && near(p[1].1)) {
         raw.extend(segment_cells(pair[0].1, pair[1].1));
     }
     if let [(_, p)] = points[..] {
         raw.push((p.0.floor() as i64, p.1.floor() as i64));
     }
     raw.dedup();
-    let mut violations = Vec::new();
     let mut cells = Vec::new();
+    let mut off_map = Vec::new();
     let (mut safety, mut log_sum) = (1.0f64, 0.0f64);
     for (k, &(x, y)) in raw.iter().enumerate() {
         if x < 0 || y < 0 || x >= g.width() as i64 || y >= g.height() as i64 {
-            violations.push(format!("the mission leaves the map at grid cell ({x}, {y})"));
+            off_map.push((x, y));
             continue;
         }
         let c = Cell::new(x as u32, y as u32);
@@ -110,6 +124,10 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
             log_sum += crate::grid::step_cost(r);
         }
         cells.push(c);
+    }
+    if let Some((x, y)) = off_map.first() {
+        let more = if off_map.len() > 1 { format!(" and {} more cells", off_map.len() - 1) } else { String::new() };
+        violations.push(format!("the mission leaves the map at grid cell ({x}, {y}){more}"));
     }
     if log_sum > -threshold.ln() {
         violations.push(format!("the mission's safety {safety:.6} is below the threshold {threshold}"));
