@@ -10,16 +10,27 @@ use std::path::Path;
 pub const MAX_MAP_BYTES: u64 = 1 << 30;
 /// Largest plan file (`.plan`, `.waypoints`): 65,535 items fit in far less.
 pub const MAX_PLAN_BYTES: u64 = 64 << 20;
-/// Largest recording `replay` reads.
-pub const MAX_TLOG_BYTES: u64 = 4 << 30;
 
-/// Reads `path` whole if it is a regular file of at most `limit` bytes.
-pub fn read_bounded(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
-    // Look before opening: opening a FIFO would wait for a writer.
+/// Opens `path` for reading if it is a regular file (for readers that
+/// stream, such as the tlog reader, and need no size limit).
+pub fn open_regular(path: &Path) -> io::Result<std::fs::File> {
+    regular(path)?;
+    std::fs::File::open(path)
+}
+
+/// The metadata of `path` if it is a regular file. Looks before opening:
+/// opening a FIFO would wait for a writer.
+fn regular(path: &Path) -> io::Result<std::fs::Metadata> {
     let meta = std::fs::metadata(path)?;
     if !meta.is_file() {
         return Err(io::Error::new(io::ErrorKind::InvalidInput, "not a regular file (a device, FIFO or directory)"));
     }
+    Ok(meta)
+}
+
+/// Reads `path` whole if it is a regular file of at most `limit` bytes.
+pub fn read_bounded(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
+    let meta = regular(path)?;
     if meta.len() > limit {
         return Err(io::Error::new(
             io::ErrorKind::InvalidData,

@@ -4,7 +4,7 @@ use super::args::{DaemonArgs, ReplayArgs};
 use super::{Failure, InputError, EXIT_OK, EXIT_VIOLATIONS};
 use crate::daemon::{self, Config};
 use crate::grid::{load_map, LoadOptions};
-use crate::link::tlog::read_tlog_contents;
+use crate::link::tlog::TlogReader;
 use crate::render::{render_png, Picture};
 use crate::replay::{reconstruct, report};
 use crate::request::{Names, Threshold};
@@ -45,20 +45,21 @@ pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
 
 pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
     let threshold = Threshold::new(a.threshold, Names::Flags)?;
-    let bytes = crate::bounded::read_bounded(&a.tlog, crate::bounded::MAX_TLOG_BYTES)
-        .map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
-    let contents =
-        read_tlog_contents(&bytes[..]).map_err(|e| InputError(format!("{}: not a tlog: {e}", a.tlog.display())))?;
-    if contents.cut_bytes > 0 {
+    let map = a.map.as_ref().map(|p| load_map(p, &LoadOptions::default())).transpose()?;
+    let input = crate::bounded::open_regular(&a.tlog).map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
+    let mut reader = TlogReader::new(std::io::BufReader::new(input));
+    let mut read_error = None;
+    let rec = reconstruct(reader.by_ref().map_while(|r| r.map_err(|e| read_error = Some(e)).ok()));
+    if let Some(e) = read_error {
+        return Err(InputError(format!("{}: cannot read it: {e}", a.tlog.display())).into());
+    }
+    if reader.cut_bytes() > 0 {
         eprintln!(
             "warning: {} is cut: its last {} bytes are not a whole record; it is read up to the cut",
             a.tlog.display(),
-            contents.cut_bytes
+            reader.cut_bytes()
         );
     }
-    let records = contents.records;
-    let map = a.map.as_ref().map(|p| load_map(p, &LoadOptions::default())).transpose()?;
-    let rec = reconstruct(&records);
     if rec.frames == 0 {
         return Err(InputError(format!("{}: not a tlog (no MAVLink frame in it)", a.tlog.display())).into());
     }

@@ -79,12 +79,15 @@ fn split(frame: &[u8]) -> Option<(MavlinkVersion, u8, u8, u32, &[u8])> {
 }
 
 /// Reconstructs uploads and the track from tlog records.
-pub fn reconstruct(records: &[TlogRecord]) -> Recording {
+/// Takes the records by value or by reference, so a [`crate::link::tlog::TlogReader`]
+/// can stream a recording of any length through it.
+pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<TlogRecord>>) -> Recording {
     let mut rec = Recording::default();
     let mut autopilots = BTreeSet::new();
     // Uploads in progress by (sender, target system, mission type).
     let mut pending: BTreeMap<(u8, u8, u8), Vec<Option<MissionItem>>> = BTreeMap::new();
     for r in records {
+        let r = r.borrow();
         let Some((version, sys, comp, id, payload)) = split(&r.frame) else { continue };
         let Ok(msg) = MavMessage::parse(version, id, payload) else { continue };
         rec.frames += 1;
