@@ -134,6 +134,7 @@ case("upload: bad link address", ["upload","--link","udpout:no-such-host.invalid
 case("upload: unknown link scheme", ["upload","--link","carrier-pigeon:1","--map",D,"--from","2,15","--to","11,7"], 2, ["cannot open"])
 case("upload: signing key of 5 bytes", U(*R,"--signing-key","{tmp}/k"), 2, ["signing key","32"], files={"k":"short"})
 case("upload: signing key not hex", U(*R,"--signing-key","{tmp}/k"), 2, ["hex"], files={"k":"zz"*32})
+case("upload: signing key of non-ASCII text", U(*R,"--signing-key","{tmp}/k"), 2, ["signing key","hex"], hexfiles={"k":"c3a9"*32})
 case("upload: signing key missing", U(*R,"--signing-key","{tmp}/nokey"), 2, ["nokey"])
 # ---- plan files (mock must stay unchanged) ----
 def plancase(name, text, words, extra=(), ext="plan", withmap=True, exit=2):

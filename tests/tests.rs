@@ -8,5 +8,6 @@ mod daemon;
 mod daemon_clock;
 mod learned;
 mod link;
+mod parsers;
 mod real_sitl;
 mod search_oracle;

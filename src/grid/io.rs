@@ -137,7 +137,8 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
     if rows.len() != height {
         return Err(field("risk", format!("has {} rows, expected {height} (the map's height)", rows.len())));
     }
-    let mut risk = Vec::with_capacity(width * height);
+    // Each value takes at least two bytes of JSON: never reserve more than the file can hold.
+    let mut risk = Vec::with_capacity((width * height).min(bytes.len() / 2));
     for (y, row) in rows.iter().enumerate() {
         let row = row.as_array().ok_or_else(|| field("risk", format!("row {y} is not an array")))?;
         if row.len() != width {

@@ -69,7 +69,7 @@ pub fn parse(bytes: &[u8], file: &str) -> Result<Array2, GridError> {
     };
     let body = &bytes[start + hlen..];
     let n = rows.checked_mul(cols).ok_or_else(|| bad("shape overflows".into()))?;
-    if body.len() < n * size {
+    if n.checked_mul(size).is_none_or(|need| body.len() < need) {
         return Err(bad(format!("data is truncated: {} bytes for {rows} x {cols} values of {size} bytes", body.len())));
     }
     let mut flat: Vec<f64> = body[..n * size]

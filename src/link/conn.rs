@@ -35,11 +35,15 @@ impl SigningKey {
     /// Reads a key file: 32 raw bytes, or 64 hex digits (whitespace
     /// ignored), as link 0. The error says, in words, what is wrong.
     pub fn from_file(path: &std::path::Path) -> Result<SigningKey, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read the signing key: {e}", path.display()))?;
+        let bytes = crate::bounded::read_bounded(path, 4096)
+            .map_err(|e| format!("{}: cannot read the signing key: {e}", path.display()))?;
         let key = if bytes.len() == 32 {
             bytes.try_into().expect("32 bytes")
         } else {
-            let text: String = String::from_utf8_lossy(&bytes).split_whitespace().collect();
+            let text: Vec<u8> = bytes.iter().copied().filter(|b| !b.is_ascii_whitespace()).collect();
+            if !text.iter().all(u8::is_ascii_hexdigit) {
+                return Err(format!("{}: the signing key is not 64 hex digits (nor 32 raw bytes)", path.display()));
+            }
             if text.len() != 64 {
                 return Err(format!(
                     "{}: a signing key must be 32 raw bytes or 64 hex digits, found {} bytes",
@@ -48,9 +52,9 @@ impl SigningKey {
                 ));
             }
             let mut key = [0u8; 32];
+            let digit = |c: u8| (c as char).to_digit(16).expect("a hex digit") as u8;
             for (k, b) in key.iter_mut().enumerate() {
-                *b = u8::from_str_radix(&text[2 * k..2 * k + 2], 16)
-                    .map_err(|_| format!("{}: the signing key is not 64 hex digits", path.display()))?;
+                *b = digit(text[2 * k]) << 4 | digit(text[2 * k + 1]);
             }
             key
         };
