@@ -91,7 +91,6 @@ fn valid_plan() -> Vec<u8> {
 fn valid_tlog() -> Vec<u8> {
     use mavlink::dialects::ardupilotmega::*;
     let mut out = Vec::new();
-    let mut w = TlogWriter::new(&mut out);
     let msgs = [
         MavMessage::HEARTBEAT(HEARTBEAT_DATA { autopilot: MavAutopilot::MAV_AUTOPILOT_PX4, ..Default::default() }),
         MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count: 2, target_system: 1, ..Default::default() }),
@@ -111,13 +110,13 @@ fn valid_tlog() -> Vec<u8> {
             ..Default::default()
         }),
     ];
+    let mut w = TlogWriter::new(&mut out);
     for (k, m) in msgs.iter().enumerate() {
         let mut frame = Vec::new();
         let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: k as u8 };
         mavlink::write_versioned_msg(&mut frame, mavlink::MavlinkVersion::V2, header, m).unwrap();
         w.write_frame_at(k as u64, &frame).unwrap();
     }
-    drop(w);
     out
 }
 
