@@ -35,7 +35,6 @@ macro_rules! always {
 
 always!(Input: crate::grid::GridError, crate::mission::MissionError, crate::mission::GateError,
     crate::link::codec::CodecError, crate::request::RequestError, crate::daemon::ConfigError);
-always!(Link: crate::link::OpsError);
 always!(Failure: std::io::Error, serde_json::Error, crate::render::RenderError, crate::cli::OutputError);
 always!(Input: crate::cli::InputError);
 
@@ -77,6 +76,16 @@ impl Kind for crate::eval::EvalError {
     }
 }
 
+impl Kind for crate::link::OpsError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            // Refused before anything was sent: the request does not suit the list or the vehicle.
+            Self::Codec(_) | Self::Unsupported(_) => ErrorKind::Input,
+            _ => ErrorKind::Link,
+        }
+    }
+}
+
 impl Kind for crate::link::LinkError {
     fn kind(&self) -> ErrorKind {
         match self {
@@ -92,7 +101,7 @@ impl Kind for crate::link::UploadError {
         if self.state.changed() {
             ErrorKind::VehicleChanged
         } else {
-            ErrorKind::Link
+            self.cause.kind()
         }
     }
 }

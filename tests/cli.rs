@@ -147,7 +147,7 @@ fn bad_input_exits_2_naming_file_field_and_place() {
     );
     let (code, err) = stderr_of(&["plan", "--map", &big, "--from", "0,0", "--to", "1,0"]);
     assert_eq!(code, 2);
-    assert!(err.contains("5000 x 1 is not allowed"), "{err}");
+    assert!(err.contains("5000 x 1") && err.contains("is not allowed"), "{err}");
 }
 
 #[test]

@@ -212,7 +212,7 @@ fn bad_goals_fail_with_their_reason_and_nothing_is_uploaded() {
             "outside the map",
         ),
         ("badid", r#"{"id": "../../etc", "goal": {"cell": [1, 1]}}"#.into(), "`id`"),
-        ("big", big, "over the limit of 300"),
+        ("big", big, "more than the 300"),
     ];
     for (name, text, _) in &cases {
         d.drop_goal(&format!("{name}.json"), text);

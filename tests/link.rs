@@ -119,6 +119,18 @@ fn mavlink1_only_and_legacy_request_autopilots() {
         assert_eq!(code, 0, "{flags:?}: {err}");
         assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
     }
+    // A fence cannot go to a MAVLink-1-only autopilot: refused before the
+    // first byte, and the mission it holds stays.
+    let ap = Sitl::mock(&["--mavlink1"]);
+    assert_eq!(upload_demo(&ap.link, &[]).0, 0);
+    let before = ap.stored();
+    let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("MAVLink 1") && err.contains("fence") && err.contains("nothing was sent"), "{err}");
+    assert_eq!(v["status"], "failed");
+    assert_eq!(ap.stored()["mission"], before["mission"]);
+    assert_eq!(ap.stored()["fence"], before["fence"]);
+    assert_eq!(ap.stored()["uploads"], before["uploads"], "no transfer was started");
 }
 
 fn fifty_items(k: usize) -> Vec<MissionItem> {

@@ -19,6 +19,9 @@ pub enum OpsError {
     /// The link or the transfer failed.
     #[error(transparent)]
     Drive(#[from] DriveError),
+    /// The autopilot cannot take a list at all (MAVLink 1 has no fence or rally lists).
+    #[error("the autopilot speaks only MAVLink 1, which has no {0} list (MISSION_COUNT has no mission_type there); nothing was sent: upload without the {0}, or switch the link to MAVLink 2")]
+    Unsupported(&'static str),
     /// The read-back differs from what was sent.
     #[error("verification failed: the autopilot's {mission_type} list differs from what was uploaded: {detail}")]
     Mismatch {
@@ -340,8 +343,11 @@ pub async fn upload(
     let t0 = Instant::now();
     let order = lists.in_order();
     let mut state = VehicleState(order.iter().map(|&(t, _)| (t, Held::Previous)).collect());
-    for (_, items) in &order {
+    for &(t, items) in &order {
         check_items(items).map_err(|e| UploadError { cause: e.into(), state: state.clone() })?;
+        if ap.mavlink1 && t != MissionType::Mission {
+            return Err(UploadError { cause: OpsError::Unsupported(t.name()), state });
+        }
     }
     for (k, &(t, items)) in order.iter().enumerate() {
         match upload_list(link, ap, items, t, verify, cfg, cancel).await {
