@@ -2,7 +2,7 @@
 //! back-off and the silence timeout run in virtual time, so these tests
 //! take milliseconds and never depend on the machine's speed.
 
-use crate::util::root;
+use crate::util::{autopilot_heartbeat, root};
 use riskplan::daemon::{self, Config};
 use serde_json::Value;
 use std::path::Path;
@@ -29,22 +29,6 @@ fn events(dir: &Path) -> Vec<Value> {
         .find(|p| p.extension().is_some_and(|e| e == "jsonl"))
         .unwrap();
     std::fs::read_to_string(jsonl).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
-}
-
-fn heartbeat() -> Vec<u8> {
-    use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
-    let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_QUADROTOR,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_STANDBY,
-        mavlink_version: 3,
-    });
-    let mut out = Vec::new();
-    let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
-    mavlink::write_versioned_msg(&mut out, mavlink::MavlinkVersion::V2, header, &msg).unwrap();
-    out
 }
 
 #[tokio::test(start_paused = true)]
@@ -83,7 +67,7 @@ async fn an_autopilot_that_falls_silent_is_dropped_after_the_silence_timeout_and
         })
     };
     let fake = tokio::spawn(async move {
-        let hb = heartbeat();
+        let hb = autopilot_heartbeat(1);
         for k in 0.. {
             let to = *peer.lock().unwrap();
             if let Some(to) = to.filter(|_| !(5..20).contains(&k)) {

@@ -3,7 +3,7 @@
 //! faults, and against MAVSDK's MissionRawServer.
 
 use crate::util::sitl::Sitl;
-use crate::util::{riskplan, root};
+use crate::util::{autopilot_heartbeat, riskplan, root};
 use riskplan::link::readback::expected_readback;
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
 use riskplan::mission::{
@@ -411,23 +411,6 @@ fn a_fence_too_big_for_the_autopilot_is_merged_to_fit_or_refused_before_sending(
         assert_eq!((v["status"].as_str(), v["vehicle_changed"].as_bool()), (Some("refused"), Some(false)));
         assert_eq!(ap.stored()["uploads"], before, "{flavour}: nothing sent");
     }
-}
-
-/// An autopilot heartbeat from `system`, as bytes on the wire.
-fn autopilot_heartbeat(system: u8) -> Vec<u8> {
-    use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
-    let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_QUADROTOR,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_STANDBY,
-        mavlink_version: 3,
-    });
-    let header = mavlink::MavHeader { system_id: system.into(), component_id: 1, sequence: 0 };
-    let mut out = Vec::new();
-    mavlink::write_versioned_msg(&mut out, mavlink::MavlinkVersion::V2, header, &msg).unwrap();
-    out
 }
 
 #[tokio::test]

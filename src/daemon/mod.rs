@@ -58,6 +58,9 @@ pub enum DaemonError {
     /// The signing key is unusable.
     #[error("{0}")]
     Key(String),
+    /// The supervisor task crashed (a bug: please report it with the recordings).
+    #[error("the daemon's supervisor crashed: {0}")]
+    Crashed(String),
     /// A goal file is malformed or cannot be flown on the map.
     #[error("{file}: {reason}")]
     Goal {
@@ -178,6 +181,8 @@ pub(crate) struct State {
     /// The search buffers and the heuristic (with its model sessions),
     /// made once and reused by every goal on the planner thread.
     pub(crate) planner: Arc<Mutex<Planner>>,
+    /// Held by every task and planner thread; `run` waits until all are dropped.
+    pub(crate) done: Option<tokio::sync::mpsc::Sender<()>>,
 }
 
 fn map_stamp(p: &std::path::Path) -> Option<(SystemTime, u64)> {
@@ -206,8 +211,38 @@ fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError
     Ok((l, t))
 }
 
-/// Runs the daemon until `shutdown` resolves.
+/// Runs the daemon until `shutdown` resolves, as tasks (after mini-redis):
+/// the supervisor (link, telemetry, goals), a task that turns `shutdown`
+/// into the cancel signal every transfer and wait listens to, and the
+/// planner threads. Each holds a completion sender; once shut down, `run`
+/// waits until every one has finished (a plan in flight completes, the
+/// recordings are flushed) and reports a crashed supervisor as an error
+/// instead of a panic.
 pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'static) -> Result<(), DaemonError> {
+    let (st, link_cfg, tcfg, recorder) = start(cfg)?;
+    let (trigger, cancel) = Cancel::new();
+    let (done, mut all_done) = tokio::sync::mpsc::channel::<()>(1);
+    let signal = {
+        let done = done.clone();
+        tokio::spawn(async move {
+            shutdown.await;
+            trigger.cancel();
+            drop(done);
+        })
+    };
+    let supervisor = tokio::spawn(supervise(st, link_cfg, tcfg, recorder, cancel, done));
+    let ended = supervisor.await;
+    signal.abort();
+    // Every sender dropped: every task and planner thread has finished.
+    let _ = all_done.recv().await;
+    ended.map_err(|e| DaemonError::Crashed(e.to_string()))
+}
+
+type Started = (State, LinkConfig, TransferConfig, Recorder);
+
+/// Everything checked and opened before the first connection: errors here
+/// are the configuration's or the environment's (exit 2 or 1).
+fn start(cfg: Config) -> Result<Started, DaemonError> {
     let io = |path: &std::path::Path| {
         let path = path.display().to_string();
         move |source| DaemonError::Io { path, source }
@@ -229,7 +264,7 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
     info!(map = %cfg.planner.map.display(), link = %cfg.link.address, tlog = %tlog_path.display(), "daemon started");
     let map_stamp = map_stamp(&cfg.planner.map);
-    let mut st = State {
+    let st = State {
         cfg,
         map: Arc::new(map),
         map_stamp,
@@ -241,14 +276,24 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
         attempts: Default::default(),
         mavlink_goals: 0,
         planner: Arc::new(Mutex::new(planner)),
+        done: None,
     };
+    Ok((st, link_cfg, tcfg, recorder))
+}
 
-    let (trigger, cancel) = Cancel::new();
+/// The supervisor: connects (with back-off), follows the telemetry, works
+/// on goals, reconnects when the link is lost, until `cancel` fires.
+async fn supervise(
+    mut st: State,
+    link_cfg: LinkConfig,
+    tcfg: TransferConfig,
+    recorder: Recorder,
+    cancel: Cancel,
+    done: tokio::sync::mpsc::Sender<()>,
+) {
+    st.done = Some(done);
     let stop = cancel.clone();
-    tokio::spawn(async move {
-        shutdown.await;
-        trigger.cancel();
-    });
+    let mut recording_reported = false;
     let poll = Duration::from_millis(st.cfg.goals.poll_ms.max(10));
     let mut backoff = Backoff::new(
         Duration::from_millis(st.cfg.link.reconnect_min_ms),
@@ -348,6 +393,10 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
                 }
             }
             link.flush_recording();
+            if !recording_reported && crate::link::conn::recording_failed() {
+                recording_reported = true;
+                st.events.write("recording_failed", json!({"tlog": "from now on MAVLink traffic is not recorded"}));
+            }
         }
     }
     if let Ok(mut w) = recorder.lock() {
@@ -355,5 +404,4 @@ pub async fn run(cfg: Config, shutdown: impl Future<Output = ()> + Send + 'stati
     }
     st.events.write("stop", json!({}));
     info!("daemon stopped");
-    Ok(())
 }

@@ -74,9 +74,10 @@ pub(crate) fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Ce
 }
 
 async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
-    let (map, planner) = (Arc::clone(&st.map), Arc::clone(&st.planner));
+    let (map, planner, done) = (Arc::clone(&st.map), Arc::clone(&st.planner), st.done.clone());
     let threshold = st.cfg.search.threshold();
     tokio::task::spawn_blocking(move || {
+        let _done = done; // shutdown waits for this thread
         #[cfg(feature = "test-hooks")]
         if let Some(ms) = std::env::var("RISKPLAN_TEST_PLAN_DELAY_MS").ok().and_then(|v| v.parse().ok()) {
             std::thread::sleep(Duration::from_millis(ms)); // lets tests kill the daemon while it plans
