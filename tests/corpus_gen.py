@@ -49,6 +49,7 @@ mapcase("height disagrees with rows", lambda d: d.update(height=3), ["m.json","h
 mapcase("no risk field", lambda d: None, ["m.json","risk"], drop="risk")
 mapcase("cell size zero", lambda d: d.update(cell_size_m=0), ["m.json","cell_size_m"])
 mapcase("cell size negative", lambda d: d.update(cell_size_m=-5), ["m.json","cell_size_m"])
+mapcase("cell size 1e9 m", lambda d: d.update(cell_size_m=1e9), ["m.json","cell_size_m","1000"])
 mapcase("latitude 91", lambda d: d["origin"].update(lat=91), ["m.json","origin"])
 mapcase("longitude a string", lambda d: d["origin"].update(lon="8E"), ["m.json","origin"])
 mapcase("unknown field", lambda d: d.update(colour="red"), ["m.json","colour"])

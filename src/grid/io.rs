@@ -20,6 +20,10 @@ const KNOWN_KEYS: &[&str] = &[
     "generator",
 ];
 
+/// Largest cell, metres: 4096 cells of 1 km span 4096 km, where the local
+/// tangent plane the georeference uses is already far off the ellipsoid.
+pub const MAX_CELL_M: f64 = 1000.0;
+
 /// Default flight altitude for maps that do not give one (`.npy`), metres.
 pub const DEFAULT_FLIGHT_ALT_M: f64 = 30.0;
 
@@ -57,11 +61,11 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
         map.georeferenced = true;
     }
     if let Some(c) = opts.cell_size_m {
-        if !(c.is_finite() && c > 0.0) {
+        if !(c > 0.0 && c <= MAX_CELL_M) {
             return Err(GridError::Field {
                 file,
                 field: "--cell-size".into(),
-                reason: format!("is {c}; it must be a positive number of metres"),
+                reason: format!("is {c}; it must be a number of metres in (0, {MAX_CELL_M}]"),
             });
         }
         map.georef.cell_size_m = c;
@@ -112,8 +116,11 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
         x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| field(name, format!("must be a number, found {x}")))
     };
     let cell_size_m = num("cell_size_m", obj.get("cell_size_m"))?;
-    if cell_size_m <= 0.0 {
-        return Err(field("cell_size_m", format!("is {cell_size_m}; it must be a positive number of metres")));
+    if !(cell_size_m > 0.0 && cell_size_m <= MAX_CELL_M) {
+        return Err(field(
+            "cell_size_m",
+            format!("is {cell_size_m}; it must be a number of metres in (0, {MAX_CELL_M}]"),
+        ));
     }
     let origin =
         obj.get("origin").ok_or_else(|| field("origin", "is missing (give {\"lat\": .., \"lon\": ..})".into()))?;
