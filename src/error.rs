@@ -69,7 +69,8 @@ impl Kind for crate::planner::PlanError {
 impl Kind for crate::eval::EvalError {
     fn kind(&self) -> ErrorKind {
         match self {
-            Self::NoMaps | Self::NoTask { .. } => ErrorKind::Input,
+            Self::NoMaps | Self::NoTask { .. } | Self::TaskFile { .. } => ErrorKind::Input,
+            Self::Map(e) => e.kind(),
             Self::Heuristic(e) => e.kind(),
             Self::Search(e) => e.kind(),
         }

@@ -11,7 +11,7 @@ use riskplan::grid::RiskGrid;
 use riskplan::heuristic::{
     by_name, DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query,
 };
-use riskplan::search::{solve, Algorithm, SearchOptions};
+use riskplan::search::{solve, Algorithm, RiskTable, SearchOptions};
 
 /// How the cells of a test map are drawn.
 #[derive(Debug, Clone, Copy)]
@@ -101,14 +101,14 @@ impl Heuristic for ScrambledFocal {
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         self.exact.prepare(q)
     }
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
-        self.exact.estimate(labels, out)
+    fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        self.exact.estimate(q, labels, out)
     }
     fn tiebreak(&self, cell: usize) -> f64 {
         let x = (cell as u64 ^ self.seed).wrapping_mul(0x9E37_79B9_7F4A_7C15);
         (x >> 11) as f64
     }
-    fn distance_table(&self) -> Option<&DistanceTable> {
+    fn distance_table(&mut self) -> Option<&mut DistanceTable> {
         self.exact.distance_table()
     }
 }
@@ -237,5 +237,67 @@ fn the_papers_two_by_two_example() {
         let route = res.route.expect("feasible");
         assert_eq!(route.cells, vec![1, 3, 2], "{alg:?}");
         assert!((route.safety - 0.9025).abs() < 1e-12);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// One solver and one heuristic reused over a sequence of maps of
+    /// different sizes and queries: the lazy, stamped set-up must give the
+    /// oracle's answer every time (nothing leaks from one query to the next).
+    #[test]
+    fn a_reused_solver_matches_the_oracle_query_after_query(
+        maps in prop::collection::vec((1usize..=12, 1usize..=12, recipe(),
+            prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144), 0usize..144, 0usize..144), 1..6),
+    ) {
+        let mut solver = riskplan::search::Solver::new();
+        let mut heur = ExactDistance::default();
+        for (w, h, recipe, draws, si, gi) in maps {
+            let grid = make_grid(w, h, recipe, &draws);
+            let Some((start, goal)) = endpoints(&grid, si, gi) else { continue };
+            let expected = optimal_length(&grid, start, goal, 0.9);
+            for shortcut in [true, false] {
+                let opts = SearchOptions { shortcut, ..SearchOptions::default() };
+                let res = solver.solve(&grid, start, goal, &mut heur, Algorithm::Asd, &opts).unwrap();
+                prop_assert_eq!(res.route.map(|r| r.length()), expected);
+            }
+        }
+    }
+
+    /// The lazy tables answer as the full ones: distances in any order equal
+    /// those of the whole BFS, and the lazy risk bound decides every limit
+    /// as the whole Dijkstra does.
+    #[test]
+    fn lazy_set_up_equals_the_full_one(
+        w in 1usize..=12,
+        h in 1usize..=12,
+        recipe in recipe(),
+        draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
+        order in prop::collection::vec(0usize..144, 1..40),
+        gi in 0usize..144,
+    ) {
+        let grid = make_grid(w, h, recipe, &draws);
+        let goal = gi % grid.len();
+        prop_assume!(!grid.is_blocked(goal));
+        let q = Query { grid: &grid, start: goal, goal };
+        let (mut lazy, mut full) = (DistanceTable::default(), DistanceTable::default());
+        lazy.start(&q);
+        full.start(&q);
+        full.finish(&grid);
+        for &v in &order {
+            let v = v % grid.len();
+            prop_assert_eq!(lazy.distance(&grid, v), full.distance(&grid, v), "cell {}", v);
+        }
+        let budget = -(0.9f64).ln();
+        let (mut lazy, mut full) = (RiskTable::default(), RiskTable::default());
+        lazy.start(&grid, goal, budget);
+        full.start(&grid, goal, budget);
+        let all: Vec<f64> = (0..grid.len()).map(|v| full.min_risk(&grid, v)).collect();
+        for (k, &v) in order.iter().enumerate() {
+            let v = v % grid.len();
+            let limit = budget * (k % 5) as f64 / 4.0;
+            prop_assert_eq!(lazy.exceeds(&grid, v, limit), all[v] > limit, "cell {} limit {}", v, limit);
+        }
     }
 }

@@ -188,8 +188,22 @@ pub struct PlanArgs {
 #[derive(Debug, Args)]
 pub struct EvalArgs {
     /// Map files (.json or .npy); quoted globs such as 'maps/random16/*.json' are expanded.
-    #[arg(long, value_name = "FILE", num_args = 1.., required = true)]
+    #[arg(long, value_name = "FILE", num_args = 1.., required_unless_present = "task_file")]
     pub maps: Vec<String>,
+    /// Explicit tasks instead of sampled ones: JSON lines with `start` and
+    /// `goal` ([x, y]) and optionally `map` (relative to the file; without
+    /// it, the map beside the file with the same stem), as in
+    /// ../shared/bench/exact/*.tasks.jsonl. Repeat for several files; quoted globs are expanded.
+    #[arg(long, value_name = "FILE", num_args = 1.., conflicts_with = "maps")]
+    pub task_file: Vec<String>,
+    /// Write one JSON line per task and heuristic: the task, time_us,
+    /// labels expanded and generated, length, optimal length and verdict
+    /// (and the task file's other fields), to compare with another solver.
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub per_task: Option<PathBuf>,
+    /// Time each task and heuristic this many times and keep the median.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
     /// Number of tasks, sampled round-robin over the maps.
     #[arg(long, default_value_t = 1000)]
     pub tasks: usize,

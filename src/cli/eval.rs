@@ -2,10 +2,13 @@
 
 use super::args::EvalArgs;
 use super::{Failure, InputError, EXIT_OK};
-use crate::eval::{evaluate, format_table, EvalConfig};
+use crate::eval::tasks::read_task_files;
+use crate::eval::{evaluate, evaluate_tasks, format_table, EvalConfig, Reference, Run, Task};
 use crate::grid::{load_map, LoadOptions, RiskMap};
 use crate::request::{Names, SearchSettings};
 use indicatif::{ProgressBar, ProgressStyle};
+use serde_json::{json, Value};
+use std::io::Write;
 use std::path::PathBuf;
 
 /// Expands the `--maps` arguments: plain paths and quoted globs, sorted per pattern.
@@ -34,25 +37,65 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
     if a.tasks == 0 {
         return Err(InputError("--tasks must be at least 1".into()).into());
     }
-    let paths = expand(&a.maps)?;
+    if a.repeat == 0 {
+        return Err(InputError("--repeat must be at least 1".into()).into());
+    }
     let opts = LoadOptions { origin: a.origin, cell_size_m: a.cell_size };
-    let maps: Vec<RiskMap> = paths.iter().map(|p| load_map(p, &opts)).collect::<Result<_, _>>()?;
+    let (maps, given, lines) = if a.task_file.is_empty() {
+        let paths = expand(&a.maps)?;
+        let maps: Vec<RiskMap> = paths.iter().map(|p| load_map(p, &opts)).collect::<Result<_, _>>()?;
+        (maps, None, Vec::new())
+    } else {
+        let files = expand(&a.task_file)?;
+        let set = read_task_files(&files, &opts)?;
+        (set.maps, Some(set.tasks), set.lines)
+    };
     let cfg = EvalConfig {
-        tasks: a.tasks,
+        tasks: given.as_ref().map_or(a.tasks, Vec::len),
         seed: a.seed,
         heuristics: a.heuristic.clone(),
         algorithm,
         options,
         min_manhattan: a.min_manhattan,
+        repeat: a.repeat,
     };
-    let bar = ProgressBar::new(a.tasks as u64);
+    let mut per_task = match &a.per_task {
+        Some(p) => Some(std::io::BufWriter::new(
+            std::fs::File::create(p).map_err(|e| InputError(format!("--per-task {}: {e}", p.display())))?,
+        )),
+        None => None,
+    };
+    let mut write_error: Option<std::io::Error> = None;
+    let bar = ProgressBar::new(cfg.tasks as u64);
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} tasks, {elapsed} elapsed, eta {eta}")
             .expect("valid template")
             .progress_chars("=> "),
     );
     bar.set_prefix(format!("eval {} maps", maps.len()));
-    let report = evaluate(&maps, &cfg, || bar.inc(1))?;
+    let mut k = 0;
+    let mut tick = |task: &Task, r: &Reference, runs: &[Run]| {
+        bar.inc(1);
+        if let (Some(out), None) = (per_task.as_mut(), &write_error) {
+            let line = lines.get(k).cloned();
+            for (name, run) in a.heuristic.iter().zip(runs) {
+                let v = per_task_line(&maps, task, r, name, run, line.as_ref());
+                if let Err(e) = writeln!(out, "{v}") {
+                    write_error = Some(e);
+                }
+            }
+        }
+        k += 1;
+    };
+    let report = match &given {
+        Some(tasks) => evaluate_tasks(&maps, tasks, &cfg, &mut tick)?,
+        None => evaluate(&maps, &cfg, &mut tick)?,
+    };
+    if let Some(mut out) = per_task {
+        if let Some(e) = write_error.or_else(|| out.flush().err()) {
+            return Err(InputError(format!("--per-task: cannot write: {e}")).into());
+        }
+    }
     bar.finish_and_clear();
     if let Some(path) = &a.json_out {
         std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")
@@ -64,4 +107,41 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         say!("{}", format_table(&report).trim_end());
     }
     Ok(EXIT_OK)
+}
+
+/// One line of `--per-task`: the task, what the heuristic did, the verdict,
+/// and the task file's own fields (a peer's time, an optimum) under `task`.
+fn per_task_line(
+    maps: &[RiskMap],
+    task: &Task,
+    r: &Reference,
+    heuristic: &str,
+    run: &Run,
+    line: Option<&Value>,
+) -> Value {
+    let g = &maps[task.map].grid;
+    let (s, t) = (g.cell(task.start), g.cell(task.goal));
+    let verdict = match (run.length, r.optimal) {
+        _ if run.rejected => "rejected",
+        (Some(l), Some(o)) if l == o => "optimal",
+        (Some(_), Some(_)) => "suboptimal",
+        (None, None) => "infeasible",
+        (None, Some(_)) => "missed",
+        (Some(_), None) => "rejected",
+    };
+    json!({
+        "map": maps[task.map].source,
+        "start": [s.x, s.y],
+        "goal": [t.x, t.y],
+        "heuristic": heuristic,
+        "time_us": run.search_ms * 1e3,
+        "labels_expanded": run.nodes_explored,
+        "labels_generated": run.nodes_generated,
+        "length": run.length,
+        "optimal_length": r.optimal,
+        "shortest_ignoring_risk": r.unconstrained,
+        "binding": r.binding(),
+        "verdict": verdict,
+        "task": line,
+    })
 }

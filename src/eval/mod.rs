@@ -11,6 +11,7 @@
 //! constraint binds (optimal length > unconstrained shortest length).
 
 mod report;
+pub mod tasks;
 
 pub use report::{format_table, HeuristicSummary, Report, SubsetSummary};
 
@@ -40,6 +41,19 @@ pub enum EvalError {
     /// A search failed.
     #[error(transparent)]
     Search(#[from] SearchError),
+    /// A task file is malformed.
+    #[error("{file}: line {line}: {reason}")]
+    TaskFile {
+        /// The task file.
+        file: String,
+        /// 1-based line (0: the file itself).
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A map named by a task file cannot be loaded.
+    #[error(transparent)]
+    Map(#[from] crate::grid::GridError),
 }
 
 /// What to evaluate.
@@ -57,6 +71,8 @@ pub struct EvalConfig {
     pub options: SearchOptions,
     /// Minimum Manhattan distance between start and goal.
     pub min_manhattan: u32,
+    /// Runs per task and heuristic; the time is their median.
+    pub repeat: usize,
 }
 
 /// One sampled task.
@@ -128,7 +144,9 @@ pub struct Run {
     pub rejected: bool,
     /// Labels expanded.
     pub nodes_explored: u64,
-    /// Whole query, milliseconds.
+    /// Labels generated.
+    pub nodes_generated: u64,
+    /// Whole query, milliseconds (the median of the repeats).
     pub search_ms: f64,
     /// Heuristic part, milliseconds.
     pub heuristic_ms: f64,
@@ -141,8 +159,8 @@ pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: 
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
     let res = solver.solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
     let mut table = DistanceTable::default();
-    table.compute(&crate::heuristic::Query { grid, start: task.start, goal: task.goal });
-    let d = table.dist[task.start];
+    table.start(&crate::heuristic::Query { grid, start: task.start, goal: task.goal });
+    let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
     Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained })
 }
@@ -162,6 +180,7 @@ pub fn run_one(
         length: None,
         rejected: false,
         nodes_explored: res.stats.nodes_explored,
+        nodes_generated: res.stats.nodes_generated,
         search_ms: res.stats.total_time.as_secs_f64() * 1e3,
         heuristic_ms: res.stats.heuristic_time.as_secs_f64() * 1e3,
     };
@@ -177,20 +196,48 @@ pub fn run_one(
     Ok(run)
 }
 
-/// Runs the whole evaluation; `tick` is called once per task.
-pub fn evaluate(maps: &[RiskMap], cfg: &EvalConfig, mut tick: impl FnMut()) -> Result<Report, EvalError> {
+/// Runs the whole evaluation on sampled tasks; `tick` is called once per task.
+pub fn evaluate(
+    maps: &[RiskMap],
+    cfg: &EvalConfig,
+    tick: impl FnMut(&Task, &Reference, &[Run]),
+) -> Result<Report, EvalError> {
     let tasks = sample_tasks(maps, cfg.tasks, cfg.seed, cfg.min_manhattan)?;
+    evaluate_tasks(maps, &tasks, cfg, tick)
+}
+
+/// Runs the evaluation on `tasks`; `tick` sees each task's reference and
+/// runs (one per heuristic) as they are made.
+pub fn evaluate_tasks(
+    maps: &[RiskMap],
+    tasks: &[Task],
+    cfg: &EvalConfig,
+    mut tick: impl FnMut(&Task, &Reference, &[Run]),
+) -> Result<Report, EvalError> {
     let mut heuristics: Vec<Box<dyn Heuristic>> =
         cfg.heuristics.iter().map(|n| by_name(n)).collect::<Result<_, _>>()?;
     let mut solver = Solver::new();
     let mut refs = Vec::with_capacity(tasks.len());
     let mut runs: Vec<Vec<Run>> = vec![Vec::with_capacity(tasks.len()); heuristics.len()];
-    for task in &tasks {
-        refs.push(reference(&mut solver, maps, task, cfg.options.threshold)?);
+    let mut these = Vec::with_capacity(heuristics.len());
+    for task in tasks {
+        let r = reference(&mut solver, maps, task, cfg.options.threshold)?;
+        these.clear();
         for (k, h) in heuristics.iter_mut().enumerate() {
-            runs[k].push(run_one(&mut solver, maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?);
+            let mut run = run_one(&mut solver, maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?;
+            if cfg.repeat > 1 {
+                let mut ms = vec![run.search_ms];
+                for _ in 1..cfg.repeat {
+                    ms.push(run_one(&mut solver, maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?.search_ms);
+                }
+                ms.sort_by(f64::total_cmp);
+                run.search_ms = ms[ms.len() / 2];
+            }
+            runs[k].push(run);
+            these.push(run);
         }
-        tick();
+        tick(task, &r, &these);
+        refs.push(r);
     }
     let guarantees: Vec<String> =
         heuristics.iter().map(|h| crate::search::guarantee(h.properties(), cfg.algorithm, &cfg.options)).collect();

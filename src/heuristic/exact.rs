@@ -2,71 +2,146 @@
 //! non-blocked cells, ignoring risk. It is the true unconstrained distance,
 //! so admissible and consistent, and never worse than Manhattan.
 //!
+//! The search is lazy and resumable (as in Reverse Resumable A*): a query
+//! starts it at the goal in O(1), and each distance asked for expands the
+//! BFS only until that cell's layer is final. A query that stays near its
+//! goal touches only the cells around it, whatever the map's size; the
+//! per-cell arrays are reused across queries, valid where their stamp is
+//! the current query's.
+//!
 //! Among the shortest routes it also tracks the least risky one (ties in
 //! distance broken by accumulated `-ln(1 - r)`), so that the search can
 //! stop in set-up when that route is already feasible: it is then optimal.
 
 use super::{Heuristic, HeuristicError, LabelRef, Properties, Query};
+use crate::grid::RiskGrid;
 
-/// Unreachable marker in [`DistanceTable::dist`].
+/// Unreachable marker returned by [`DistanceTable::distance`].
 pub const UNREACHABLE: u32 = u32::MAX;
 
-/// Backward BFS from the goal.
+/// Per-cell stamps: a value is the current query's where its stamp is, so
+/// starting a query costs O(1) instead of clearing every cell.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Stamps {
+    stamp: Vec<u32>,
+    epoch: u32,
+}
+
+impl Stamps {
+    /// Starts a query over `n` cells; true when the arrays must be resized.
+    pub(crate) fn next_query(&mut self, n: usize) -> bool {
+        let resized = self.stamp.len() != n;
+        if resized {
+            self.stamp.clear();
+            self.stamp.resize(n, 0);
+            self.epoch = 0;
+        }
+        self.epoch = self.epoch.wrapping_add(1);
+        if self.epoch == 0 {
+            self.stamp.fill(0);
+            self.epoch = 1;
+        }
+        resized
+    }
+
+    #[inline]
+    pub(crate) fn has(&self, i: usize) -> bool {
+        self.stamp[i] == self.epoch
+    }
+
+    #[inline]
+    pub(crate) fn set(&mut self, i: usize) {
+        self.stamp[i] = self.epoch;
+    }
+}
+
+/// Backward BFS from the goal, expanded on demand.
 #[derive(Debug, Clone, Default)]
 pub struct DistanceTable {
-    /// Moves to the goal ignoring risk ([`UNREACHABLE`] if none).
-    pub dist: Vec<u32>,
-    /// Least `-ln(safety)` over the shortest routes to the goal (cells entered after this one).
-    pub risk_to_go: Vec<f64>,
-    /// Next cell on that least-risk shortest route.
-    pub next: Vec<u32>,
+    seen: Stamps,
+    dist: Vec<u32>,
+    risk_to_go: Vec<f64>,
+    next: Vec<u32>,
     queue: Vec<u32>,
+    head: usize,
 }
 
 impl DistanceTable {
-    /// Recomputes the table for the query's goal on its grid.
-    pub fn compute(&mut self, q: &Query) {
-        let (grid, goal) = (q.grid, q.goal);
-        let n = grid.len();
-        self.dist.clear();
-        self.dist.resize(n, UNREACHABLE);
-        self.risk_to_go.clear();
-        self.risk_to_go.resize(n, f64::INFINITY);
-        self.next.clear();
-        self.next.resize(n, u32::MAX);
-        let cost = grid.costs();
+    /// Starts the BFS for the query's goal: O(1) on a reused table.
+    pub fn start(&mut self, q: &Query) {
+        let n = q.grid.len();
+        if self.seen.next_query(n) {
+            self.dist.resize(n, 0);
+            self.risk_to_go.resize(n, 0.0);
+            self.next.resize(n, u32::MAX);
+        }
         self.queue.clear();
+        self.head = 0;
+        let goal = q.goal;
+        self.seen.set(goal);
         self.dist[goal] = 0;
         self.risk_to_go[goal] = 0.0;
+        self.next[goal] = u32::MAX;
         self.queue.push(goal as u32);
-        // Each cell enters the queue once, so a vector with a read head is a FIFO.
-        let mut head = 0;
-        while head < self.queue.len() {
-            let u = self.queue[head] as usize;
-            head += 1;
-            let du = self.dist[u] + 1;
-            let via = cost[u] + self.risk_to_go[u];
-            for &v in grid.open_neighbors(u) {
-                let v = v as usize;
-                if self.dist[v] == UNREACHABLE {
-                    self.dist[v] = du;
-                    self.risk_to_go[v] = via;
-                    self.next[v] = u as u32;
-                    self.queue.push(v as u32);
-                } else if self.dist[v] == du && via < self.risk_to_go[v] {
-                    self.risk_to_go[v] = via;
-                    self.next[v] = u as u32;
-                }
+    }
+
+    /// Expands the BFS until `v`'s distance and least risk to go are final:
+    /// every cell of a lower layer has been expanded (or the BFS is done).
+    fn settle(&mut self, grid: &RiskGrid, v: usize) {
+        while self.head < self.queue.len() {
+            if self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v] {
+                return;
+            }
+            self.expand_next(grid);
+        }
+    }
+
+    /// Expands the cell at the head of the BFS queue.
+    fn expand_next(&mut self, grid: &RiskGrid) {
+        let u = self.queue[self.head] as usize;
+        self.head += 1;
+        let du = self.dist[u] + 1;
+        let via = grid.costs()[u] + self.risk_to_go[u];
+        for &w in grid.open_neighbors(u) {
+            let w = w as usize;
+            if !self.seen.has(w) {
+                self.seen.set(w);
+                self.dist[w] = du;
+                self.risk_to_go[w] = via;
+                self.next[w] = u as u32;
+                self.queue.push(w as u32);
+            } else if self.dist[w] == du && via < self.risk_to_go[w] {
+                self.risk_to_go[w] = via;
+                self.next[w] = u as u32;
             }
         }
     }
 
+    /// Moves from `v` to the goal ignoring risk ([`UNREACHABLE`] if none).
+    pub fn distance(&mut self, grid: &RiskGrid, v: usize) -> u32 {
+        self.settle(grid, v);
+        if self.seen.has(v) {
+            self.dist[v]
+        } else {
+            UNREACHABLE
+        }
+    }
+
+    /// Expands the whole BFS (what an eager table holds); returns the cells reached.
+    pub fn finish(&mut self, grid: &RiskGrid) -> usize {
+        while self.head < self.queue.len() {
+            self.expand_next(grid);
+        }
+        self.queue.len()
+    }
+
     /// The least-risk shortest route from `start` (inclusive) to the goal.
-    pub fn route_from(&self, start: usize) -> Option<Vec<usize>> {
-        if self.dist[start] == UNREACHABLE {
+    pub fn route_from(&mut self, grid: &RiskGrid, start: usize) -> Option<Vec<usize>> {
+        let d = self.distance(grid, start);
+        if d == UNREACHABLE {
             return None;
         }
-        let mut route = Vec::with_capacity(self.dist[start] as usize + 1);
+        let mut route = Vec::with_capacity(d as usize + 1);
         let mut c = start;
         route.push(c);
         while self.dist[c] > 0 {
@@ -93,19 +168,19 @@ impl Heuristic for ExactDistance {
     }
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        self.table.compute(q);
+        self.table.start(q);
         Ok(())
     }
 
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
-        out.extend(labels.iter().map(|l| match self.table.dist[l.cell] {
+    fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        out.extend(labels.iter().map(|l| match self.table.distance(q.grid, l.cell) {
             UNREACHABLE => f64::INFINITY,
             d => d as f64,
         }));
         Ok(())
     }
 
-    fn distance_table(&self) -> Option<&DistanceTable> {
-        Some(&self.table)
+    fn distance_table(&mut self) -> Option<&mut DistanceTable> {
+        Some(&mut self.table)
     }
 }

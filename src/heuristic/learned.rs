@@ -236,7 +236,7 @@ impl Heuristic for Riskmap2 {
         Ok(())
     }
 
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+    fn estimate(&mut self, _q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         out.extend(labels.iter().map(|l| self.values[l.cell]));
         Ok(())
     }
@@ -275,15 +275,15 @@ impl Heuristic for Focal {
         Ok(())
     }
 
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
-        self.exact.estimate(labels, out)
+    fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        self.exact.estimate(q, labels, out)
     }
 
     fn tiebreak(&self, cell: usize) -> f64 {
         self.off_route[cell]
     }
 
-    fn distance_table(&self) -> Option<&DistanceTable> {
+    fn distance_table(&mut self) -> Option<&mut DistanceTable> {
         self.exact.distance_table()
     }
 }
@@ -400,7 +400,7 @@ impl Heuristic for State {
         self.model.as_mut().expect("loaded above").encode(risk, [goal.x as f32, goal.y as f32])
     }
 
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+    fn estimate(&mut self, _q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         let model = self.model.as_mut().ok_or_else(|| failed_state("estimate before prepare".into()))?;
         if labels.is_empty() {
             return Ok(());

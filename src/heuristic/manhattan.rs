@@ -25,7 +25,7 @@ impl Heuristic for Manhattan {
         Ok(())
     }
 
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+    fn estimate(&mut self, _q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         let w = self.width;
         out.extend(labels.iter().map(|l| {
             let (x, y) = ((l.cell % w) as i64, (l.cell / w) as i64);

@@ -85,7 +85,7 @@ pub trait Heuristic: Send {
     fn prepare(&mut self, query: &Query) -> Result<(), HeuristicError>;
     /// Appends one estimate per label to `out` (`f64::INFINITY`: the goal
     /// cannot be reached from there).
-    fn estimate(&mut self, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError>;
+    fn estimate(&mut self, query: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError>;
     /// Order among labels of equal f (lower first); 0 for most heuristics.
     /// `focal` puts the transformer's value here, so the search stays
     /// optimal and the model only decides among equally good labels.
@@ -94,7 +94,7 @@ pub trait Heuristic: Send {
     }
     /// The exact distance table, for heuristics that compute one: lets the
     /// search settle a query in set-up when the shortest route is feasible.
-    fn distance_table(&self) -> Option<&DistanceTable> {
+    fn distance_table(&mut self) -> Option<&mut DistanceTable> {
         None
     }
 }

@@ -33,6 +33,7 @@
 
 use super::{route_risk, trace_back, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
 use crate::grid::RiskGrid;
+use crate::heuristic::exact::Stamps;
 use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::cmp::Ordering;
 use std::collections::{BTreeSet, BinaryHeap};
@@ -158,27 +159,35 @@ impl OpenList {
     }
 }
 
-/// Expanded labels per cell, for the dominance test.
+/// Expanded labels per cell, for the dominance test. Per-cell values are
+/// the current query's where `seen` is stamped, so a query clears nothing.
 enum Frontier<'a> {
     /// Consistent heuristic: least risk expanded at each cell.
-    LeastRisk(&'a mut Vec<f64>),
+    LeastRisk(&'a mut Vec<f64>, &'a mut Stamps),
     /// Otherwise: the Pareto set (g, risk) of expanded labels at each cell.
-    Pareto(&'a mut Vec<Vec<(u32, f64)>>),
+    Pareto(&'a mut Vec<Vec<(u32, f64)>>, &'a mut Stamps),
 }
 
 impl Frontier<'_> {
     fn dominated(&self, cell: usize, g: u32, risk: f64) -> bool {
         match self {
-            Frontier::LeastRisk(best) => risk >= best[cell],
-            Frontier::Pareto(sets) => sets[cell].iter().any(|&(g2, r2)| g2 <= g && r2 <= risk),
+            Frontier::LeastRisk(best, seen) => seen.has(cell) && risk >= best[cell],
+            Frontier::Pareto(sets, seen) => seen.has(cell) && sets[cell].iter().any(|&(g2, r2)| g2 <= g && r2 <= risk),
         }
     }
 
     fn insert(&mut self, cell: usize, g: u32, risk: f64) {
         match self {
-            Frontier::LeastRisk(best) => best[cell] = risk,
-            Frontier::Pareto(sets) => {
+            Frontier::LeastRisk(best, seen) => {
+                seen.set(cell);
+                best[cell] = risk;
+            }
+            Frontier::Pareto(sets, seen) => {
                 let set = &mut sets[cell];
+                if !seen.has(cell) {
+                    seen.set(cell);
+                    set.clear();
+                }
                 set.retain(|&(g2, r2)| !(g <= g2 && risk <= r2));
                 set.push((g, risk));
             }
@@ -193,6 +202,7 @@ pub(super) struct Workspace {
     bound: RiskTable,
     least_risk: Vec<f64>,
     pareto: Vec<Vec<(u32, f64)>>,
+    expanded: Stamps,
     labels: Vec<Label>,
     open: OpenList,
 }
@@ -227,7 +237,7 @@ pub(super) fn search(
     // Set-up 2: the least-risk shortest route, if feasible, is optimal.
     if opts.shortcut {
         if let Some(table) = h.distance_table() {
-            match table.route_from(start) {
+            match table.route_from(grid, start) {
                 None => return finish(None, stats, expansions),
                 Some(route) if route_risk(grid, &route) <= budget => return finish(Some(route), stats, expansions),
                 Some(_) => {}
@@ -236,10 +246,10 @@ pub(super) fn search(
     }
 
     // Set-up 3: the risk bound. A start beyond the budget has no feasible route.
-    let Workspace { bound, least_risk, pareto, labels, open } = ws;
+    let Workspace { bound, least_risk, pareto, expanded, labels, open } = ws;
     if opts.risk_bound {
-        bound.compute(grid, goal, budget);
-        if bound.min_risk[start] > budget + PRUNE_SLACK {
+        bound.start(grid, goal, budget);
+        if bound.exceeds(grid, start, budget + PRUNE_SLACK) {
             return finish(None, stats, expansions);
         }
     }
@@ -247,21 +257,21 @@ pub(super) fn search(
     // Set-up 4: a feasible least-risk route bounds the optimal length.
     let mut upper = f64::INFINITY;
     if opts.risk_bound && props.admissible {
-        if let Some(route) = bound.route_from(start) {
+        if let Some(route) = bound.route_from(grid, start) {
             if route_risk(grid, &route) <= budget {
                 upper = route.len() as f64 - 1.0;
             }
         }
     }
 
+    let n = grid.len();
+    expanded.next_query(n);
     let mut frontier = if props.consistent && opts.focal_w <= 1.0 {
-        least_risk.clear();
-        least_risk.resize(grid.len(), f64::INFINITY);
-        Frontier::LeastRisk(least_risk)
+        least_risk.resize(n, f64::INFINITY);
+        Frontier::LeastRisk(least_risk, expanded)
     } else {
-        pareto.iter_mut().for_each(Vec::clear);
-        pareto.resize_with(grid.len(), Vec::new);
-        Frontier::Pareto(pareto)
+        pareto.resize_with(n, Vec::new);
+        Frontier::Pareto(pareto, expanded)
     };
     labels.clear();
     open.reset(opts.focal_w);
@@ -270,7 +280,7 @@ pub(super) fn search(
 
     batch.push(LabelRef { cell: start, g: 0, risk: 0.0 });
     let th = Instant::now();
-    h.estimate(&batch, &mut hs)?;
+    h.estimate(&query, &batch, &mut hs)?;
     stats.heuristic_time += th.elapsed();
     if hs[0].is_finite() {
         labels.push(Label { cell: start as u32, g: 0, risk: 0.0, parent: u32::MAX });
@@ -301,7 +311,7 @@ pub(super) fn search(
             if risk > budget {
                 continue; // infeasible already
             }
-            if opts.risk_bound && risk + bound.min_risk[n] > budget + PRUNE_SLACK {
+            if opts.risk_bound && bound.exceeds(grid, n, budget + PRUNE_SLACK - risk) {
                 continue;
             }
             if frontier.dominated(n, g, risk) {
@@ -314,7 +324,7 @@ pub(super) fn search(
         }
         hs.clear();
         let th = Instant::now();
-        h.estimate(&batch, &mut hs)?;
+        h.estimate(&query, &batch, &mut hs)?;
         stats.heuristic_time += th.elapsed();
         for (b, &hv) in batch.iter().zip(&hs) {
             let f = g as f64 + hv;

@@ -1,5 +1,5 @@
-//! The risk lower bound: least `-ln(safety)` from every cell to the goal,
-//! by a backward Dijkstra from the goal on `-ln(1 - r)`.
+//! The risk lower bound: least `-ln(safety)` from a cell to the goal, by a
+//! backward Dijkstra from the goal on `-ln(1 - r)`.
 //!
 //! It is Dial's bucket-queue Dijkstra on costs rounded *down* to
 //! multiples of `budget / QUANTA`: every value is then a lower bound of the
@@ -10,106 +10,148 @@
 //! beyond the budget means no feasible route exists. The least-risk route
 //! found (ties broken towards fewer moves), when feasible by the exact
 //! forward sum, bounds the optimal length from above.
+//!
+//! The Dijkstra is lazy and resumable: a query starts it at the goal in
+//! O(1), and each question ("is this cell's bound above this limit?")
+//! settles cells only until the answer is certain. Cells not yet settled
+//! all lie beyond the current bucket, so the bucket is itself a valid
+//! bound for them. The answers are exactly those of the full Dijkstra.
 
 use crate::grid::RiskGrid;
+use crate::heuristic::exact::Stamps;
 
 /// Resolution of the rounded costs: the budget is split into this many steps.
 pub const QUANTA: u32 = 1024;
 
 const WALL: u32 = u32::MAX;
 
-/// Backward least-risk table.
+/// Backward least-risk table, settled on demand.
 #[derive(Debug, Clone, Default)]
 pub struct RiskTable {
-    /// Lower bound of the least risk to the goal (cells entered after this
-    /// one); infinite where it exceeds the budget.
-    pub min_risk: Vec<f64>,
-    /// Moves on the least-risk route found.
-    pub moves: Vec<u32>,
-    /// Next cell on it.
-    pub next: Vec<u32>,
+    /// `dist`, `moves` and `next` hold this query's values where `seen` is set.
+    seen: Stamps,
+    /// Settled: `dist` is final.
+    done: Stamps,
     dist: Vec<u32>,
+    moves: Vec<u32>,
+    next: Vec<u32>,
     buckets: Vec<Vec<u32>>,
+    /// The bucket being settled, and the position in it.
+    cur: u32,
+    pos: usize,
+    pending: usize,
+    delta: f64,
+    budget: f64,
 }
 
 impl RiskTable {
-    /// Recomputes the table for `goal` and risk budget `budget`.
-    pub fn compute(&mut self, grid: &RiskGrid, goal: usize, budget: f64) {
+    /// Starts the table for `goal` and risk budget `budget`: O(1) on a reused table.
+    pub fn start(&mut self, grid: &RiskGrid, goal: usize, budget: f64) {
         let n = grid.len();
-        let cost = grid.costs();
-        let delta = budget / QUANTA as f64;
-        let inv = if delta > 0.0 { 1.0 / delta } else { 0.0 };
-        // Rounded-down step cost of entering a cell; WALL when one step breaks the budget.
-        let quantize = |c: f64| -> u32 {
-            if c == 0.0 {
-                0
-            } else if delta > 0.0 && c <= budget {
-                ((c * inv) as u32).min(QUANTA) // truncation is floor for c >= 0
-            } else {
-                WALL
+        if self.seen.next_query(n) {
+            for v in [&mut self.dist, &mut self.moves, &mut self.next] {
+                v.clear();
+                v.resize(n, WALL);
             }
-        };
-        for v in [&mut self.dist, &mut self.moves, &mut self.next] {
-            v.clear();
-            v.resize(n, WALL);
         }
-        self.min_risk.clear();
-        self.min_risk.resize(n, f64::INFINITY);
+        self.done.next_query(n);
         self.buckets.resize_with(QUANTA as usize + 1, Vec::new);
         self.buckets.iter_mut().for_each(Vec::clear);
+        self.budget = budget;
+        self.delta = budget / QUANTA as f64;
+        self.seen.set(goal);
         self.dist[goal] = 0;
         self.moves[goal] = 0;
+        self.next[goal] = WALL;
         self.buckets[0].push(goal as u32);
-        let mut pending = 1usize;
-        for b in 0..=QUANTA {
-            if self.buckets[b as usize].is_empty() {
-                continue;
-            }
-            let mut bucket = std::mem::take(&mut self.buckets[b as usize]);
-            let mut k = 0;
-            // FIFO within a bucket, so zero-cost spreads in BFS order (fewer moves).
-            while k < bucket.len() {
-                let u = bucket[k] as usize;
-                k += 1;
-                pending -= 1;
-                if self.dist[u] != b {
-                    continue;
-                }
-                self.min_risk[u] = b as f64 * delta;
-                let qu = quantize(cost[u]);
-                if qu == WALL || b + qu > QUANTA {
-                    continue;
-                }
-                let (nd, nm) = (b + qu, self.moves[u] + 1);
-                // A cell too risky to enter may still be where a route starts.
-                for &v in grid.open_neighbors(u) {
-                    let v = v as usize;
-                    if nd < self.dist[v] || (nd == self.dist[v] && nm < self.moves[v]) {
-                        if nd < self.dist[v] {
-                            if nd == b {
-                                bucket.push(v as u32);
-                            } else {
-                                self.buckets[nd as usize].push(v as u32);
-                            }
-                            pending += 1;
-                        }
-                        self.dist[v] = nd;
-                        self.moves[v] = nm;
-                        self.next[v] = u as u32;
-                    }
-                }
-            }
-            bucket.clear();
-            self.buckets[b as usize] = bucket;
-            if pending == 0 {
-                break;
-            }
+        self.cur = 0;
+        self.pos = 0;
+        self.pending = 1;
+    }
+
+    /// Rounded-down step cost of entering a cell; WALL when one step breaks the budget.
+    fn quantize(&self, c: f64) -> u32 {
+        if c == 0.0 {
+            0
+        } else if self.delta > 0.0 && c <= self.budget {
+            ((c / self.delta) as u32).min(QUANTA) // truncation is floor for c >= 0
+        } else {
+            WALL
         }
     }
 
+    /// Settles one more cell; false when nothing within the budget is left.
+    fn step(&mut self, grid: &RiskGrid) -> bool {
+        loop {
+            if self.pending == 0 || self.cur > QUANTA {
+                return false;
+            }
+            let b = self.cur as usize;
+            if self.pos < self.buckets[b].len() {
+                break;
+            }
+            self.buckets[b].clear();
+            self.cur += 1;
+            self.pos = 0;
+        }
+        let b = self.cur;
+        let u = self.buckets[b as usize][self.pos] as usize;
+        self.pos += 1;
+        self.pending -= 1;
+        if self.dist[u] != b || self.done.has(u) {
+            return true; // a stale entry
+        }
+        self.done.set(u);
+        let qu = self.quantize(grid.costs()[u]);
+        if qu == WALL || b + qu > QUANTA {
+            return true;
+        }
+        let (nd, nm) = (b + qu, self.moves[u] + 1);
+        // A cell too risky to enter may still be where a route starts.
+        for &v in grid.open_neighbors(u) {
+            let v = v as usize;
+            let known = self.seen.has(v);
+            if !known || nd < self.dist[v] || (nd == self.dist[v] && nm < self.moves[v]) {
+                if !known || nd < self.dist[v] {
+                    // FIFO within a bucket, so zero-cost spreads in BFS order (fewer moves).
+                    self.buckets[nd as usize].push(v as u32);
+                    self.pending += 1;
+                }
+                self.seen.set(v);
+                self.dist[v] = nd;
+                self.moves[v] = nm;
+                self.next[v] = u as u32;
+            }
+        }
+        true
+    }
+
+    /// Whether the lower bound of the least risk from `v` to the goal is
+    /// above `limit` (infinite beyond the budget). Settles cells only
+    /// until that is certain.
+    pub fn exceeds(&mut self, grid: &RiskGrid, v: usize, limit: f64) -> bool {
+        while !self.done.has(v) {
+            // Every cell below the current bucket is settled: v's bound is at least its value.
+            if self.cur as f64 * self.delta > limit || !self.step(grid) {
+                return true;
+            }
+        }
+        self.dist[v] as f64 * self.delta > limit
+    }
+
+    /// The lower bound of the least risk from `v` (infinite beyond the budget).
+    pub fn min_risk(&mut self, grid: &RiskGrid, v: usize) -> f64 {
+        while !self.done.has(v) {
+            if !self.step(grid) {
+                return f64::INFINITY;
+            }
+        }
+        self.dist[v] as f64 * self.delta
+    }
+
     /// The least-risk route from `start` to the goal, inclusive.
-    pub fn route_from(&self, start: usize) -> Option<Vec<usize>> {
-        if self.dist[start] == WALL {
+    pub fn route_from(&mut self, grid: &RiskGrid, start: usize) -> Option<Vec<usize>> {
+        if self.min_risk(grid, start).is_infinite() {
             return None;
         }
         let mut route = vec![start];
@@ -132,21 +174,22 @@ mod tests {
         let g = RiskGrid::new(4, 1, vec![0.0, 0.01, 0.02, 0.0], "t").unwrap();
         let budget = -(0.9f64).ln();
         let mut t = RiskTable::default();
-        t.compute(&g, 0, budget);
+        t.start(&g, 0, budget);
         let c = g.costs();
         let exact = [0.0, c[0], c[0] + c[1], c[0] + c[1] + c[2]];
         for (i, e) in exact.iter().enumerate() {
-            assert!(t.min_risk[i] <= *e && t.min_risk[i] >= e - 4.0 * budget / QUANTA as f64, "{i}");
+            let m = t.min_risk(&g, i);
+            assert!(m <= *e && m >= e - 4.0 * budget / QUANTA as f64, "{i}");
         }
-        assert_eq!(t.route_from(3), Some(vec![3, 2, 1, 0]));
+        assert_eq!(t.route_from(&g, 3), Some(vec![3, 2, 1, 0]));
     }
 
     #[test]
     fn cells_beyond_the_budget_read_infinite() {
         let g = RiskGrid::new(3, 1, vec![0.0, 0.2, 0.0], "t").unwrap();
         let mut t = RiskTable::default();
-        t.compute(&g, 0, -(0.9f64).ln());
-        assert!(t.min_risk[2].is_infinite(), "entering the 0.2 cell breaks the budget");
-        assert_eq!(t.min_risk[1], 0.0, "but a route may start there");
+        t.start(&g, 0, -(0.9f64).ln());
+        assert!(t.min_risk(&g, 2).is_infinite(), "entering the 0.2 cell breaks the budget");
+        assert_eq!(t.min_risk(&g, 1), 0.0, "but a route may start there");
     }
 }

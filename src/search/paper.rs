@@ -76,7 +76,8 @@ pub(super) fn search(
     let mut stats = SearchStats::default();
     let mut expansions = if opts.record_expansions { vec![0u32; grid.len()] } else { Vec::new() };
     let th = Instant::now();
-    h.prepare(&Query { grid, start, goal })?;
+    let query = Query { grid, start, goal };
+    h.prepare(&query)?;
     stats.heuristic_time += th.elapsed();
 
     let (w, hgt) = (grid.width() as i64, grid.height() as i64);
@@ -90,7 +91,7 @@ pub(super) fn search(
     let mut keys = Vec::with_capacity(4);
 
     let th = Instant::now();
-    h.estimate(&[LabelRef { cell: start, g: 0, risk: 0.0 }], &mut hs)?;
+    h.estimate(&query, &[LabelRef { cell: start, g: 0, risk: 0.0 }], &mut hs)?;
     stats.heuristic_time += th.elapsed();
     arena.push((start as u32, u32::MAX));
     slots.push(Slot { cell: start as u32, milli: 1000, g: 0, f: hs[0], arena: 0 });
@@ -133,7 +134,7 @@ pub(super) fn search(
         }
         hs.clear();
         let th = Instant::now();
-        h.estimate(&batch, &mut hs)?;
+        h.estimate(&query, &batch, &mut hs)?;
         stats.heuristic_time += th.elapsed();
         for (&(n, milli), &hv) in keys.iter().zip(&hs) {
             let f = (cur.g + 1) as f64 + hv;
