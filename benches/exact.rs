@@ -115,4 +115,88 @@ fn main() {
     for l in binding_lines {
         println!("{l}");
     }
+    generated(repeats);
+}
+
+/// Maps the shared set lacks: thirds at 4096 x 4096, and maps where the
+/// constraint binds more often (low risk U(0, 0.05)), with tasks sampled
+/// as the shared ones are (free cells 30 to 80 moves apart by Manhattan
+/// distance, 8 to 30 on the U(0, 0.05) maps, where longer tasks are
+/// nearly all infeasible; feasible ones only). No peer times: riskplan's alone, each answer
+/// checked by the independent checker and against a search without the
+/// set-up shortcut and risk bound.
+fn generated(repeats: usize) {
+    use riskplan::check::check_route;
+    use riskplan::mapgen::{random_map, RandomParams};
+    use riskplan::rng::Rng;
+    println!("generated maps: riskplan alone, microseconds per task");
+    println!("{:>24} {:>6} {:>8} | {:>9} {:>9} | {:>9} {:>9}", "map", "tasks", "binding", "med", "mean", "bind med", "bind mean");
+    let sizes: Vec<(usize, f64)> = match std::env::var("RISKPLAN_BENCH_GENERATED").ok().as_deref() {
+        Some("none") => return,
+        _ => vec![(64, 0.05), (256, 0.05), (1024, 0.05), (1024, 0.01), (4096, 0.01), (4096, 0.05)],
+    };
+    for (size, low_max) in sizes {
+        let grid = random_map(&RandomParams { size, low_max, ..RandomParams::default() }, 2026 + size as u64);
+        let mut rng = Rng::new(size as u64);
+        // At U(0, 0.05) a feasible route holds only a few risky cells: shorter tasks.
+        let span = if low_max > 0.02 { 8..=30 } else { 30..=80 };
+        let mut solver = Solver::new();
+        let mut h = ExactDistance::default();
+        let opts = SearchOptions::default();
+        let plain = SearchOptions { shortcut: false, risk_bound: false, ..SearchOptions::default() };
+        let (mut all, mut bind) = (Vec::new(), Vec::new());
+        let mut tries = 0;
+        while all.len() < 30 && tries < 100_000 {
+            tries += 1;
+            // A start anywhere, a goal within 80 cells of it.
+            let s = rng.below(grid.len() as u64) as usize;
+            let a = grid.cell(s);
+            let (dx, dy) = (rng.below(161) as i64 - 80, rng.below(161) as i64 - 80);
+            let (x, y) = (a.x as i64 + dx, a.y as i64 + dy);
+            if x < 0 || y < 0 || x >= size as i64 || y >= size as i64 {
+                continue;
+            }
+            let t = y as usize * size + x as usize;
+            let b = grid.cell(t);
+            let d = a.x.abs_diff(b.x) + a.y.abs_diff(b.y);
+            if grid.is_blocked(s) || grid.is_blocked(t) || !span.contains(&d) {
+                continue;
+            }
+            let Some(route) = solver.solve(&grid, s, t, &mut h, Algorithm::Asd, &opts).unwrap().route else { continue };
+            let cells = route.to_cells(&grid);
+            assert!(check_route(&grid, &cells, a, b, 0.9).ok());
+            let slow = solver.solve(&grid, s, t, &mut h, Algorithm::Asd, &plain).unwrap().route.map(|r| r.length());
+            assert_eq!(slow, Some(route.length()), "{size}: the set-up changed the optimum");
+            let mut dt = riskplan::heuristic::DistanceTable::default();
+            dt.start(&riskplan::heuristic::Query { grid: &grid, start: s, goal: t });
+            let binding = route.length() > dt.distance(&grid, s) as usize;
+            let mut times = Vec::with_capacity(repeats);
+            for _ in 0..repeats {
+                let t0 = Instant::now();
+                let _ = solver.solve(&grid, s, t, &mut h, Algorithm::Asd, &opts).unwrap();
+                times.push(t0.elapsed().as_secs_f64() * 1e6);
+            }
+            let us = median(&mut times);
+            all.push(us);
+            if binding {
+                bind.push(us);
+            }
+        }
+        let name = format!("thirds{size} U(0, {low_max})");
+        if all.is_empty() {
+            println!("{name:>24}: no feasible task found");
+            continue;
+        }
+        let (bm, ba) = if bind.is_empty() { (f64::NAN, f64::NAN) } else { (median(&mut bind.clone()), mean(&bind)) };
+        println!(
+            "{:>24} {:>6} {:>8} | {:>9.2} {:>9.2} | {:>9.2} {:>9.2}",
+            name,
+            all.len(),
+            bind.len(),
+            median(&mut all.clone()),
+            mean(&all),
+            bm,
+            ba
+        );
+    }
 }

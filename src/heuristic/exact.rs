@@ -32,8 +32,8 @@ impl Stamps {
     pub(crate) fn next_query(&mut self, n: usize) -> bool {
         let resized = self.stamp.len() != n;
         if resized {
-            self.stamp.clear();
-            self.stamp.resize(n, 0);
+            // Zeroed allocations: the pages a query never touches are never mapped.
+            self.stamp = vec![0; n];
             self.epoch = 0;
         }
         self.epoch = self.epoch.wrapping_add(1);
@@ -71,9 +71,10 @@ impl DistanceTable {
     pub fn start(&mut self, q: &Query) {
         let n = q.grid.len();
         if self.seen.next_query(n) {
-            self.dist.resize(n, 0);
-            self.risk_to_go.resize(n, 0.0);
-            self.next.resize(n, u32::MAX);
+            // Read only where stamped, so zeroed (lazily mapped) memory will do.
+            self.dist = vec![0; n];
+            self.risk_to_go = vec![0.0; n];
+            self.next = vec![0; n];
         }
         self.queue.clear();
         self.head = 0;

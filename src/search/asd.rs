@@ -267,7 +267,9 @@ pub(super) fn search(
     let n = grid.len();
     expanded.next_query(n);
     let mut frontier = if props.consistent && opts.focal_w <= 1.0 {
-        least_risk.resize(n, f64::INFINITY);
+        if least_risk.len() != n {
+            *least_risk = vec![0.0; n]; // read only where stamped
+        }
         Frontier::LeastRisk(least_risk, expanded)
     } else {
         pareto.resize_with(n, Vec::new);

@@ -49,9 +49,9 @@ impl RiskTable {
     pub fn start(&mut self, grid: &RiskGrid, goal: usize, budget: f64) {
         let n = grid.len();
         if self.seen.next_query(n) {
+            // Read only where stamped, so zeroed (lazily mapped) memory will do.
             for v in [&mut self.dist, &mut self.moves, &mut self.next] {
-                v.clear();
-                v.resize(n, WALL);
+                *v = vec![0; n];
             }
         }
         self.done.next_query(n);
