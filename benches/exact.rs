@@ -130,7 +130,10 @@ fn generated(repeats: usize) {
     use riskplan::mapgen::{random_map, RandomParams};
     use riskplan::rng::Rng;
     println!("generated maps: riskplan alone, microseconds per task");
-    println!("{:>24} {:>6} {:>8} | {:>9} {:>9} | {:>9} {:>9}", "map", "tasks", "binding", "med", "mean", "bind med", "bind mean");
+    println!(
+        "{:>24} {:>6} {:>8} | {:>9} {:>9} | {:>9} {:>9}",
+        "map", "tasks", "binding", "med", "mean", "bind med", "bind mean"
+    );
     let sizes: Vec<(usize, f64)> = match std::env::var("RISKPLAN_BENCH_GENERATED").ok().as_deref() {
         Some("none") => return,
         _ => vec![(64, 0.05), (256, 0.05), (1024, 0.05), (1024, 0.01), (4096, 0.01), (4096, 0.05)],

@@ -97,6 +97,21 @@ impl DistanceTable {
         }
     }
 
+    /// Like [`Self::distance`], but gives up after `steps` expansions: true
+    /// when `v`'s distance is final (or the BFS is done), false when
+    /// there is more to expand.
+    pub fn settle_within(&mut self, grid: &RiskGrid, v: usize, steps: usize) -> bool {
+        for _ in 0..steps {
+            if self.head >= self.queue.len()
+                || (self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v])
+            {
+                return true;
+            }
+            self.expand_next(grid);
+        }
+        self.head >= self.queue.len() || (self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v])
+    }
+
     /// Expands the cell at the head of the BFS queue.
     fn expand_next(&mut self, grid: &RiskGrid) {
         let u = self.queue[self.head] as usize;

@@ -240,6 +240,9 @@ fn merge_until(
     Some(rects)
 }
 
+/// More exact rectangles than this are not merged (see [`fence_items`]).
+const MAX_MERGE_RECTANGLES: usize = 2000;
+
 /// The fence for `map`, within the vertex limit and the autopilot's capacity.
 pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Fence, MissionError> {
     let g = &map.grid;
@@ -273,7 +276,15 @@ pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Fence, MissionE
         }
     }
     let protected = Counts::new(|i| protect[i], w, h);
-    let Some(rects) = merge_until(exact.clone(), &covered, &protected, fits) else {
+    // Merging is quadratic in the rectangles per merge: beyond a few
+    // thousand (a large map) no merge can bring them within an autopilot's
+    // few dozen polygons anyway, so say so at once.
+    let merged = if exact.len() > MAX_MERGE_RECTANGLES && !fits(exact.len()) {
+        None
+    } else {
+        merge_until(exact.clone(), &covered, &protected, fits)
+    };
+    let Some(rects) = merged else {
         let vertices = fixed.iter().sum::<usize>() + 4 * exact.len();
         return Err(MissionError::FenceTooLarge {
             needed: vertices,

@@ -234,9 +234,28 @@ pub(super) fn search(
     h.prepare(&query)?;
     stats.heuristic_time += th.elapsed();
 
-    // Set-up 2: the least-risk shortest route, if feasible, is optimal.
+    // Set-up 2 and 3: the risk bound proves infeasibility (a start beyond the
+    // budget), and the least-risk shortest route, if feasible, is optimal
+    // (the shortcut). Both backward searches are lazy; when both are asked
+    // for, they advance in turns, so a far infeasible start is proved by the
+    // Dijkstra without the BFS expanding every cell nearer than it, and a
+    // near feasible one settled by the BFS without the Dijkstra's work.
+    let Workspace { bound, least_risk, pareto, expanded, labels, open } = ws;
+    if opts.risk_bound {
+        bound.start(grid, goal, budget);
+    }
     if opts.shortcut {
         if let Some(table) = h.distance_table() {
+            if opts.risk_bound {
+                // The BFS step is the cheaper one, and most starts are feasible: it gets longer turns.
+                const BFS_TURN: usize = 2048;
+                const RISK_TURN: usize = 256;
+                while !table.settle_within(grid, start, BFS_TURN) {
+                    if bound.settle_within(grid, start, RISK_TURN) && bound.exceeds(grid, start, budget + PRUNE_SLACK) {
+                        return finish(None, stats, expansions);
+                    }
+                }
+            }
             match table.route_from(grid, start) {
                 None => return finish(None, stats, expansions),
                 Some(route) if route_risk(grid, &route) <= budget => return finish(Some(route), stats, expansions),
@@ -244,14 +263,8 @@ pub(super) fn search(
             }
         }
     }
-
-    // Set-up 3: the risk bound. A start beyond the budget has no feasible route.
-    let Workspace { bound, least_risk, pareto, expanded, labels, open } = ws;
-    if opts.risk_bound {
-        bound.start(grid, goal, budget);
-        if bound.exceeds(grid, start, budget + PRUNE_SLACK) {
-            return finish(None, stats, expansions);
-        }
+    if opts.risk_bound && bound.exceeds(grid, start, budget + PRUNE_SLACK) {
+        return finish(None, stats, expansions);
     }
 
     // Set-up 4: a feasible least-risk route bounds the optimal length.

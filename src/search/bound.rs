@@ -139,6 +139,17 @@ impl RiskTable {
         self.dist[v] as f64 * self.delta > limit
     }
 
+    /// Settles at most `steps` cells: true when `v` is settled or nothing
+    /// within the budget is left.
+    pub fn settle_within(&mut self, grid: &RiskGrid, v: usize, steps: usize) -> bool {
+        for _ in 0..steps {
+            if self.done.has(v) || !self.step(grid) {
+                return true;
+            }
+        }
+        self.done.has(v)
+    }
+
     /// The lower bound of the least risk from `v` (infinite beyond the budget).
     pub fn min_risk(&mut self, grid: &RiskGrid, v: usize) -> f64 {
         while !self.done.has(v) {
