@@ -58,6 +58,7 @@ demo: build setup
 
 ## Criterion benches and the per-task timing table; transformer inference through ONNX Runtime.
 bench: setup
+	$(CARGO) bench --bench exact
 	$(CARGO) bench --bench search
 	$(CARGO) bench --bench inference
 
