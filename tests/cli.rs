@@ -398,3 +398,59 @@ fn a_file_that_is_not_a_tlog_and_a_bad_link_address_are_input_errors() {
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("cannot open MAVLink link `bogus:xx`"));
 }
+
+#[test]
+fn eval_runs_explicit_task_files_and_writes_one_line_per_task() {
+    let dir = tempfile::tempdir().unwrap();
+    // A task file beside its map (same stem), and one naming its map.
+    std::fs::copy(root().join("tests/fixtures/small.json"), dir.path().join("small.json")).unwrap();
+    std::fs::write(
+        dir.path().join("small.tasks.jsonl"),
+        "{\"start\": [0, 0], \"goal\": [5, 4], \"peer_us\": 1.5}\n{\"start\": [0, 4], \"goal\": [5, 0]}\n",
+    )
+    .unwrap();
+    let demo = root().join("maps/city/demo.json");
+    std::fs::write(
+        dir.path().join("demo.jsonl"),
+        format!("{{\"map\": \"{}\", \"start\": [2, 15], \"goal\": [11, 7]}}\n", demo.display()),
+    )
+    .unwrap();
+    let per_task = dir.path().join("out.jsonl");
+    let files = [dir.path().join("small.tasks.jsonl"), dir.path().join("demo.jsonl")];
+    let out = riskplan(&[
+        "eval",
+        "--task-file",
+        files[0].to_str().unwrap(),
+        files[1].to_str().unwrap(),
+        "--heuristic",
+        "exact,manhattan",
+        "--repeat",
+        "3",
+        "--per-task",
+        per_task.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<Value> =
+        std::fs::read_to_string(&per_task).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 6, "3 tasks x 2 heuristics");
+    for l in &lines {
+        for k in ["map", "start", "goal", "heuristic", "time_us", "labels_expanded", "labels_generated", "verdict"] {
+            assert!(!l[k].is_null(), "{k} missing in {l}");
+        }
+        // Both heuristics are exact: every feasible task is solved optimally.
+        assert!(l["verdict"] == "optimal" || l["verdict"] == "infeasible", "{l}");
+        assert_eq!(l["length"], l["optimal_length"]);
+    }
+    assert_eq!(lines[0]["task"]["peer_us"], 1.5, "the task file's own fields are kept");
+    let demo_line = lines.iter().find(|l| l["start"] == serde_json::json!([2, 15])).unwrap();
+    assert_eq!(demo_line["length"], 21, "the demo route, as `plan` finds it");
+    // A task on a blocked cell names the file and the line.
+    std::fs::write(
+        dir.path().join("bad.jsonl"),
+        format!("{{\"map\": \"{}\", \"start\": [14, 2], \"goal\": [11, 7]}}\n", demo.display()),
+    )
+    .unwrap();
+    let (code, err) = stderr_of(&["eval", "--task-file", dir.path().join("bad.jsonl").to_str().unwrap()]);
+    assert_eq!(code, 2);
+    assert!(err.contains("bad.jsonl: line 1") && err.contains("blocked"), "{err}");
+}

@@ -115,6 +115,10 @@ case("flag: replay threshold 0", ["replay","{tmp}/x.tlog","--threshold","0"], 2,
 case("valid: plan on the demo map", P(D,"--from","2,15","--to","11,7"), 0, ["route: 21 moves"])
 case("valid: infeasible at threshold 1", P(D,"--from","2,15","--to","11,7","--threshold","1"), 3, [])
 case("valid: asd-paper with manhattan", P(D,"--from","2,15","--to","11,7","--search","asd-paper","--heuristic","manhattan"), 0, ["route:"])
+case("eval: task file not JSON", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","line 1","not JSON"], files={"t.jsonl":"start=1\n"})
+case("eval: task without its map", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","line 1","map"], files={"t.jsonl":'{"start": [0, 0], "goal": [1, 0]}\n'})
+case("eval: task start not a cell", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","start","[x, y]"], files={"t.jsonl":'{"map": "{demo}", "start": "2,15", "goal": [11, 7]}\n'})
+case("eval: repeat 0", ["eval","--maps",D,"--repeat","0"], 2, ["--repeat"])
 # ---- upload flags (mock must stay unchanged) ----
 R=["--map",D,"--from","2,15","--to","11,7"]
 case("upload: threshold 0", U(*R,"--threshold","0"), 2, ["--threshold"])
