@@ -262,7 +262,11 @@ impl Heuristic for Focal {
     }
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        self.exact.prepare(q)?;
+        self.exact.prepare(q)
+    }
+
+    /// The model runs only for queries the set-up shortcut did not settle.
+    fn begin_search(&mut self, q: &Query) -> Result<(), HeuristicError> {
         self.learned.prepare(q)?;
         // Among equal f the Manhattan part of the class says nothing new;
         // whether the model puts the cell on the route does.

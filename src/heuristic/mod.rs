@@ -86,6 +86,13 @@ pub trait Heuristic: Send {
     /// Appends one estimate per label to `out` (`f64::INFINITY`: the goal
     /// cannot be reached from there).
     fn estimate(&mut self, query: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError>;
+    /// Called once the set-up has not settled the query and labels are
+    /// about to be searched: where a heuristic does work only the search
+    /// needs (`focal`'s model call), so that queries the set-up settles
+    /// never pay for it.
+    fn begin_search(&mut self, _query: &Query) -> Result<(), HeuristicError> {
+        Ok(())
+    }
     /// Order among labels of equal f (lower first); 0 for most heuristics.
     /// `focal` puts the transformer's value here, so the search stays
     /// optimal and the model only decides among equally good labels.

@@ -295,6 +295,7 @@ pub(super) fn search(
 
     batch.push(LabelRef { cell: start, g: 0, risk: 0.0 });
     let th = Instant::now();
+    h.begin_search(&query)?;
     h.estimate(&query, &batch, &mut hs)?;
     stats.heuristic_time += th.elapsed();
     if hs[0].is_finite() {

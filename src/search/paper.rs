@@ -78,6 +78,7 @@ pub(super) fn search(
     let th = Instant::now();
     let query = Query { grid, start, goal };
     h.prepare(&query)?;
+    h.begin_search(&query)?;
     stats.heuristic_time += th.elapsed();
 
     let (w, hgt) = (grid.width() as i64, grid.height() as i64);
