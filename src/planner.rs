@@ -88,6 +88,11 @@ impl Planner {
         &self.settings
     }
 
+    /// The model file the last query used (learned heuristics that ran one).
+    pub fn model(&self) -> Option<std::path::PathBuf> {
+        self.heuristic.model()
+    }
+
     /// What the returned routes' lengths are guaranteed to be.
     pub fn guarantee(&self) -> String {
         guarantee(self.heuristic.properties(), self.settings.algorithm(), &self.settings.options(false))

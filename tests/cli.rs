@@ -42,6 +42,7 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
                 "heuristic",
                 "heuristic_ms",
                 "length",
+                "model",
                 "nodes_explored",
                 "nodes_generated",
                 "path",

@@ -179,3 +179,25 @@ fn the_model_is_chosen_by_size_and_kind() {
     let map = riskplan::grid::load_map(&root().join("maps/city16/city-16-000.json"), &Default::default()).unwrap();
     assert_eq!(map.grid.kind(), Some("city"));
 }
+
+#[test]
+fn model_picks_the_riskmap2_file_and_the_json_names_it() {
+    let map = root().join("maps/random16/random-16-001.json").display().to_string();
+    let city = root().join("models/riskmap2-city16.onnx").display().to_string();
+    let plan = |extra: &[&str]| {
+        let mut args =
+            vec!["plan", "--map", &map, "--from", "3,0", "--to", "12,15", "--heuristic", "riskmap2", "--json"];
+        args.extend_from_slice(extra);
+        let out = riskplan(&args);
+        (out.status.code().unwrap(), serde_json::from_slice::<Value>(&out.stdout).unwrap_or(Value::Null), out.stderr)
+    };
+    let (code, v, err) = plan(&[]);
+    assert!(code == 0 || code == 3, "{}", String::from_utf8_lossy(&err));
+    assert!(v["model"].as_str().unwrap().ends_with("riskmap2-16.onnx"), "by size: {v}");
+    let (code, v, err) = plan(&["--model", &city]);
+    assert!(code == 0 || code == 3, "{}", String::from_utf8_lossy(&err));
+    assert_eq!(v["model"].as_str().unwrap(), city, "as named: {v}");
+    let (code, _, err) = plan(&["--model", "no-such.onnx"]);
+    assert_eq!(code, 2);
+    assert!(String::from_utf8_lossy(&err).contains("--model no-such.onnx"));
+}

@@ -35,6 +35,11 @@ pub struct Cli {
     /// Directory of the ONNX models (default: $RISKPLAN_MODELS, else models/).
     #[arg(long, global = true, value_name = "DIR")]
     pub models: Option<PathBuf>,
+    /// The Riskmap2.0 model for `riskmap2` and `focal` on every map, instead
+    /// of the one picked from --models by the map's size and generator kind
+    /// (a `.npy` map has no kind: name the city model here for city maps).
+    #[arg(long, global = true, value_name = "FILE.onnx")]
+    pub model: Option<PathBuf>,
 }
 
 /// Subcommands.

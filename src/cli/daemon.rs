@@ -32,12 +32,12 @@ pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
         say!("{}", daemon::check(&cfg, a.goal.as_deref())?);
         return Ok(EXIT_OK);
     }
-    if let Some(dir) = &cfg.planner.models {
-        crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
-            models: Some(dir.clone()),
-            ..crate::heuristic::learned::settings()
-        });
-    }
+    let current = crate::heuristic::learned::settings();
+    crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
+        models: cfg.planner.models.clone().or(current.models.clone()),
+        model: cfg.planner.model.clone().or(current.model.clone()),
+        ..current
+    });
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     rt.block_on(daemon::run(cfg, shutdown_signal()))?;
     Ok(EXIT_OK)

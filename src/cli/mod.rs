@@ -61,10 +61,14 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
     if cli.ort_threads == 0 {
         return Err(InputError("--ort-threads must be at least 1".into()).into());
     }
+    if let Some(m) = cli.model.as_ref().filter(|m| !m.is_file()) {
+        return Err(InputError(format!("--model {}: no such ONNX model file", m.display())).into());
+    }
     crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
         library: cli.ort_lib.clone(),
         models: cli.models.clone(),
         intra_threads: Some(cli.ort_threads),
+        model: cli.model.clone(),
     });
     match cli.command {
         Command::Plan(a) => plan::run(a),

@@ -24,6 +24,8 @@ struct PlanJson<'a> {
     focal_w: f64,
     /// What the route's length is guaranteed to be.
     guarantee: String,
+    /// The model file a learned heuristic used (null otherwise).
+    model: Option<String>,
 }
 
 pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
@@ -65,6 +67,7 @@ pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
             search: alg.name(),
             focal_w: s.options(false).focal_w,
             guarantee: planner.guarantee(),
+            model: planner.model().map(|p| p.display().to_string()),
         };
         say!("{}", serde_json::to_string(&out)?);
     } else {

@@ -123,6 +123,8 @@ pub struct PlannerSection {
     pub replan_on_map_change: bool,
     /// Directory with the transformer models (for the learned heuristics).
     pub models: Option<PathBuf>,
+    /// The Riskmap2.0 model file, as `--model`.
+    pub model: Option<PathBuf>,
 }
 
 /// `[goals]`.
@@ -253,6 +255,9 @@ impl Config {
         if let Some(m) = cfg.planner.models.as_mut() {
             fix(m);
         }
+        if let Some(m) = cfg.planner.model.as_mut() {
+            fix(m);
+        }
         let bad = |key: &str, reason: String| Err(ConfigError::Invalid { file: file.clone(), key: key.into(), reason });
         let p = &cfg.planner;
         let invalid = |e: RequestError| ConfigError::Invalid { file: file.clone(), key: e.field, reason: e.reason };
@@ -312,6 +317,11 @@ impl Config {
         if let Some(m) = &cfg.planner.models {
             if !m.is_dir() {
                 return bad("planner.models", format!("{} is not a directory of ONNX models", m.display()));
+            }
+        }
+        if let Some(m) = &cfg.planner.model {
+            if !m.is_file() {
+                return bad("planner.model", format!("{} is not an ONNX model file", m.display()));
             }
         }
         if !cfg.planner.map.exists() {

@@ -56,6 +56,8 @@ struct Planned {
     goal: Cell,
     route: CheckedRoute,
     stats: SearchStats,
+    /// The model file a learned heuristic used.
+    model: Option<String>,
 }
 
 pub(crate) fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String> {
@@ -88,7 +90,8 @@ async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
         let route = res.route.ok_or_else(|| {
             format!("no feasible route from {start} to {goal}: every route's safety is below {}", threshold.get())
         })?;
-        Ok(Planned { start, goal, route, stats: res.stats })
+        let model = planner.model().map(|p| p.display().to_string());
+        Ok(Planned { start, goal, route, stats: res.stats, model })
     })
     .await
     .map_err(|e| format!("the planner crashed: {e}"))?
@@ -173,6 +176,7 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         "statistics": {
             "heuristic": st.cfg.search.heuristic(),
             "search": st.cfg.search.algorithm().name(),
+            "model": p.model,
             "nodes_explored": p.stats.nodes_explored,
             "nodes_generated": p.stats.nodes_generated,
             "search_ms": p.stats.total_time.as_secs_f64() * 1e3,

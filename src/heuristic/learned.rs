@@ -50,10 +50,13 @@ pub struct RuntimeSettings {
     pub models: Option<PathBuf>,
     /// Intra-op threads per session (default 1).
     pub intra_threads: Option<usize>,
+    /// The Riskmap2.0 model for every map (`--model`), instead of the one
+    /// picked from the model directory by the map's size and kind.
+    pub model: Option<PathBuf>,
 }
 
 static SETTINGS: std::sync::Mutex<RuntimeSettings> =
-    std::sync::Mutex::new(RuntimeSettings { library: None, models: None, intra_threads: None });
+    std::sync::Mutex::new(RuntimeSettings { library: None, models: None, intra_threads: None, model: None });
 
 /// Sets the runtime settings; call before the first learned heuristic is used.
 pub fn configure(settings: RuntimeSettings) {
@@ -112,6 +115,7 @@ pub struct Riskmap2Model {
     /// Asks for `classes` only, so the runtime skips the logits.
     only_classes: RunOptions<HasSelectedOutputs>,
     size: usize,
+    path: PathBuf,
 }
 
 /// One ONNX Runtime session on `path` (intra-op threads from the settings);
@@ -136,7 +140,7 @@ impl Riskmap2Model {
         let only_classes = RunOptions::new()
             .map_err(|e| failed(e.to_string()))?
             .with_outputs(OutputSelector::no_default().with("classes"));
-        Ok(Riskmap2Model { session, only_classes, size })
+        Ok(Riskmap2Model { session, only_classes, size, path: path.to_path_buf() })
     }
 
     /// The class of every cell for one (map, start, goal).
@@ -181,6 +185,12 @@ pub fn riskmap2_file(dir: &Path, n: usize, kind: Option<&str>) -> PathBuf {
 /// Loads `riskmap2-city<n>.onnx` (city maps, when present) or `riskmap2-<n>.onnx`
 /// from the model directory, or says which there are.
 fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, HeuristicError> {
+    if let Some(path) = settings().model {
+        if !path.is_file() {
+            return Err(failed(format!("--model {}: no such model file", path.display())));
+        }
+        return Riskmap2Model::load(&path, n);
+    }
     let dir = model_dir();
     let path = riskmap2_file(&dir, n, kind);
     if !path.exists() {
@@ -208,6 +218,8 @@ fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, Heuristi
 pub struct Riskmap2 {
     models: HashMap<(usize, Option<String>), Riskmap2Model>,
     values: Vec<f64>,
+    /// The model file the last query used.
+    used: Option<PathBuf>,
 }
 
 impl Heuristic for Riskmap2 {
@@ -229,8 +241,11 @@ impl Heuristic for Riskmap2 {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, g.kind())?),
         };
+        self.used = Some(model.path.clone());
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
-        let classes = model.classes(&risk, q.start as i64, q.goal as i64)?;
+        let classes = model
+            .classes(&risk, q.start as i64, q.goal as i64)
+            .map_err(|e| failed(format!("model {}: {e}", model.path.display())))?;
         self.values.clear();
         self.values.extend((0..g.len()).map(|i| if g.is_blocked(i) { f64::INFINITY } else { classes[i] as f64 }));
         Ok(())
@@ -239,6 +254,10 @@ impl Heuristic for Riskmap2 {
     fn estimate(&mut self, _q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         out.extend(labels.iter().map(|l| self.values[l.cell]));
         Ok(())
+    }
+
+    fn model(&self) -> Option<PathBuf> {
+        self.used.clone()
     }
 }
 
@@ -285,6 +304,10 @@ impl Heuristic for Focal {
 
     fn tiebreak(&self, cell: usize) -> f64 {
         self.off_route[cell]
+    }
+
+    fn model(&self) -> Option<PathBuf> {
+        self.learned.model()
     }
 
     fn distance_table(&mut self) -> Option<&mut DistanceTable> {

@@ -93,6 +93,10 @@ pub trait Heuristic: Send {
     fn begin_search(&mut self, _query: &Query) -> Result<(), HeuristicError> {
         Ok(())
     }
+    /// The model file the last query used, for a learned heuristic that ran one.
+    fn model(&self) -> Option<std::path::PathBuf> {
+        None
+    }
     /// Order among labels of equal f (lower first); 0 for most heuristics.
     /// `focal` puts the transformer's value here, so the search stays
     /// optimal and the model only decides among equally good labels.
