@@ -89,12 +89,15 @@ impl DistanceTable {
     /// Expands the BFS until `v`'s distance and least risk to go are final:
     /// every cell of a lower layer has been expanded (or the BFS is done).
     fn settle(&mut self, grid: &RiskGrid, v: usize) {
-        while self.head < self.queue.len() {
-            if self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v] {
-                return;
-            }
+        while !self.is_final(v) {
             self.expand_next(grid);
         }
+    }
+
+    /// True when `v`'s values are final: the BFS is done, or `v` is found
+    /// and every cell of a lower layer has been expanded.
+    fn is_final(&self, v: usize) -> bool {
+        self.head >= self.queue.len() || (self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v])
     }
 
     /// Like [`Self::distance`], but gives up after `steps` expansions: true
@@ -102,14 +105,12 @@ impl DistanceTable {
     /// there is more to expand.
     pub fn settle_within(&mut self, grid: &RiskGrid, v: usize, steps: usize) -> bool {
         for _ in 0..steps {
-            if self.head >= self.queue.len()
-                || (self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v])
-            {
+            if self.is_final(v) {
                 return true;
             }
             self.expand_next(grid);
         }
-        self.head >= self.queue.len() || (self.seen.has(v) && self.dist[self.queue[self.head] as usize] >= self.dist[v])
+        self.is_final(v)
     }
 
     /// Expands the cell at the head of the BFS queue.

@@ -364,8 +364,20 @@ mod tests {
         RiskMap::new(grid, GeoRef { origin: LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 10.0 }, 30.0, "speckled")
     }
 
-    fn cell_of(map: &RiskMap, p: LatLon) -> (f64, f64) {
-        map.georef.latlon_to_grid(p)
+    /// The cells the exclusion rectangles after the inclusion polygon (4 items) cover.
+    fn covered_cells(map: &RiskMap, items: &[MissionItem]) -> Vec<bool> {
+        let w = map.grid.width();
+        let mut covered = vec![false; map.grid.len()];
+        for rect in items[4..].chunks(4) {
+            let (x0, y0) = map.georef.latlon_to_grid(LatLon { lat: rect[0].lat(), lon: rect[0].lon() });
+            let (x1, y1) = map.georef.latlon_to_grid(LatLon { lat: rect[2].lat(), lon: rect[2].lon() });
+            for y in y0.round() as usize..y1.round() as usize {
+                for x in x0.round() as usize..x1.round() as usize {
+                    covered[y * w + x] = true;
+                }
+            }
+        }
+        covered
     }
 
     #[test]
@@ -383,17 +395,7 @@ mod tests {
             let polygons = vec![4; f.items.len() / 4];
             assert_eq!(capacity.used(polygons), capacity.used_by(&f.items));
             assert!(capacity.used_by(&f.items) <= capacity.limit(), "{capacity:?}: {} items", f.items.len());
-            // Every exclusion rectangle, as cells.
-            let mut covered = [false; 144];
-            for rect in f.items[4..].chunks(4) {
-                let (x0, y0) = cell_of(&map, LatLon { lat: rect[0].lat(), lon: rect[0].lon() });
-                let (x1, y1) = cell_of(&map, LatLon { lat: rect[2].lat(), lon: rect[2].lon() });
-                for y in y0.round() as usize..y1.round() as usize {
-                    for x in x0.round() as usize..x1.round() as usize {
-                        covered[y * 12 + x] = true;
-                    }
-                }
-            }
+            let covered = covered_cells(&map, &f.items);
             for (i, &c) in covered.iter().enumerate() {
                 assert!(c || !map.grid.is_blocked(i), "{capacity:?}: blocked cell {i} left flyable");
             }
@@ -434,17 +436,8 @@ mod tests {
         map.apply_geofence(Geofence { inclusion: None, exclusions: vec![zone] }).unwrap();
         let opts = FenceOptions { max_vertices: 256, capacity: FenceCapacity::Items(64), protect: vec![] };
         let f = fence_items(&map, &opts).unwrap();
-        let mut covered = [false; 100];
-        for rect in f.items[4..].chunks(4) {
-            assert_eq!(rect[0].params[0], 4.0, "rectangles only: the holed polygon itself is not sent");
-            let (x0, y0) = cell_of(&map, LatLon { lat: rect[0].lat(), lon: rect[0].lon() });
-            let (x1, y1) = cell_of(&map, LatLon { lat: rect[2].lat(), lon: rect[2].lon() });
-            for y in y0.round() as usize..y1.round() as usize {
-                for x in x0.round() as usize..x1.round() as usize {
-                    covered[y * 10 + x] = true;
-                }
-            }
-        }
+        assert!(f.items[4..].iter().all(|it| it.params[0] == 4.0), "rectangles only: the holed polygon is not sent");
+        let covered = covered_cells(&map, &f.items);
         for (i, &c) in covered.iter().enumerate() {
             assert_eq!(c, map.grid.is_blocked(i), "cell {i}");
         }
