@@ -76,6 +76,79 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
     Ok(map)
 }
 
+/// The `risk` rows, read one row at a time into a flat row-major vector,
+/// checked as they come (the first problem goes to `failed`).
+struct RiskRows<'a> {
+    width: usize,
+    height: usize,
+    file: &'a str,
+    out: &'a mut Vec<f64>,
+    failed: &'a mut Option<GridError>,
+}
+
+impl<'de> serde::de::DeserializeSeed<'de> for RiskRows<'_> {
+    type Value = ();
+
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+        d.deserialize_seq(self)
+    }
+}
+
+impl<'de> serde::de::Visitor<'de> for RiskRows<'_> {
+    type Value = ();
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("an array of rows")
+    }
+
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+        let file = self.file;
+        let field = |reason: String| GridError::Field { file: file.into(), field: "risk".into(), reason };
+        let mut fail = |e: GridError| {
+            *self.failed = Some(e);
+            <A::Error as serde::de::Error>::custom("see the map error")
+        };
+        let mut y = 0;
+        // One row at a time: a row is a short-lived tree of `width` numbers.
+        while let Some(row) = seq.next_element::<Value>()? {
+            if y == self.height {
+                let mut n = y + 1;
+                while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                    n += 1;
+                }
+                return Err(fail(field(format!("has {n} rows, expected {} (the map's height)", self.height))));
+            }
+            let Some(row) = row.as_array() else { return Err(fail(field(format!("row {y} is not an array")))) };
+            if row.len() != self.width {
+                return Err(fail(GridError::NotRectangular {
+                    file: file.into(),
+                    row: y,
+                    expected: self.width,
+                    found: row.len(),
+                }));
+            }
+            for (x, r) in row.iter().enumerate() {
+                let Some(r) = r.as_f64() else {
+                    return Err(fail(GridError::BadRisk {
+                        file: file.into(),
+                        row: y,
+                        column: x,
+                        value: r.to_string(),
+                        reason: "risk must be a number in [0, 1]",
+                    }));
+                };
+                check_risk(r, file, y, x).map_err(&mut fail)?;
+                self.out.push(r);
+            }
+            y += 1;
+        }
+        if y != self.height {
+            return Err(fail(field(format!("has {y} rows, expected {} (the map's height)", self.height))));
+        }
+        Ok(())
+    }
+}
+
 fn json_error(e: serde_json::Error, text: &str, file: &str) -> GridError {
     let mut message = e.to_string();
     if let Some(pos) = message.find(" at line ") {
@@ -95,9 +168,24 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
         field: "(file)".into(),
         reason: format!("is not UTF-8 text: {e}"),
     })?;
-    let v: Value = serde_json::from_str(text).map_err(|e| json_error(e, text, file))?;
     let field = |name: &str, reason: String| GridError::Field { file: file.into(), field: name.into(), reason };
-    let obj = v.as_object().ok_or_else(|| field("(top level)", "must be a JSON object".into()))?;
+    // The risk rows stay raw text here and are streamed row by row into one
+    // flat vector below: a 4096 x 4096 map never becomes a tree of 16 M values.
+    let raw: std::collections::BTreeMap<String, &serde_json::value::RawValue> = match serde_json::from_str(text) {
+        Ok(m) => m,
+        Err(e) if e.is_data() => return Err(field("(top level)", "must be a JSON object".into())),
+        Err(e) => return Err(json_error(e, text, file)),
+    };
+    let mut obj = serde_json::Map::new();
+    let mut risk_rows = None;
+    for (k, v) in raw {
+        if k == "risk" {
+            risk_rows = Some(v);
+        } else {
+            obj.insert(k, serde_json::from_str(v.get()).map_err(|e| json_error(e, text, file))?);
+        }
+    }
+    let obj = &obj;
     for k in obj.keys() {
         if !KNOWN_KEYS.contains(&k.as_str()) {
             return Err(field(k, format!("is not a map field (known fields: {})", KNOWN_KEYS.join(", "))));
@@ -139,30 +227,16 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
             format!("is {flight_alt_m}; it must be a height above home in (0, 10000] m"),
         ));
     }
-    let rows = obj.get("risk").ok_or_else(|| field("risk", "is missing".into()))?;
-    let rows = rows.as_array().ok_or_else(|| field("risk", "must be an array of rows".into()))?;
-    if rows.len() != height {
-        return Err(field("risk", format!("has {} rows, expected {height} (the map's height)", rows.len())));
-    }
+    let rows = risk_rows.ok_or_else(|| field("risk", "is missing".into()))?;
     // Each value takes at least two bytes of JSON: never reserve more than the file can hold.
     let mut risk = Vec::with_capacity((width * height).min(bytes.len() / 2));
-    for (y, row) in rows.iter().enumerate() {
-        let row = row.as_array().ok_or_else(|| field("risk", format!("row {y} is not an array")))?;
-        if row.len() != width {
-            return Err(GridError::NotRectangular { file: file.into(), row: y, expected: width, found: row.len() });
-        }
-        for (x, r) in row.iter().enumerate() {
-            let r = r.as_f64().ok_or_else(|| GridError::BadRisk {
-                file: file.into(),
-                row: y,
-                column: x,
-                value: r.to_string(),
-                reason: "risk must be a number in [0, 1]",
-            })?;
-            check_risk(r, file, y, x)?;
-            risk.push(r);
-        }
+    let mut failed = None;
+    let seed = RiskRows { width, height, file, out: &mut risk, failed: &mut failed };
+    let streamed = serde::de::DeserializeSeed::deserialize(seed, &mut serde_json::Deserializer::from_str(rows.get()));
+    if let Some(e) = failed {
+        return Err(e);
     }
+    streamed.map_err(|_| field("risk", "must be an array of rows".into()))?;
     let kind = obj.get("generator").and_then(|g| g.get("kind")).and_then(Value::as_str);
     let grid = RiskGrid::new(width, height, risk, file)?.with_kind(kind);
     let georef = GeoRef { origin: LatLon { lat, lon }, cell_size_m };
