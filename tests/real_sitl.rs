@@ -270,7 +270,7 @@ fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 
 
 fn fly(kind: Kind, cell_m: f64) {
     // ArduCopter at 10x, PX4 at 5x (its lockstep simulation keeps up there on 2 cores).
-    let s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
+    let mut s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
     let dir = tempfile::tempdir().unwrap();
     let map_path = demo_at(cell_m, dir.path());
     let map_arg = map_path.to_str().unwrap();
@@ -282,19 +282,31 @@ fn fly(kind: Kind, cell_m: f64) {
         .iter()
         .map(|c| Cell::new(c[0].as_u64().unwrap() as u32, c[1].as_u64().unwrap() as u32))
         .collect();
-    let (code, v) = run_json(&[
-        "upload", "--link", &s.link, "--map", map_arg, "--from", "2,15", "--to", "11,7", "--fence", "--json",
-    ]);
-    assert_eq!(code, 0, "{v}");
     let track_path = dir.path().join("track.json");
-    let py_link = s.link.replace("tcpout:", "tcp:");
-    let flavour = kind.name();
-    let st = Command::new(python())
-        .arg(root().join("sitl/fly.py"))
-        .args(["--link", &py_link, "--flavour", flavour, "--out", track_path.to_str().unwrap()])
-        .status()
-        .unwrap();
-    assert!(st.success(), "the flight did not run: {}", s.log().lines().rev().take(20).collect::<Vec<_>>().join("\n"));
+    for attempt in 1..=2 {
+        let (code, v) = run_json(&[
+            "upload", "--link", &s.link, "--map", map_arg, "--from", "2,15", "--to", "11,7", "--fence", "--json",
+        ]);
+        assert_eq!(code, 0, "{v}");
+        let py_link = s.link.replace("tcpout:", "tcp:");
+        let st = Command::new(python())
+            .arg(root().join("sitl/fly.py"))
+            .args(["--link", &py_link, "--flavour", kind.name(), "--out", track_path.to_str().unwrap()])
+            .status()
+            .unwrap();
+        if st.success() {
+            break;
+        }
+        let log = s.log();
+        // PX4 SIH under load sometimes never gets a heading (its EKF's, not
+        // ours): one fresh start of the autopilot, then the flight must run.
+        if attempt == 1 && kind == Kind::Px4 && log.contains("no heading reference") {
+            eprintln!("PX4 refused to arm (Preflight Fail: no heading reference); restarting it once");
+            s.restart();
+            continue;
+        }
+        panic!("the flight did not run: {}", log.lines().rev().take(20).collect::<Vec<_>>().join("\n"));
+    }
     let flight: Value = serde_json::from_str(&std::fs::read_to_string(&track_path).unwrap()).unwrap();
     assert_eq!(flight["landed"], true, "{kind:?} at {cell_m} m cells did not land and disarm");
     assert_eq!(flight["fence_breaches"], 0);
