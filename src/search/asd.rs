@@ -205,6 +205,9 @@ pub(super) struct Workspace {
     expanded: Stamps,
     labels: Vec<Label>,
     open: OpenList,
+    /// The labels of one expansion and their estimates.
+    batch: Vec<LabelRef>,
+    hs: Vec<f64>,
 }
 
 pub(super) fn search(
@@ -240,7 +243,7 @@ pub(super) fn search(
     // for, they advance in turns, so a far infeasible start is proved by the
     // Dijkstra without the BFS expanding every cell nearer than it, and a
     // near feasible one settled by the BFS without the Dijkstra's work.
-    let Workspace { bound, least_risk, pareto, expanded, labels, open } = ws;
+    let Workspace { bound, least_risk, pareto, expanded, labels, open, batch, hs } = ws;
     if opts.risk_bound {
         bound.start(grid, goal, budget);
     }
@@ -290,13 +293,13 @@ pub(super) fn search(
     };
     labels.clear();
     open.reset(opts.focal_w);
-    let mut batch: Vec<LabelRef> = Vec::with_capacity(4);
-    let mut hs: Vec<f64> = Vec::with_capacity(4);
+    batch.clear();
+    hs.clear();
 
     batch.push(LabelRef { cell: start, g: 0, risk: 0.0 });
     let th = Instant::now();
     h.begin_search(&query)?;
-    h.estimate(&query, &batch, &mut hs)?;
+    h.estimate(&query, batch, hs)?;
     stats.heuristic_time += th.elapsed();
     if hs[0].is_finite() {
         labels.push(Label { cell: start as u32, g: 0, risk: 0.0, parent: u32::MAX });
@@ -340,9 +343,9 @@ pub(super) fn search(
         }
         hs.clear();
         let th = Instant::now();
-        h.estimate(&query, &batch, &mut hs)?;
+        h.estimate(&query, batch, hs)?;
         stats.heuristic_time += th.elapsed();
-        for (b, &hv) in batch.iter().zip(&hs) {
+        for (b, &hv) in batch.iter().zip(hs.iter()) {
             let f = g as f64 + hv;
             if !f.is_finite() || f > upper + 1e-9 {
                 continue;
