@@ -81,6 +81,8 @@ fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
         ("exact", SearchOptions { risk_bound: false, shortcut: false, ..d }),
         ("manhattan", d),
         ("manhattan", SearchOptions { risk_bound: false, ..d }),
+        ("lagrange", d),
+        ("lagrange", SearchOptions { shortcut: false, risk_bound: false, ..d }),
     ]
 }
 
@@ -280,7 +282,7 @@ proptest! {
         let grid = make_grid(w, h, recipe, &draws);
         let goal = gi % grid.len();
         prop_assume!(!grid.is_blocked(goal));
-        let q = Query { grid: &grid, start: goal, goal };
+        let q = Query { grid: &grid, start: goal, goal, budget: f64::INFINITY };
         let (mut lazy, mut full) = (DistanceTable::default(), DistanceTable::default());
         lazy.start(&q);
         full.start(&q);

@@ -173,7 +173,9 @@ pub struct PlanArgs {
     /// Heuristic: exact (backward BFS distance, default, optimal), manhattan
     /// (optimal), riskmap2 (the paper's Riskmap2.0 transformer, per cell, not
     /// admissible), state (Riskmap-state, per label, not admissible) or focal
-    /// (exact f, the transformer orders the FOCAL list: optimal at w = 1).
+    /// (exact f, the transformer orders the FOCAL list: optimal at w = 1) or
+    /// lagrange (exact distance tightened by Lagrangian bounds on the
+    /// label's remaining budget: optimal, fewer labels where the constraint binds).
     /// Learned models come from $RISKPLAN_MODELS (default models/).
     #[arg(long, default_value = "exact")]
     pub heuristic: String,

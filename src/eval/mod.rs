@@ -159,7 +159,7 @@ pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: 
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
     let res = solver.solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
     let mut table = DistanceTable::default();
-    table.start(&crate::heuristic::Query { grid, start: task.start, goal: task.goal });
+    table.start(&crate::heuristic::Query { grid, start: task.start, goal: task.goal, budget: f64::INFINITY });
     let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
     Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained })

@@ -8,6 +8,7 @@
 //! that for its optimality guarantee and its dominance test.
 
 pub mod exact;
+pub mod lagrange;
 pub mod learned;
 mod manhattan;
 
@@ -43,6 +44,8 @@ pub struct Query<'a> {
     pub start: usize,
     /// Goal cell index.
     pub goal: usize,
+    /// The risk budget, `-ln(threshold)` (infinite when not known).
+    pub budget: f64,
 }
 
 /// What a heuristic guarantees.
@@ -111,7 +114,7 @@ pub trait Heuristic: Send {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal"];
+pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
@@ -121,6 +124,7 @@ pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
         "riskmap2" => Ok(Box::new(learned::Riskmap2::default())),
         "state" => Ok(Box::new(learned::State::default())),
         "focal" => Ok(Box::new(learned::Focal::default())),
+        "lagrange" => Ok(Box::new(lagrange::Lagrange::default())),
         _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
     }
 }

@@ -232,7 +232,7 @@ pub(super) fn search(
     };
 
     // Set-up 1: the heuristic.
-    let query = Query { grid, start, goal };
+    let query = Query { grid, start, goal, budget };
     let th = Instant::now();
     h.prepare(&query)?;
     stats.heuristic_time += th.elapsed();
