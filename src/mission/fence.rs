@@ -114,18 +114,29 @@ pub struct Fence {
     pub rectangles: usize,
     /// Free cells the merged rectangles cover (no-fly in the fence, off the route).
     pub free_cells_covered: usize,
+    /// When the whole map's fence did not fit: the cells (x0, y0, x1, y1,
+    /// inclusive) around the route that this fence covers instead.
+    pub window: Option<Rect>,
 }
 
 impl Fence {
     /// One line on what merging did, if anything.
     pub fn merge_note(&self) -> Option<String> {
-        (self.rectangles < self.exact_rectangles).then(|| {
+        let merged = (self.rectangles < self.exact_rectangles).then(|| {
             format!(
                 "fence simplified to fit the autopilot: {} blocked-cell rectangles merged into {}, \
                  which also cover {} free cells off the route",
                 self.exact_rectangles, self.rectangles, self.free_cells_covered
             )
-        })
+        });
+        match (self.window, merged) {
+            (None, m) => m,
+            (Some((x0, y0, x1, y1)), m) => Some(format!(
+                "the whole map's fence does not fit the autopilot, so the fence is the route's neighbourhood, \
+                 cells {x0},{y0} to {x1},{y1}, with every blocked cell in it excluded{}",
+                m.map_or(String::new(), |m| format!("; {m}"))
+            )),
+        }
     }
 }
 
@@ -194,7 +205,7 @@ impl Counts {
     }
 }
 
-type Rect = (usize, usize, usize, usize);
+pub type Rect = (usize, usize, usize, usize);
 
 fn bbox(a: Rect, b: Rect) -> Rect {
     (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3))
@@ -245,20 +256,59 @@ const MAX_MERGE_RECTANGLES: usize = 2000;
 
 /// The fence for `map`, within the vertex limit and the autopilot's capacity.
 pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Fence, MissionError> {
+    match fence_in(map, opts, None) {
+        // The whole map's fence does not fit (a large map): fence the
+        // route's neighbourhood instead, if there is a route to fence.
+        Err(MissionError::FenceTooLarge { .. }) if !opts.protect.is_empty() => {
+            let g = &map.grid;
+            let (xs, ys) = (opts.protect.iter().map(|c| c.x as usize), opts.protect.iter().map(|c| c.y as usize));
+            let (x0, x1) = (xs.clone().min().unwrap_or(0), xs.max().unwrap_or(0));
+            let (y0, y1) = (ys.clone().min().unwrap_or(0), ys.max().unwrap_or(0));
+            let window = (
+                x0.saturating_sub(WINDOW_MARGIN),
+                y0.saturating_sub(WINDOW_MARGIN),
+                (x1 + WINDOW_MARGIN).min(g.width() - 1),
+                (y1 + WINDOW_MARGIN).min(g.height() - 1),
+            );
+            fence_in(map, opts, Some(window))
+        }
+        r => r,
+    }
+}
+
+/// Cells around the route's bounding box that a route-local fence keeps.
+pub const WINDOW_MARGIN: usize = 2;
+
+/// The fence of the whole map, or of `window` (inclusive cell bounds): its
+/// rectangle is the inclusion polygon and every blocked or fenced cell in it
+/// is covered by exclusion rectangles, so it is never less safe than the map
+/// there, and everything outside it is outside the fence.
+fn fence_in(map: &RiskMap, opts: &FenceOptions, window: Option<Rect>) -> Result<Fence, MissionError> {
     let g = &map.grid;
     let (w, h) = (g.width(), g.height());
     let corner = |x: usize, y: usize| map.georef.grid_to_latlon(x as f64, y as f64);
     // The map's own polygons, as an autopilot holds them; every blocked cell
     // they do not cover (its own risk, an exclusion with holes) is covered
     // by rectangles.
-    let (inclusion, own) = map.geofence.as_ref().map(|f| f.autopilot_polygons()).unwrap_or_default();
-    let sent = crate::grid::Geofence {
-        inclusion: inclusion.clone().map(crate::grid::geofence::Zone::ring),
-        exclusions: own.iter().cloned().map(crate::grid::geofence::Zone::ring).collect(),
+    let (inclusion, own, blocked) = match window {
+        None => {
+            let (inclusion, own) = map.geofence.as_ref().map(|f| f.autopilot_polygons()).unwrap_or_default();
+            let sent = crate::grid::Geofence {
+                inclusion: inclusion.clone().map(crate::grid::geofence::Zone::ring),
+                exclusions: own.iter().cloned().map(crate::grid::geofence::Zone::ring).collect(),
+            };
+            let sent_covers = sent.rasterize(&map.georef, w, h);
+            let inclusion = inclusion.unwrap_or_else(|| vec![corner(0, 0), corner(w, 0), corner(w, h), corner(0, h)]);
+            let blocked: Vec<bool> = (0..g.len()).map(|i| g.is_blocked(i) && !sent_covers[i]).collect();
+            (inclusion, own, blocked)
+        }
+        Some((x0, y0, x1, y1)) => {
+            let inside = |i: usize| (x0..=x1).contains(&(i % w)) && (y0..=y1).contains(&(i / w));
+            let inclusion = vec![corner(x0, y0), corner(x1 + 1, y0), corner(x1 + 1, y1 + 1), corner(x0, y1 + 1)];
+            let blocked: Vec<bool> = (0..g.len()).map(|i| inside(i) && g.is_blocked(i)).collect();
+            (inclusion, Vec::new(), blocked)
+        }
     };
-    let sent_covers = sent.rasterize(&map.georef, w, h);
-    let inclusion = inclusion.unwrap_or_else(|| vec![corner(0, 0), corner(w, 0), corner(w, h), corner(0, h)]);
-    let blocked: Vec<bool> = (0..g.len()).map(|i| g.is_blocked(i) && !sent_covers[i]).collect();
     let exact = blocked_rectangles(&blocked, w, h);
     let fixed: Vec<usize> = std::iter::once(inclusion.len()).chain(own.iter().map(Vec::len)).collect();
     let cap = opts.capacity;
@@ -322,6 +372,7 @@ pub fn fence_items(map: &RiskMap, opts: &FenceOptions) -> Result<Fence, MissionE
         exact_rectangles: exact.len(),
         rectangles: rects.len(),
         free_cells_covered: free_cells.iter().filter(|&&f| f).count(),
+        window,
     })
 }
 
@@ -442,5 +493,43 @@ mod tests {
             assert_eq!(c, map.grid.is_blocked(i), "cell {i}");
         }
         assert!(!covered[4 * 10 + 4] && !covered[5 * 10 + 5], "the hole stays flyable");
+    }
+
+    #[test]
+    fn when_the_map_does_not_fit_the_fence_is_the_routes_neighbourhood_with_every_blocked_cell_excluded() {
+        // 2500 single-cell rectangles: more than are ever merged (a large map).
+        let map = speckled(100);
+        let route: Vec<Cell> = (0..7).map(|x| Cell::new(x, 1)).collect();
+        let opts = FenceOptions { max_vertices: 256, capacity: FenceCapacity::Items(64), protect: route.clone() };
+        let f = fence_items(&map, &opts).unwrap();
+        let (x0, y0, x1, y1) = f.window.expect("a route-local fence");
+        assert_eq!((x0, y0, x1, y1), (0, 0, 8, 3));
+        assert!(f.merge_note().unwrap().contains("route's neighbourhood"));
+        // The inclusion polygon is the window's rectangle.
+        let inc: Vec<(f64, f64)> =
+            f.items[..4].iter().map(|it| map.georef.latlon_to_grid(LatLon { lat: it.lat(), lon: it.lon() })).collect();
+        let (xs, ys): (Vec<f64>, Vec<f64>) = inc.iter().copied().unzip();
+        let span = |v: &[f64]| {
+            (
+                v.iter().copied().fold(f64::INFINITY, f64::min).round(),
+                v.iter().copied().fold(f64::NEG_INFINITY, f64::max).round(),
+            )
+        };
+        assert_eq!(span(&xs), (0.0, 9.0));
+        assert_eq!(span(&ys), (0.0, 4.0));
+        // Every blocked cell inside it is excluded, no route cell is.
+        let covered = covered_cells(&map, &f.items);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let i = y * 100 + x;
+                assert!(covered[i] || !map.grid.is_blocked(i), "blocked cell {x},{y} left flyable");
+            }
+        }
+        assert!(route.iter().all(|c| !covered[map.grid.index(*c)]));
+        assert!(capacity_ok(&f, FenceCapacity::Items(64)));
+    }
+
+    fn capacity_ok(f: &Fence, cap: FenceCapacity) -> bool {
+        cap.used_by(&f.items) <= cap.limit()
     }
 }
