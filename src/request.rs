@@ -163,6 +163,11 @@ impl SearchSettings {
         self.threshold
     }
 
+    /// The FOCAL bound w.
+    pub fn focal_w(&self) -> f64 {
+        self.focal_w
+    }
+
     /// The options for one search; `record` keeps the expansion order (pictures).
     pub fn options(&self, record: bool) -> SearchOptions {
         SearchOptions {

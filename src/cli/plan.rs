@@ -65,7 +65,7 @@ pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
             heuristic_ms,
             heuristic: s.heuristic(),
             search: alg.name(),
-            focal_w: s.options(false).focal_w,
+            focal_w: s.focal_w(),
             guarantee: planner.guarantee(),
             model: planner.model().map(|p| p.display().to_string()),
         };

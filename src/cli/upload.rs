@@ -44,7 +44,7 @@ fn runtime() -> tokio::runtime::Runtime {
 /// on the autopilot's flavour (ArduPilot's home item), so it is built once
 /// the autopilot is known.
 enum Source {
-    Route { map: Box<RiskMap>, route: CheckedRoute },
+    Route { map: Box<RiskMap>, route: CheckedRoute, altitude_m: f32 },
     Plan(PlanFile, Option<Box<RiskMap>>),
 }
 
@@ -110,7 +110,7 @@ fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
         return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
     };
     let map = flyable_map(map_path, a)?;
-    mission.altitude_over(&map)?;
+    let altitude_m = mission.altitude_over(&map)?;
     let req = PlanRequest::new(&map, from, to)?;
     let planned = Planner::new(settings)?.plan(&map.grid, &req, false)?;
     let Some(route) = planned.route else {
@@ -118,7 +118,7 @@ fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
         return Ok(Err(EXIT_INFEASIBLE));
     };
     Ok(Ok(UploadRequest {
-        source: Source::Route { map: Box::new(map), route },
+        source: Source::Route { map: Box::new(map), route, altitude_m },
         threshold,
         mission,
         set_current: a.set_current,
@@ -146,9 +146,9 @@ fn build(a: &UploadArgs, req: &UploadRequest, flavour: Flavour) -> Result<Built,
             let rally = (!plan.rally.is_empty()).then(|| plan.rally.clone());
             Ok(Built { mission, fence, rally })
         }
-        Source::Route { map, route } => {
+        Source::Route { map, route, altitude_m } => {
             let options = MissionOptions {
-                altitude_m: req.mission.altitude_over(map)?,
+                altitude_m: *altitude_m,
                 end: req.mission.end(),
                 speed_mps: req.mission.speed_mps(),
                 flavour,

@@ -11,11 +11,13 @@ pub mod geofence;
 pub mod georef;
 mod io;
 pub mod npy;
+mod stamps;
 
 pub use error::GridError;
 pub use geofence::Geofence;
 pub use georef::{GeoRef, LatLon};
 pub use io::{load_map, save_map_json, LoadOptions};
+pub use stamps::Stamps;
 
 /// Largest accepted side length (cells).
 pub const MAX_SIDE: usize = 4096;

@@ -14,46 +14,10 @@
 //! stop in set-up when that route is already feasible: it is then optimal.
 
 use super::{Heuristic, HeuristicError, LabelRef, Properties, Query};
-use crate::grid::RiskGrid;
+use crate::grid::{RiskGrid, Stamps};
 
 /// Unreachable marker returned by [`DistanceTable::distance`].
 pub const UNREACHABLE: u32 = u32::MAX;
-
-/// Per-cell stamps: a value is the current query's where its stamp is, so
-/// starting a query costs O(1) instead of clearing every cell.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct Stamps {
-    stamp: Vec<u32>,
-    epoch: u32,
-}
-
-impl Stamps {
-    /// Starts a query over `n` cells; true when the arrays must be resized.
-    pub(crate) fn next_query(&mut self, n: usize) -> bool {
-        let resized = self.stamp.len() != n;
-        if resized {
-            // Zeroed allocations: the pages a query never touches are never mapped.
-            self.stamp = vec![0; n];
-            self.epoch = 0;
-        }
-        self.epoch = self.epoch.wrapping_add(1);
-        if self.epoch == 0 {
-            self.stamp.fill(0);
-            self.epoch = 1;
-        }
-        resized
-    }
-
-    #[inline]
-    pub(crate) fn has(&self, i: usize) -> bool {
-        self.stamp[i] == self.epoch
-    }
-
-    #[inline]
-    pub(crate) fn set(&mut self, i: usize) {
-        self.stamp[i] = self.epoch;
-    }
-}
 
 /// Backward BFS from the goal, expanded on demand.
 #[derive(Debug, Clone, Default)]

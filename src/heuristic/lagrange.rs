@@ -12,9 +12,8 @@
 //! like the exact distance: a cell's value is settled only when asked for,
 //! so queries the set-up settles never pay for it.
 
-use super::exact::Stamps;
 use super::{ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
-use crate::grid::RiskGrid;
+use crate::grid::{RiskGrid, Stamps};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 

@@ -236,6 +236,8 @@ pub fn flight_report(track: &[TrackPoint], (since, until): (u64, u64), map: &Ris
 
 /// Builds the report: each mission checked against `map` and planned again.
 pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> ReplayReport {
+    // One planner for every mission (its tables are reused from one to the next).
+    let mut planner = Planner::new(SearchSettings::exact(threshold)).ok();
     let uploads: Vec<&RecordedUpload> = rec.uploads.iter().filter(|u| u.mission_type == MissionType::Mission).collect();
     let missions: Vec<MissionReport> = uploads
         .iter()
@@ -264,7 +266,7 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
                 m.safety = Some(t.safety);
                 m.violations = t.violations;
                 m.recorded_length = t.cells.len().checked_sub(1);
-                m.replanned_length = replan(map, &t.cells, threshold);
+                m.replanned_length = planner.as_mut().and_then(|p| replan(p, map, &t.cells));
                 let until = uploads.get(k + 1).map_or(u64::MAX, |next| next.micros);
                 m.flight = Some(flight_report(&rec.track, (u.micros, until), map, &t.cells));
             }
@@ -276,9 +278,8 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
 
 /// The optimal length between the mission's first and last cells, by the
 /// same planner every other entry point uses (exact settings).
-fn replan(map: &RiskMap, cells: &[Cell], threshold: Threshold) -> Option<usize> {
+fn replan(planner: &mut Planner, map: &RiskMap, cells: &[Cell]) -> Option<usize> {
     let req = PlanRequest::new(map, *cells.first()?, *cells.last()?).ok()?;
-    let mut planner = Planner::new(SearchSettings::exact(threshold)).ok()?;
     planner.plan(&map.grid, &req, false).ok()?.route.map(|r| r.length())
 }
 

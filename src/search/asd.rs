@@ -32,8 +32,7 @@
 //! is admissible).
 
 use super::{route_risk, trace_back, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
-use crate::grid::RiskGrid;
-use crate::heuristic::exact::Stamps;
+use crate::grid::{RiskGrid, Stamps};
 use crate::heuristic::{Heuristic, LabelRef, Query};
 use std::cmp::Ordering;
 use std::collections::{BTreeSet, BinaryHeap};

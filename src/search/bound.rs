@@ -17,8 +17,7 @@
 //! all lie beyond the current bucket, so the bucket is itself a valid
 //! bound for them. The answers are exactly those of the full Dijkstra.
 
-use crate::grid::RiskGrid;
-use crate::heuristic::exact::Stamps;
+use crate::grid::{RiskGrid, Stamps};
 
 /// Resolution of the rounded costs: the budget is split into this many steps.
 pub const QUANTA: u32 = 1024;
