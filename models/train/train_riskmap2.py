@@ -159,6 +159,7 @@ def main():
     p = base_parser(__doc__, epochs=2)
     p.add_argument("--batch", type=int, default=64)
     p.add_argument("--layers", type=int, default=2)
+    p.add_argument("--ff", type=int, default=128, help="feed-forward width of each encoder layer")
     p.add_argument("--patch", type=int, default=0, help="cells per token side (default 1 up to 16 x 16, else 2)")
     p.add_argument("--head", choices=["structured", "flat"], default="structured")
     p.add_argument("--on-weight", type=float, default=5.0,
@@ -170,7 +171,7 @@ def main():
     train, val = load(a.train), load(a.val)
     n, classes, penalty = train["meta"][0], train["meta"][1], train["meta"][3]
     a.patch = a.patch or (1 if n <= 16 else 2)
-    model = Riskmap2(n, classes, penalty, d=a.d_model, layers=a.layers, patch=a.patch, head=a.head).to(dev)
+    model = Riskmap2(n, classes, penalty, d=a.d_model, layers=a.layers, ff=a.ff, patch=a.patch, head=a.head).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=0.01)
     os.makedirs(a.work, exist_ok=True)
     name = os.path.basename(a.out)
@@ -234,7 +235,7 @@ def export(model, n, classes, a, seconds, log_path, val):
     plot_loss(log_path, 3, [(2, None)], a.out, ylabel="training loss (weighted cross-entropy)")
     with open(a.out + ".train.json", "w") as f:
         json.dump(dict(size=n, classes=classes, penalty=model.penalty, epochs=a.epochs, batch=a.batch, lr=a.lr, d_model=a.d_model,
-                       layers=a.layers, patch=a.patch, head=a.head, on_weight=a.on_weight, seed=a.seed, seconds=seconds, threads=a.threads,
+                       layers=a.layers, ff=a.ff, patch=a.patch, head=a.head, on_weight=a.on_weight, seed=a.seed, seconds=seconds, threads=a.threads,
                        device="cuda" if torch.cuda.is_available() else "cpu",
                        val_loss=vloss, val_cell_accuracy=vacc, val_on_route_recall=vrec,
                        params=sum(p.numel() for p in model.parameters())), f, indent=1)

@@ -8,8 +8,9 @@
 //!
 //! `riskmap2`: the Riskmap2.0 model's class per cell, used as the A*
 //! heuristic as in the paper (not admissible). `focal`: optimal search
-//! with the admissible `exact` distance as f, the model only ordering the
-//! labels of equal f (a FOCAL list with bound w = 1). The model is chosen by the
+//! with an admissible f (the `lagrange` bound: the exact distance tightened
+//! by the label's remaining budget), the model only ordering the labels of
+//! equal f (a FOCAL list with bound w = 1). The model is chosen by the
 //! map's size and kind from `$RISKPLAN_MODELS` (default `models/`):
 //! `riskmap2-city<size>.onnx` for city maps when there is one, else
 //! `riskmap2-<size>.onnx`.
@@ -20,7 +21,8 @@
 //! 64 x 64), and each batch of labels costs one small step
 //! (`riskmap-state.step.onnx`) that attends to the cached encoding.
 
-use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
+use super::lagrange::Lagrange;
+use super::{DistanceTable, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::{HasSelectedOutputs, OutputSelector, RunOptions, Session};
 use ort::value::TensorRef;
 use std::collections::HashMap;
@@ -261,10 +263,13 @@ impl Heuristic for Riskmap2 {
     }
 }
 
-/// Exact distance for f, the Riskmap2.0 value to order equal f: optimal.
+/// The Lagrangian bound for f (the exact distance tightened by the label's
+/// remaining budget, [`Lagrange`]), the Riskmap2.0 value to order equal f:
+/// admissible, so the route is optimal; the model decides only among
+/// equally good labels.
 #[derive(Default)]
 pub struct Focal {
-    exact: ExactDistance,
+    bound: Lagrange,
     learned: Riskmap2,
     /// Per cell, the model's value less the cell's Manhattan distance to the
     /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
@@ -277,15 +282,16 @@ impl Heuristic for Focal {
     }
 
     fn properties(&self) -> Properties {
-        self.exact.properties()
+        self.bound.properties()
     }
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        self.exact.prepare(q)
+        self.bound.prepare(q)
     }
 
     /// The model runs only for queries the set-up shortcut did not settle.
     fn begin_search(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.bound.begin_search(q)?;
         self.learned.prepare(q)?;
         // Among equal f the Manhattan part of the class says nothing new;
         // whether the model puts the cell on the route does.
@@ -299,7 +305,7 @@ impl Heuristic for Focal {
     }
 
     fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
-        self.exact.estimate(q, labels, out)
+        self.bound.estimate(q, labels, out)
     }
 
     fn tiebreak(&self, cell: usize) -> f64 {
@@ -311,7 +317,7 @@ impl Heuristic for Focal {
     }
 
     fn distance_table(&mut self) -> Option<&mut DistanceTable> {
-        self.exact.distance_table()
+        self.bound.distance_table()
     }
 }
 

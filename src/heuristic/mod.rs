@@ -11,6 +11,7 @@ pub mod exact;
 pub mod lagrange;
 pub mod learned;
 mod manhattan;
+pub mod oracle;
 
 pub use exact::{DistanceTable, ExactDistance};
 pub use manhattan::Manhattan;
@@ -114,7 +115,7 @@ pub trait Heuristic: Send {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange"];
+pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange", "riskmap2-oracle"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
@@ -125,6 +126,7 @@ pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
         "state" => Ok(Box::new(learned::State::default())),
         "focal" => Ok(Box::new(learned::Focal::default())),
         "lagrange" => Ok(Box::new(lagrange::Lagrange::default())),
+        "riskmap2-oracle" => Ok(Box::new(oracle::Riskmap2Oracle::default())),
         _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
     }
 }
