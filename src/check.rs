@@ -7,6 +7,11 @@
 //! Feasibility is decided as everywhere in riskplan: the sum over entered
 //! cells of `-ln(1 - r)`, in route order, is at most `-ln(threshold)`. The
 //! checker recomputes every term itself and shares no code with the search.
+//!
+//! Straight legs ([`check_legs`]) are traced here too, by a method of the
+//! checker's own: a flood fill from the leg's first cell over the
+//! 8-neighbours whose square, grown by the margin, the segment meets (a
+//! clipping test), so it shares no code with the traversal that made them.
 
 use crate::grid::{Cell, RiskGrid};
 
@@ -25,6 +30,10 @@ pub enum Violation {
     NotAdjacent(usize),
     /// Step `k` enters a blocked cell.
     Blocked(usize, Cell),
+    /// Leg `k` touches a blocked cell (or a fenced one).
+    LegBlocked(usize, Cell),
+    /// Leg `k` leaves the grid.
+    LegOutside(usize),
     /// The safety is below the threshold.
     Unsafe {
         /// Product of (1 - r) over entered cells.
@@ -43,6 +52,8 @@ impl std::fmt::Display for Violation {
             Violation::Outside(k) => write!(f, "cell {k} of the route is outside the grid"),
             Violation::NotAdjacent(k) => write!(f, "step {k} of the route is not a single north/east/south/west move"),
             Violation::Blocked(k, c) => write!(f, "step {k} of the route enters blocked cell {c}"),
+            Violation::LegBlocked(k, c) => write!(f, "leg {k} of the route touches blocked cell {c}"),
+            Violation::LegOutside(k) => write!(f, "leg {k} of the route leaves the grid"),
             Violation::Unsafe { safety, threshold } => {
                 write!(f, "the route's safety {safety:.6} is below the threshold {threshold}")
             }
@@ -120,9 +131,130 @@ pub fn check_route(grid: &RiskGrid, route: &[Cell], start: Cell, goal: Cell, thr
     Verdict { violations, safety: product, length: route.len() - 1 }
 }
 
+/// Whether the closed segment from `a` to `b` meets the box `[x0, x1] x [y0, y1]`
+/// (Liang-Barsky clipping, with a hair of slack so that touching counts).
+fn segment_meets_box(a: (f64, f64), b: (f64, f64), x0: f64, x1: f64, y0: f64, y1: f64) -> bool {
+    const HAIR: f64 = 1e-9;
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [(-dx, a.0 - (x0 - HAIR)), (dx, (x1 + HAIR) - a.0), (-dy, a.1 - (y0 - HAIR)), (dy, (y1 + HAIR) - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    t0 <= t1
+}
+
+/// The cells the leg from the centre of `a` to the centre of `b` touches,
+/// grown by `margin` cells: a flood fill over 8-neighbours from `a`.
+fn touched(a: Cell, b: Cell, margin: f64) -> Vec<(i64, i64)> {
+    let (pa, pb) = ((a.x as f64, a.y as f64), (b.x as f64, b.y as f64));
+    let h = 0.5 + margin;
+    let meets = |(x, y): (i64, i64)| segment_meets_box(pa, pb, x as f64 - h, x as f64 + h, y as f64 - h, y as f64 + h);
+    let mut seen = std::collections::HashSet::new();
+    let first = (a.x as i64, a.y as i64);
+    let mut todo = vec![first];
+    seen.insert(first);
+    let mut out = Vec::new();
+    while let Some((x, y)) = todo.pop() {
+        out.push((x, y));
+        for (ox, oy) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+            let n = (x + ox, y + oy);
+            if !seen.contains(&n) && meets(n) {
+                seen.insert(n);
+                todo.push(n);
+            }
+        }
+    }
+    out
+}
+
+/// Checks a route flown as straight legs between `points` (cell centres,
+/// start first, goal last) on `grid`: every cell each leg touches, with
+/// `margin` cells either side, must lie on the grid and be free, and the
+/// safety is the product of `(1 - r)` over every cell each leg touches
+/// besides the cell it starts from, which must meet `threshold`.
+/// `length` is the number of legs.
+pub fn check_legs(grid: &RiskGrid, points: &[Cell], start: Cell, goal: Cell, threshold: f64, margin: f64) -> Verdict {
+    let mut violations = Vec::new();
+    let (Some(&first), Some(&last)) = (points.first(), points.last()) else {
+        return Verdict { violations: vec![Violation::Empty], safety: 0.0, length: 0 };
+    };
+    if first != start {
+        violations.push(Violation::WrongStart(first));
+    }
+    if last != goal {
+        violations.push(Violation::WrongEnd(last));
+    }
+    let (w, h) = (grid.width() as i64, grid.height() as i64);
+    let risk_at = |x: i64, y: i64| grid.risks()[(y * w + x) as usize];
+    if first.x as i64 >= w || first.y as i64 >= h {
+        violations.push(Violation::Outside(0));
+    } else if risk_at(first.x as i64, first.y as i64) >= 1.0 {
+        violations.push(Violation::Blocked(0, first));
+    }
+    let (mut log_sum, mut product) = (0.0f64, 1.0f64);
+    for (k, pair) in points.windows(2).enumerate() {
+        let leg = k + 1;
+        let from = (pair[0].x as i64, pair[0].y as i64);
+        let mut outside = false;
+        for (x, y) in touched(pair[0], pair[1], margin) {
+            if x < 0 || y < 0 || x >= w || y >= h {
+                outside = true;
+                continue;
+            }
+            let r = risk_at(x, y);
+            if r >= 1.0 {
+                violations.push(Violation::LegBlocked(leg, Cell::new(x as u32, y as u32)));
+                product = 0.0;
+                log_sum = f64::INFINITY;
+            } else if (x, y) != from {
+                product *= 1.0 - r;
+                log_sum += -(-r).ln_1p();
+            }
+        }
+        if outside {
+            violations.push(Violation::LegOutside(leg));
+        }
+    }
+    if log_sum > -threshold.ln() {
+        violations.push(Violation::Unsafe { safety: product, threshold });
+    }
+    Verdict { violations, safety: product, length: points.len() - 1 }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn legs_are_traced_with_their_corners_and_margin() {
+        // 3 x 3, blocked (1, 0): the diagonal (0, 0) -> (2, 2) passes the
+        // corners of (1, 0) and (0, 1), so it touches them.
+        let mut r = vec![0.0; 9];
+        r[1] = 1.0;
+        let g = RiskGrid::new(3, 3, r, "t").unwrap();
+        let v = check_legs(&g, &[Cell::new(0, 0), Cell::new(2, 2)], Cell::new(0, 0), Cell::new(2, 2), 0.9, 0.0);
+        assert!(v.violations.contains(&Violation::LegBlocked(1, Cell::new(1, 0))), "{:?}", v.violations);
+        // Round the blocked cell: fine, and a leg off the map is refused.
+        let ok = [Cell::new(0, 0), Cell::new(0, 2), Cell::new(2, 2)];
+        assert!(check_legs(&g, &ok, ok[0], ok[2], 0.9, 0.2).ok());
+        let g2 = RiskGrid::new(4, 1, vec![0.0, 0.05, 0.05, 0.0], "t").unwrap();
+        let v = check_legs(&g2, &[Cell::new(0, 0), Cell::new(3, 0)], Cell::new(0, 0), Cell::new(3, 0), 0.9, 0.2);
+        assert!((v.safety - 0.95f64.powi(2)).abs() < 1e-12 && v.ok());
+        assert!(!check_legs(&g2, &[Cell::new(0, 0), Cell::new(3, 0)], Cell::new(0, 0), Cell::new(3, 0), 0.95, 0.2).ok());
+        // Touching counts: with a margin the leg along row 0 stays in row 0.
+        assert_eq!(touched(Cell::new(0, 0), Cell::new(3, 0), 0.3).len(), 4);
+    }
 
     fn grid() -> RiskGrid {
         // 3 x 2: a blocked cell at (1, 0) and a risky one at (2, 1).

@@ -3,7 +3,9 @@
 //! `plan`, `upload`, the daemon and `replay` all plan through it, and every
 //! route it returns has passed the independent checker ([`crate::check`]).
 
-use crate::check::check_route;
+use crate::check::{check_legs, check_route};
+use crate::mission::legs::{flown_length, straighten, Legs};
+use crate::mission::waypoints::turning_points;
 use crate::grid::{Cell, RiskGrid};
 use crate::heuristic::{by_name, Heuristic, HeuristicError};
 use crate::request::{PlanRequest, SearchSettings};
@@ -33,28 +35,69 @@ pub enum PlanError {
     },
 }
 
-/// A route the independent checker accepted for the query it answers.
-/// Only the [`Planner`] makes one.
+/// A route the independent checker accepted for the query it answers,
+/// with the points it is flown through (its grid corners, or straight legs
+/// the checker traced too). Only the [`Planner`] makes one.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CheckedRoute {
     cells: Vec<Cell>,
+    grid_safety: f64,
+    points: Vec<Cell>,
+    legs: Legs,
+    margin: f64,
     safety: f64,
 }
 
 impl CheckedRoute {
-    /// The cells, start first.
+    /// The grid route's cells, start first.
     pub fn cells(&self) -> &[Cell] {
         &self.cells
     }
 
-    /// Moves.
+    /// Grid moves (the optimum the search answers for).
     pub fn length(&self) -> usize {
         self.cells.len() - 1
     }
 
-    /// Product of (1 - r) over the entered cells.
+    /// The points flown through, start first, goal last: one waypoint each.
+    pub fn points(&self) -> &[Cell] {
+        &self.points
+    }
+
+    /// How the points are flown (`Grid` also when straight legs were asked
+    /// for and none was shorter or safe enough).
+    pub fn legs(&self) -> Legs {
+        self.legs
+    }
+
+    /// The length flown through the points, in cells (at most [`Self::length`]).
+    pub fn flown_length(&self) -> f64 {
+        flown_length(&self.points)
+    }
+
+    /// Product of (1 - r) over the cells the flown route enters.
     pub fn safety(&self) -> f64 {
         self.safety
+    }
+
+    /// Product of (1 - r) over the grid route's entered cells.
+    pub fn grid_safety(&self) -> f64 {
+        self.grid_safety
+    }
+
+    /// Every cell the flight may cross: the grid route's cells and every
+    /// cell its straight legs touch (with their margin), each once.
+    pub fn flown_cells(&self) -> Vec<Cell> {
+        let mut out = self.cells.clone();
+        if self.legs == Legs::Straight {
+            for pair in self.points.windows(2) {
+                let touched = crate::grid::line::leg_cells(pair[0], pair[1], self.margin);
+                out.extend(touched.into_iter().map(|(x, y)| Cell::new(x as u32, y as u32)));
+            }
+        }
+        out.sort_by_key(|c| (c.y, c.x));
+        out.dedup();
+        out
     }
 }
 
@@ -116,11 +159,38 @@ impl Planner {
                         why: verdict.explain(),
                     });
                 }
-                Some(CheckedRoute { cells, safety: verdict.safety })
+                let on_grid = CheckedRoute {
+                    points: turning_points(&cells),
+                    cells,
+                    grid_safety: verdict.safety,
+                    legs: Legs::Grid,
+                    margin: req.margin(),
+                    safety: verdict.safety,
+                };
+                Some(match self.settings.legs() {
+                    Legs::Grid => on_grid,
+                    Legs::Straight => straight_legs(grid, on_grid, req, opts.threshold),
+                })
             }
         };
         Ok(Planned { route, stats: res.stats, expansions: res.expansions })
     }
+}
+
+/// `route` flown in straight legs where the independent checker accepts
+/// them and they are shorter or need fewer waypoints; else `route` as it is.
+fn straight_legs(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, threshold: f64) -> CheckedRoute {
+    let points = straighten(grid, &route.cells, threshold, req.margin());
+    let shorter = flown_length(&points) < route.flown_length() - 1e-9 || points.len() < route.points.len();
+    if !shorter {
+        return route;
+    }
+    let verdict = check_legs(grid, &points, req.start(), req.goal(), threshold, req.margin());
+    if !verdict.ok() {
+        tracing::warn!(why = %verdict.explain(), "straight legs failed the independent check; flying the grid route");
+        return route;
+    }
+    CheckedRoute { points, legs: Legs::Straight, safety: verdict.safety, ..route }
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
 //! Pictures of maps and routes as PNG, like the paper's figures: risk
 //! shaded from white (safe) to orange (the riskiest free cell), blocked
 //! cells black, geofenced cells slate, start green, goal red, the route as
-//! a purple line, and the labels the search expanded per cell as a blue
+//! a purple line, the straight legs flown (when they differ from it) as a
+//! teal line over it, and the labels the search expanded per cell as a blue
 //! tint with the count written in the cell when it is large enough.
 
 use crate::grid::RiskGrid;
@@ -20,6 +21,8 @@ pub struct Picture<'a> {
     pub goal: Option<usize>,
     /// Route cell indices.
     pub route: Option<&'a [usize]>,
+    /// The points the route is flown through in straight legs (cell indices).
+    pub legs: Option<&'a [usize]>,
     /// Labels expanded per cell.
     pub expansions: Option<&'a [u32]>,
 }
@@ -149,6 +152,24 @@ pub fn render_png(pic: &Picture, path: &Path) -> Result<(), RenderError> {
             let ((ax, ay), (bx, by)) = (centre(pair[0]), centre(pair[1]));
             let (x0, x1, y0, y1) = (ax.min(bx), ax.max(bx), ay.min(by), ay.max(by));
             cv.rect(x0.saturating_sub(lw / 2), y0.saturating_sub(lw / 2), x1 - x0 + lw, y1 - y0 + lw, [150, 0, 150]);
+        }
+    }
+    if let Some(points) = pic.legs {
+        let lw = (s / 8).max(1);
+        for pair in points.windows(2) {
+            let ((ax, ay), (bx, by)) = (centre(pair[0]), centre(pair[1]));
+            let steps = ax.abs_diff(bx).max(ay.abs_diff(by)).max(1);
+            for k in 0..=steps {
+                let t = k as f64 / steps as f64;
+                let x = (ax as f64 + t * (bx as f64 - ax as f64)).round() as usize;
+                let y = (ay as f64 + t * (by as f64 - ay as f64)).round() as usize;
+                cv.rect(x.saturating_sub(lw / 2), y.saturating_sub(lw / 2), lw, lw, [0, 150, 140]);
+            }
+        }
+        for &i in points {
+            let (x, y) = centre(i);
+            let d = (s / 4).max(2);
+            cv.rect(x.saturating_sub(d / 2), y.saturating_sub(d / 2), d, d, [0, 110, 100]);
         }
     }
     let marker = |cv: &mut Canvas, i: usize, col: [u8; 3]| {

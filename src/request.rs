@@ -8,6 +8,7 @@
 
 use crate::grid::{Cell, GridError, RiskMap};
 use crate::heuristic;
+use crate::mission::legs::{self, Legs};
 use crate::mission::{EndAction, GateLimits};
 use crate::search::{Algorithm, SearchOptions};
 
@@ -91,6 +92,8 @@ pub struct RawSearch {
     pub shortcut: bool,
     /// FOCAL bound.
     pub focal_w: f64,
+    /// `straight` or `grid`.
+    pub legs: String,
 }
 
 impl Default for RawSearch {
@@ -102,6 +105,7 @@ impl Default for RawSearch {
             risk_bound: true,
             shortcut: true,
             focal_w: 1.0,
+            legs: "straight".into(),
         }
     }
 }
@@ -115,6 +119,7 @@ pub struct SearchSettings {
     risk_bound: bool,
     shortcut: bool,
     focal_w: f64,
+    legs: Legs,
 }
 
 impl SearchSettings {
@@ -133,7 +138,11 @@ impl SearchSettings {
         if !(raw.focal_w >= 1.0 && raw.focal_w.is_finite()) {
             return names.bad("focal_w", format!("{} must be a number >= 1 (1 keeps routes optimal)", raw.focal_w));
         }
+        let Some(legs) = Legs::from_name(&raw.legs) else {
+            return names.bad("legs", format!("unknown legs \"{}\"; use straight or grid", raw.legs));
+        };
         Ok(SearchSettings {
+            legs,
             heuristic,
             algorithm,
             threshold,
@@ -161,6 +170,17 @@ impl SearchSettings {
     /// The safety threshold.
     pub fn threshold(&self) -> Threshold {
         self.threshold
+    }
+
+    /// How routes are flown.
+    pub fn legs(&self) -> Legs {
+        self.legs
+    }
+
+    /// The same settings, routes flown as `legs`.
+    pub fn with_legs(mut self, legs: Legs) -> Self {
+        self.legs = legs;
+        self
     }
 
     /// The FOCAL bound w.
@@ -192,6 +212,7 @@ impl Default for SearchSettings {
 pub struct PlanRequest {
     start: Cell,
     goal: Cell,
+    margin: f64,
 }
 
 impl PlanRequest {
@@ -199,7 +220,12 @@ impl PlanRequest {
     pub fn new(map: &RiskMap, start: Cell, goal: Cell) -> Result<Self, GridError> {
         map.grid.check_endpoint("start", start, &map.source)?;
         map.grid.check_endpoint("goal", goal, &map.source)?;
-        Ok(PlanRequest { start, goal })
+        Ok(PlanRequest { start, goal, margin: legs::margin_cells(map.georef.cell_size_m) })
+    }
+
+    /// The cross-track margin straight legs keep, in cells (from the map's cell size).
+    pub fn margin(&self) -> f64 {
+        self.margin
     }
 
     /// The start cell.

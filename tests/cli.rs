@@ -37,10 +37,14 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
         assert_eq!(
             keys,
             [
+                "flown_m",
+                "flown_safety",
                 "focal_w",
+                "grid_m",
                 "guarantee",
                 "heuristic",
                 "heuristic_ms",
+                "legs",
                 "length",
                 "model",
                 "nodes_explored",
@@ -49,7 +53,8 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
                 "safety",
                 "search",
                 "search_ms",
-                "status"
+                "status",
+                "waypoints"
             ]
         );
         assert_eq!(v["status"], "ok");
@@ -68,6 +73,21 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
         assert!(verdict.ok(), "{:?}", verdict.violations);
         assert_eq!(v["length"].as_u64().unwrap() as usize, path.len() - 1);
         assert!((v["safety"].as_f64().unwrap() - verdict.safety).abs() < 1e-12);
+        // The legs flown: traced by the checker, as safe as the rules ask, never longer.
+        let points: Vec<Cell> = v["waypoints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| Cell::new(p[0].as_u64().unwrap() as u32, p[1].as_u64().unwrap() as u32))
+            .collect();
+        let margin = riskplan::mission::legs::margin_cells(m.georef.cell_size_m);
+        let legs = riskplan::check::check_legs(&m.grid, &points, Cell::new(2, 15), Cell::new(11, 7), 0.9, margin);
+        assert!(legs.ok(), "{:?}", legs.violations);
+        assert!((v["flown_safety"].as_f64().unwrap() - legs.safety).abs() < 1e-12);
+        assert_eq!(v["legs"], "straight");
+        let (grid_m, flown_m) = (v["grid_m"].as_f64().unwrap(), v["flown_m"].as_f64().unwrap());
+        assert_eq!(grid_m, (path.len() - 1) as f64 * m.georef.cell_size_m);
+        assert!(flown_m < grid_m, "{flown_m} {grid_m}");
         if search == "asd" {
             let best = optimal_length(&m.grid, m.grid.index(Cell::new(2, 15)), m.grid.index(Cell::new(11, 7)), 0.9);
             assert_eq!(Some(path.len() - 1), best);

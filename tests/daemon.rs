@@ -153,9 +153,12 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
     let rep: Value = serde_json::from_slice(&first.stdout).unwrap();
     let m = &rep["missions"][0];
-    assert_eq!(m["cells"], done["route"], "the recorded mission flies the planned route");
+    // The recorded mission flies the planned legs: the same length, no violation.
+    let (recorded, flown) = (m["recorded_m"].as_f64().unwrap(), done["flown_m"].as_f64().unwrap());
+    assert!((recorded - flown).abs() < 0.05, "recorded {recorded} m, planned {flown} m");
+    assert!(flown < done["grid_m"].as_f64().unwrap(), "straight legs by default: shorter than the grid route");
+    assert_eq!(done["legs"], "straight");
     assert_eq!(m["replanned_length"], 21);
-    assert_eq!(m["recorded_length"], 21);
     assert_eq!(m["violations"], serde_json::json!([]));
     assert!(rep["track_points"].as_u64().unwrap() > 0);
     assert_eq!(riskplan(&args).stdout, first.stdout, "the same input gives the same output");
@@ -170,7 +173,7 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("is cut"), "{}", String::from_utf8_lossy(&o.stderr));
     let rep: Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(rep["missions"][0]["cells"], done["route"], "read up to the cut");
+    assert_eq!(rep["missions"][0]["cells"], m["cells"], "read up to the cut");
 }
 
 #[test]

@@ -365,7 +365,8 @@ fn replay_reads_a_tlog_written_by_pymavlinks_own_logger() {
     let xs: Vec<&Value> = m["items"].as_array().unwrap().iter().map(|i| &i["x"]).collect();
     let want: Vec<&Value> = v["items"].as_array().unwrap().iter().map(|i| &i["x"]).collect();
     assert_eq!(xs, want, "the replay found the uploaded mission");
-    assert_eq!(m["recorded_length"], 21);
+    let (recorded, flown) = (m["recorded_m"].as_f64().unwrap(), v["route"]["flown_m"].as_f64().unwrap());
+    assert!((recorded - flown).abs() < 0.05, "recorded {recorded} m, uploaded {flown} m");
     assert_eq!(m["replanned_length"], 21);
     assert_eq!(m["violations"], serde_json::json!([]));
 }

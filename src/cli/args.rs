@@ -112,6 +112,10 @@ impl SearchArgs {
             risk_bound: !self.no_risk_bound,
             shortcut: !self.no_shortcut,
             focal_w: self.focal_w,
+            legs: match self.legs {
+                LegsName::Straight => "straight".into(),
+                LegsName::Grid => "grid".into(),
+            },
         }
     }
 }
@@ -157,6 +161,23 @@ pub struct SearchArgs {
     /// the route is at most w times optimal; 1 keeps it optimal.
     #[arg(long, value_name = "W", default_value_t = 1.0)]
     pub focal_w: f64,
+    /// How the route is flown. straight: after the exact grid search, runs of
+    /// cells become straight legs between cell centres wherever every cell a
+    /// leg touches (corners and a cross-track margin of a quarter cell, at most
+    /// 2 m, included) is free and inside the fence and the whole route's
+    /// safety still meets the threshold; the independent checker traces every
+    /// leg. grid: fly the 4-connected route, turning at its corners.
+    #[arg(long, value_enum, default_value = "straight")]
+    pub legs: LegsName,
+}
+
+/// `--legs`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LegsName {
+    /// Straight legs where safe (fewer waypoints, shorter flight).
+    Straight,
+    /// The grid route's corners.
+    Grid,
 }
 
 /// `riskplan plan`.
@@ -543,7 +564,7 @@ pub struct ReplayArgs {
     #[arg(long, default_value_t = 0.9)]
     pub threshold: f64,
     /// Print {"missions": [{"items", "cells", "safety", "violations",
-    /// "replanned_length", "recorded_length", "flight": {"airborne_points",
+    /// "replanned_length", "recorded_length", "recorded_m", "replanned_m", "flight": {"airborne_points",
     /// "cells", "safety", "outside_route", "off_map_points"}}], "track_points"}.
     #[arg(long)]
     pub json: bool,

@@ -83,6 +83,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
             start: cells.first().copied(),
             goal: cells.last().copied(),
             route: Some(&cells),
+            legs: None,
             expansions: Some(&track),
         };
         render_png(&pic, png)?;
@@ -94,12 +95,13 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
         for (k, m) in rep.missions.iter().enumerate() {
             let verdict = if m.violations.is_empty() { "ok".to_string() } else { m.violations.join("; ") };
             say!(
-                "mission {k}: {} items from system {} to {}; safety {}; recorded length {}, replanned {}; {verdict}",
+                "mission {k}: {} items from system {} to {}; safety {}; recorded {} m, replanned {} m ({} grid moves); {verdict}",
                 m.items.len(),
                 m.from_system,
                 m.target_system,
                 m.safety.map_or("-".into(), |s| format!("{s:.6}")),
-                m.recorded_length.map_or("-".into(), |l| l.to_string()),
+                m.recorded_m.map_or("-".into(), |l| format!("{l:.0}")),
+                m.replanned_m.map_or("-".into(), |l| format!("{l:.0}")),
                 m.replanned_length.map_or("-".into(), |l| l.to_string()),
             );
             let Some(f) = m.flight.as_ref().filter(|f| f.airborne_points > 0) else { continue };

@@ -154,10 +154,10 @@ fn build(a: &UploadArgs, req: &UploadRequest, flavour: Flavour) -> Result<Built,
                 flavour,
                 home: None,
             };
-            let mission = route_to_mission(route.cells(), &map.georef, &options)?;
+            let mission = route_to_mission(route.points(), &map.georef, &options)?;
             let fence = if a.fence {
                 let opts =
-                    FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.cells().to_vec() };
+                    FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.flown_cells() };
                 let f = fence_items(map, &opts)?;
                 if let Some(note) = f.merge_note() {
                     eprintln!("note: {note}");
@@ -234,7 +234,19 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
         }
         if a.json {
             let items: Vec<_> = report.items.iter().map(MissionItem::summary_json).collect();
+            let route = match &req.source {
+                Source::Route { map, route, .. } => json!({
+                    "legs": route.legs().name(),
+                    "length": route.length(),
+                    "grid_m": route.length() as f64 * map.georef.cell_size_m,
+                    "flown_m": route.flown_length() * map.georef.cell_size_m,
+                    "waypoints": route.points().len(),
+                    "safety": route.safety(),
+                }),
+                Source::Plan(..) => serde_json::Value::Null,
+            };
             let out = json!({
+                "route": route,
                 "status": "uploaded",
                 "target_system": ap.endpoint.system,
                 "autopilot": ap.flavour,

@@ -96,6 +96,9 @@ pub struct PlannerSection {
     /// FOCAL bound, as `--focal-w` (1 keeps routes optimal).
     #[serde(default = "d_focal_w")]
     pub focal_w: f64,
+    /// How routes are flown, as `--legs`: `straight` (default) or `grid`.
+    #[serde(default = "d_legs")]
+    pub legs: String,
     /// Prune by the least remaining risk (`--no-risk-bound` turns it off).
     #[serde(default = "d_true")]
     pub risk_bound: bool,
@@ -208,6 +211,9 @@ fn d_threshold() -> f64 {
 fn d_search() -> String {
     "asd".into()
 }
+fn d_legs() -> String {
+    "straight".into()
+}
 fn d_focal_w() -> f64 {
     1.0
 }
@@ -268,6 +274,7 @@ impl Config {
             risk_bound: p.risk_bound,
             shortcut: p.shortcut,
             focal_w: p.focal_w,
+            legs: p.legs.clone(),
         };
         cfg.search = SearchSettings::new(&raw, Names::Section("planner")).map_err(invalid)?;
         let raw =

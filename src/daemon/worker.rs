@@ -130,12 +130,12 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         home: None,
     };
     let items =
-        route_to_mission(p.route.cells(), &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
+        route_to_mission(p.route.points(), &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
     let fence = if c.fence {
         let opts = FenceOptions {
             max_vertices: c.fence_max_vertices,
             capacity: FenceCapacity::of(s.ap.flavour),
-            protect: p.route.cells().to_vec(),
+            protect: p.route.flown_cells(),
         };
         let f = fence_items(&st.map, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
         if let Some(note) = f.merge_note() {
@@ -172,6 +172,9 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         "route": p.route.cells().iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
         "length": p.route.length(),
         "safety": p.route.safety(),
+        "legs": p.route.legs().name(),
+        "grid_m": p.route.length() as f64 * st.map.georef.cell_size_m,
+        "flown_m": p.route.flown_length() * st.map.georef.cell_size_m,
         "waypoints": waypoints,
         "statistics": {
             "heuristic": st.cfg.search.heuristic(),

@@ -120,12 +120,47 @@ pub fn sample_tasks(maps: &[RiskMap], n: usize, seed: u64, min_manhattan: u32) -
 }
 
 /// Reference values of one task.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reference {
     /// Optimal feasible length, if any.
     pub optimal: Option<usize>,
     /// Shortest length ignoring risk, if reachable.
     pub unconstrained: Option<usize>,
+    /// The optimal route flown in straight legs (feasible tasks only).
+    pub legs: Option<LegSaving>,
+}
+
+/// What flying the optimal route in straight legs saves.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LegSaving {
+    /// The grid route's length, metres.
+    pub grid_m: f64,
+    /// The straight legs' length, metres.
+    pub flown_m: f64,
+    /// Waypoints of the grid route (its corners, start and goal included).
+    pub grid_waypoints: usize,
+    /// Waypoints of the straight legs.
+    pub straight_waypoints: usize,
+}
+
+/// Straight legs for a checked grid route (the checker traces them too).
+fn leg_saving(map: &RiskMap, cells: &[crate::grid::Cell], threshold: f64) -> LegSaving {
+    use crate::mission::legs::{flown_length, margin_cells, straighten};
+    let g = &map.grid;
+    let margin = margin_cells(map.georef.cell_size_m);
+    let corners = crate::mission::waypoints::turning_points(cells);
+    let (first, last) = (cells[0], cells[cells.len() - 1]);
+    let mut points = straighten(g, cells, threshold, margin);
+    if !crate::check::check_legs(g, &points, first, last, threshold, margin).ok() {
+        points = corners.clone();
+    }
+    let cell = map.georef.cell_size_m;
+    LegSaving {
+        grid_m: (cells.len() - 1) as f64 * cell,
+        flown_m: flown_length(&points) * cell,
+        grid_waypoints: corners.len(),
+        straight_waypoints: points.len(),
+    }
 }
 
 impl Reference {
@@ -162,7 +197,8 @@ pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: 
     table.start(&crate::heuristic::Query { grid, start: task.start, goal: task.goal, budget: f64::INFINITY });
     let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
-    Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained })
+    let legs = res.route.as_ref().map(|r| leg_saving(&maps[task.map], &r.to_cells(grid), threshold));
+    Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained, legs })
 }
 
 /// Runs one heuristic on one task and verifies what it returns.

@@ -70,6 +70,25 @@ pub struct Report {
     pub focal_w: f64,
     /// One row per heuristic.
     pub results: Vec<HeuristicSummary>,
+    /// Straight legs against the grid route, over the feasible tasks' optimal routes.
+    pub straight_legs: StraightLegs,
+}
+
+/// Means over the feasible tasks of what straight legs save.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct StraightLegs {
+    /// Mean grid route length, metres.
+    pub grid_m_mean: f64,
+    /// Mean length flown in straight legs, metres.
+    pub flown_m_mean: f64,
+    /// Mean metres saved.
+    pub metres_saved_mean: f64,
+    /// Mean waypoints of the grid route.
+    pub grid_waypoints_mean: f64,
+    /// Mean waypoints with straight legs.
+    pub straight_waypoints_mean: f64,
+    /// Mean waypoints saved.
+    pub waypoints_saved_mean: f64,
 }
 
 fn mean(xs: impl Iterator<Item = f64>) -> f64 {
@@ -140,6 +159,18 @@ impl Report {
             threshold: cfg.options.threshold,
             focal_w: cfg.options.focal_w,
             results,
+            straight_legs: {
+                let legs: Vec<_> = refs.iter().filter_map(|r| r.legs).collect();
+                let m = |f: &dyn Fn(&super::LegSaving) -> f64| mean(legs.iter().map(f));
+                StraightLegs {
+                    grid_m_mean: m(&|l| l.grid_m),
+                    flown_m_mean: m(&|l| l.flown_m),
+                    metres_saved_mean: m(&|l| l.grid_m - l.flown_m),
+                    grid_waypoints_mean: m(&|l| l.grid_waypoints as f64),
+                    straight_waypoints_mean: m(&|l| l.straight_waypoints as f64),
+                    waypoints_saved_mean: m(&|l| l.grid_waypoints as f64 - l.straight_waypoints as f64),
+                }
+            },
         }
     }
 }
@@ -202,6 +233,20 @@ pub fn format_table(r: &Report) -> String {
                 100.0 * b.optimal_fraction
             ));
         }
+    }
+    let l = &r.straight_legs;
+    if l.grid_m_mean > 0.0 {
+        s.push_str(&format!(
+            "\nStraight legs on the optimal routes (feasible tasks): {:.1} m flown instead of {:.1} m ({:.1} m, {:.1}% saved), \
+             {:.2} waypoints instead of {:.2} ({:.2} saved)\n",
+            l.flown_m_mean,
+            l.grid_m_mean,
+            l.metres_saved_mean,
+            100.0 * l.metres_saved_mean / l.grid_m_mean,
+            l.straight_waypoints_mean,
+            l.grid_waypoints_mean,
+            l.waypoints_saved_mean
+        ));
     }
     s
 }

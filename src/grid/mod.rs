@@ -9,6 +9,7 @@
 mod error;
 pub mod geofence;
 pub mod georef;
+pub mod line;
 mod io;
 pub mod npy;
 mod stamps;

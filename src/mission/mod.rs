@@ -8,12 +8,14 @@
 
 pub mod fence;
 pub mod gate;
+pub mod legs;
 pub mod plan_file;
 pub mod trace;
 pub mod waypoints;
 
 pub use fence::{fence_items, Fence, FenceCapacity, FenceOptions};
 pub use gate::{gate, GateError, GateInput, GateLimits};
+pub use legs::Legs;
 pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
 pub use trace::{trace_mission, MissionTrace};
 pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};

@@ -18,6 +18,8 @@ pub struct MissionTrace {
     pub cells: Vec<Cell>,
     /// Product of (1 - r) over the cells entered after the first.
     pub safety: f64,
+    /// The length of its legs, metres (over the map's plane).
+    pub length_m: f64,
     /// Everything wrong, in words (empty when the mission is fine).
     pub violations: Vec<String>,
     /// What the trace could not check, in words.
@@ -139,7 +141,12 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
                 .into(),
         );
     }
-    MissionTrace { cells, safety, violations, warnings }
+    let length_m = points
+        .windows(2)
+        .map(|p| (p[1].1 .0 - p[0].1 .0).hypot(p[1].1 .1 - p[0].1 .1))
+        .sum::<f64>()
+        * map.georef.cell_size_m;
+    MissionTrace { cells, safety, length_m, violations, warnings }
 }
 
 #[cfg(test)]

@@ -158,8 +158,13 @@ pub struct MissionReport {
     pub violations: Vec<String>,
     /// Length of the route planned again from the same start to the same goal.
     pub replanned_length: Option<usize>,
-    /// Length of the recorded mission in moves over the grid.
+    /// Cells the recorded mission's legs cross, less one (for a mission
+    /// flown along the grid, its moves; straight legs cross more cells).
     pub recorded_length: Option<usize>,
+    /// Length of the recorded mission's legs, metres.
+    pub recorded_m: Option<f64>,
+    /// Length flown by the route planned again (straight legs where safe), metres.
+    pub replanned_m: Option<f64>,
     /// The track flown from this upload to the next mission upload (with a map).
     pub flight: Option<FlightReport>,
 }
@@ -257,6 +262,8 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
                 violations: Vec::new(),
                 replanned_length: None,
                 recorded_length: None,
+                recorded_m: None,
+                replanned_m: None,
                 flight: None,
             };
             if let Some(map) = map {
@@ -266,7 +273,11 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
                 m.safety = Some(t.safety);
                 m.violations = t.violations;
                 m.recorded_length = t.cells.len().checked_sub(1);
-                m.replanned_length = planner.as_mut().and_then(|p| replan(p, map, &t.cells));
+                m.recorded_m = Some(t.length_m);
+                if let Some((moves, flown)) = planner.as_mut().and_then(|p| replan(p, map, &t.cells)) {
+                    m.replanned_length = Some(moves);
+                    m.replanned_m = Some(flown * map.georef.cell_size_m);
+                }
                 let until = uploads.get(k + 1).map_or(u64::MAX, |next| next.micros);
                 m.flight = Some(flight_report(&rec.track, (u.micros, until), map, &t.cells));
             }
@@ -277,10 +288,11 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
 }
 
 /// The optimal length between the mission's first and last cells, by the
-/// same planner every other entry point uses (exact settings).
-fn replan(planner: &mut Planner, map: &RiskMap, cells: &[Cell]) -> Option<usize> {
+/// same planner every other entry point uses (exact settings): grid moves
+/// and the length flown in straight legs, in cells.
+fn replan(planner: &mut Planner, map: &RiskMap, cells: &[Cell]) -> Option<(usize, f64)> {
     let req = PlanRequest::new(map, *cells.first()?, *cells.last()?).ok()?;
-    planner.plan(&map.grid, &req, false).ok()?.route.map(|r| r.length())
+    planner.plan(&map.grid, &req, false).ok()?.route.map(|r| (r.length(), r.flown_length()))
 }
 
 #[cfg(test)]

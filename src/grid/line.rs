@@ -1,0 +1,123 @@
+//! The cells a straight leg between two cell centres touches.
+//!
+//! A leg is the segment between the centres of two cells, widened by a
+//! margin `m` (in cells, `0 <= m < 0.5`): a cell counts as touched when the
+//! closed segment meets its square grown by `m` on every side. With `m = 0`
+//! this is the supercover (a leg through a corner touches both side
+//! cells); the margin stands for the vehicle's cross-track error. Computed
+//! column by column: within a column the segment spans an interval of rows,
+//! and every row whose grown square meets that interval is touched. The
+//! bounds are widened by a hair against rounding, so the answer can hold a
+//! cell too many, never one too few.
+
+use super::Cell;
+
+/// Slack against floating-point rounding, in cells.
+const SLACK: f64 = 1e-9;
+
+/// The largest margin, in cells: at half a cell a leg along a row would
+/// touch the rows beside it.
+pub const MAX_MARGIN: f64 = 0.49;
+
+/// Cells touched by the leg from the centre of `a` to the centre of `b`
+/// with `margin` cells on each side, column by column in travel order.
+/// Coordinates may fall outside any grid (negative ones too).
+pub fn leg_cells(a: Cell, b: Cell, margin: f64) -> Vec<(i64, i64)> {
+    let m = margin.clamp(0.0, MAX_MARGIN);
+    let (ax, ay, bx, by) = (a.x as i64, a.y as i64, b.x as i64, b.y as i64);
+    let step_x = if bx >= ax { 1 } else { -1 };
+    let step_y = if by >= ay { 1 } else { -1 };
+    let mut out = Vec::new();
+    let mut x = ax;
+    loop {
+        let (lo, hi) = if ax == bx {
+            (ay.min(by) as f64, ay.max(by) as f64)
+        } else {
+            // The part of the segment over this column's grown interval.
+            let (xmin, xmax) = (ax.min(bx) as f64, ax.max(bx) as f64);
+            let x0 = (x as f64 - 0.5 - m).max(xmin);
+            let x1 = (x as f64 + 0.5 + m).min(xmax);
+            let slope = (by - ay) as f64 / (bx - ax) as f64;
+            let (y0, y1) = (ay as f64 + slope * (x0 - ax as f64), ay as f64 + slope * (x1 - ax as f64));
+            (y0.min(y1), y0.max(y1))
+        };
+        let first = (lo - 0.5 - m - SLACK).ceil() as i64;
+        let last = (hi + 0.5 + m + SLACK).floor() as i64;
+        if step_y > 0 {
+            out.extend((first..=last).map(|y| (x, y)));
+        } else {
+            out.extend((first..=last).rev().map(|y| (x, y)));
+        }
+        if x == bx {
+            break;
+        }
+        x += step_x;
+    }
+    out
+}
+
+/// Length of the leg between the centres of `a` and `b`, in cells.
+pub fn leg_length(a: Cell, b: Cell) -> f64 {
+    (a.x as f64 - b.x as f64).hypot(a.y as f64 - b.y as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn c(x: u32, y: u32) -> Cell {
+        Cell::new(x, y)
+    }
+
+    /// The oracle: every cell in a padded bounding box whose grown square the
+    /// segment meets, by sampling the segment densely (a sample inside the
+    /// square proves contact; the exact routine may only add cells the
+    /// samples miss by less than the sampling step).
+    fn sampled(a: Cell, b: Cell, m: f64) -> std::collections::BTreeSet<(i64, i64)> {
+        let mut s = std::collections::BTreeSet::new();
+        let n = 4000;
+        for k in 0..=n {
+            let t = k as f64 / n as f64;
+            let px = a.x as f64 + t * (b.x as f64 - a.x as f64);
+            let py = a.y as f64 + t * (b.y as f64 - a.y as f64);
+            for x in (px - 1.0).floor() as i64..=(px + 1.0).ceil() as i64 {
+                for y in (py - 1.0).floor() as i64..=(py + 1.0).ceil() as i64 {
+                    if (px - x as f64).abs() < 0.5 + m - 1e-6 && (py - y as f64).abs() < 0.5 + m - 1e-6 {
+                        s.insert((x, y));
+                    }
+                }
+            }
+        }
+        s
+    }
+
+    #[test]
+    fn axis_legs_stay_in_their_row_or_column() {
+        assert_eq!(leg_cells(c(0, 0), c(3, 0), 0.2), vec![(0, 0), (1, 0), (2, 0), (3, 0)]);
+        assert_eq!(leg_cells(c(2, 3), c(2, 1), 0.2), vec![(2, 3), (2, 2), (2, 1)]);
+        assert_eq!(leg_cells(c(4, 4), c(4, 4), 0.0), vec![(4, 4)]);
+    }
+
+    #[test]
+    fn a_diagonal_through_a_corner_touches_both_side_cells() {
+        let cells: std::collections::BTreeSet<_> = leg_cells(c(0, 0), c(1, 1), 0.0).into_iter().collect();
+        assert_eq!(cells, [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().collect());
+    }
+
+    #[test]
+    fn the_margin_widens_and_never_misses_a_sampled_cell() {
+        for (a, b) in [(c(0, 0), c(5, 2)), (c(3, 7), c(0, 0)), (c(1, 1), c(9, 4)), (c(6, 0), c(0, 5)), (c(0, 0), c(2, 9))] {
+            for m in [0.0, 0.1, 0.3] {
+                let got: std::collections::BTreeSet<_> = leg_cells(a, b, m).into_iter().collect();
+                let want = sampled(a, b, m);
+                assert!(want.is_subset(&got), "{a} -> {b} margin {m}: missing {:?}", want.difference(&got).collect::<Vec<_>>());
+                // Every cell listed is within reach of the segment (no stray cells).
+                for &(x, y) in &got {
+                    let near = sampled(a, b, m + 0.05).contains(&(x, y));
+                    assert!(near, "{a} -> {b} margin {m}: ({x}, {y}) is not near the leg");
+                }
+            }
+        }
+        assert!(leg_cells(c(0, 0), c(5, 2), 0.3).len() > leg_cells(c(0, 0), c(5, 2), 0.0).len());
+    }
+}

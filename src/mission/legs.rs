@@ -1,0 +1,210 @@
+//! Straight legs: a grid route shortened by flying straight between cell
+//! centres where that is as safe as the rules require.
+//!
+//! A 4-connected route flies a staircase. From each point the shortener
+//! looks ahead along the route for the farthest cell it can fly to in a
+//! straight line: every cell the leg touches ([`crate::grid::line`], with
+//! the cross-track margin) must be on the map and free (not blocked, not
+//! fenced: the grid has fenced cells blocked), and the safety of the whole
+//! route flown so (the legs so far, this leg, then the rest of the grid
+//! route) must stay at or above the threshold. A leg's safety counts every
+//! cell it touches besides the one it starts from, so it is never less
+//! conservative than the grid route it replaces. The result is checked
+//! again by the independent checker ([`crate::check::check_legs`]).
+
+use crate::grid::line::{leg_cells, leg_length};
+use crate::grid::{step_cost, Cell, RiskGrid};
+
+/// How a route is flown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Legs {
+    /// Along the grid route, turning at its corners.
+    Grid,
+    /// Straight legs where they stay free and safe enough ([`straighten`]).
+    #[default]
+    Straight,
+}
+
+impl Legs {
+    /// From its command-line name.
+    pub fn from_name(s: &str) -> Option<Legs> {
+        match s {
+            "grid" => Some(Legs::Grid),
+            "straight" => Some(Legs::Straight),
+            _ => None,
+        }
+    }
+
+    /// Its command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Legs::Grid => "grid",
+            Legs::Straight => "straight",
+        }
+    }
+}
+
+/// How far ahead along the route a leg may reach, in grid cells (keeps the
+/// look-ahead linear on very long routes).
+pub const MAX_LOOKAHEAD: usize = 1024;
+
+/// The cross-track margin a leg keeps from the cells beside it, in cells:
+/// the acceptance radius the missions use (a quarter of a cell, at most
+/// 2 m), since that is how far the vehicle is allowed to be off its track.
+pub fn margin_cells(cell_size_m: f64) -> f64 {
+    if cell_size_m > 0.0 && cell_size_m.is_finite() {
+        (2.0 / cell_size_m).min(0.25)
+    } else {
+        0.25
+    }
+}
+
+/// The risk (`-ln` safety) of flying from `a` to `b` in a straight line:
+/// the sum over every cell the leg touches besides `a`; `None` when it
+/// touches a blocked cell or leaves the grid.
+pub fn leg_risk(grid: &RiskGrid, a: Cell, b: Cell, margin: f64) -> Option<f64> {
+    let (w, h) = (grid.width() as i64, grid.height() as i64);
+    let mut sum = 0.0;
+    for (x, y) in leg_cells(a, b, margin) {
+        if x < 0 || y < 0 || x >= w || y >= h {
+            return None;
+        }
+        let i = (y * w + x) as usize;
+        if grid.is_blocked(i) {
+            return None;
+        }
+        if (x, y) != (a.x as i64, a.y as i64) {
+            sum += step_cost(grid.risk(i));
+        }
+    }
+    Some(sum)
+}
+
+/// The leg end points (start first, goal last) that fly `route` (a checked
+/// 4-connected route) in straight legs within `threshold`.
+pub fn straighten(grid: &RiskGrid, route: &[Cell], threshold: f64, margin: f64) -> Vec<Cell> {
+    let n = route.len();
+    if n < 3 {
+        return route.to_vec();
+    }
+    // Keep a hair of the budget back so that the checker's own sums, in
+    // another order, agree; the grid's own steps are always allowed.
+    let budget = -threshold.ln() * (1.0 - 1e-9) - 1e-12;
+    let enter = |k: usize| step_cost(grid.risk(grid.index(route[k])));
+    // rest[k]: the risk of the grid route after cell k.
+    let mut rest = vec![0.0; n];
+    for k in (0..n - 1).rev() {
+        rest[k] = rest[k + 1] + enter(k + 1);
+    }
+    let mut points = vec![route[0]];
+    let (mut i, mut spent) = (0usize, 0.0f64);
+    while i + 1 < n {
+        let (mut best, mut best_risk) = (i + 1, enter(i + 1));
+        for j in i + 2..n.min(i + 1 + MAX_LOOKAHEAD) {
+            let Some(r) = leg_risk(grid, route[i], route[j], margin) else { break };
+            if spent + r + rest[j] <= budget {
+                (best, best_risk) = (j, r);
+            }
+        }
+        points.push(route[best]);
+        spent += best_risk;
+        i = best;
+    }
+    // Points on one straight line between their neighbours say nothing.
+    let mut out: Vec<Cell> = Vec::with_capacity(points.len());
+    for &p in &points {
+        if out.len() >= 2 {
+            let (a, b) = (out[out.len() - 2], out[out.len() - 1]);
+            let cross = (b.x as i64 - a.x as i64) * (p.y as i64 - a.y as i64)
+                - (b.y as i64 - a.y as i64) * (p.x as i64 - a.x as i64);
+            let forward = (b.x as i64 - a.x as i64) * (p.x as i64 - b.x as i64)
+                + (b.y as i64 - a.y as i64) * (p.y as i64 - b.y as i64);
+            if cross == 0 && forward > 0 && leg_risk(grid, a, p, margin).is_some() {
+                out.pop();
+            }
+        }
+        out.push(p);
+    }
+    out
+}
+
+/// The length flown along `points`, in cells.
+pub fn flown_length(points: &[Cell]) -> f64 {
+    points.windows(2).map(|p| leg_length(p[0], p[1])).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::{check_legs, check_route};
+    use crate::heuristic::ExactDistance;
+    use crate::search::{Algorithm, SearchOptions, Solver};
+    use proptest::prelude::*;
+
+    #[test]
+    fn a_staircase_on_an_open_map_becomes_one_leg() {
+        let g = RiskGrid::new(6, 6, vec![0.0; 36], "t").unwrap();
+        let route: Vec<Cell> = (0..5).flat_map(|k| [Cell::new(k, k), Cell::new(k + 1, k)]).chain([Cell::new(5, 5)]).collect();
+        assert!(check_route(&g, &route, route[0], Cell::new(5, 5), 0.9).ok());
+        let p = straighten(&g, &route, 0.9, 0.1);
+        assert_eq!(p, vec![Cell::new(0, 0), Cell::new(5, 5)]);
+        assert!((flown_length(&p) - 50f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_leg_never_cuts_a_blocked_corner() {
+        // Blocked (1, 0): the diagonal (0, 1) -> (2, 0)... touches it; the route goes round.
+        let mut r = vec![0.0; 9];
+        r[1] = 1.0;
+        let g = RiskGrid::new(3, 3, r, "t").unwrap();
+        let route = [Cell::new(0, 0), Cell::new(0, 1), Cell::new(1, 1), Cell::new(2, 1), Cell::new(2, 0)];
+        let p = straighten(&g, &route, 0.9, 0.0);
+        assert!(check_legs(&g, &p, route[0], route[4], 0.9, 0.0).ok(), "{p:?}");
+        assert!(p.len() >= 3);
+    }
+
+    fn arb_map() -> impl Strategy<Value = (usize, Vec<f64>, f64, u64)> {
+        (6usize..18).prop_flat_map(|n| {
+            let cell = prop_oneof![4 => 0.0f64..0.02, 1 => Just(1.0), 1 => 0.02f64..0.08];
+            (Just(n), proptest::collection::vec(cell, n * n), 0.75f64..0.98, any::<u64>())
+        })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// Straight legs are never less safe than the threshold: on random
+        /// maps, every shortened route passes the independent checker and
+        /// the mission gate's own trace, and is never longer than the grid route.
+        #[test]
+        fn straight_legs_pass_the_independent_checker((n, risk, threshold, seed) in arb_map(), margin in 0.02f64..0.3) {
+            let mut risk = risk;
+            let (s, t) = ((seed as usize) % (n * n), (seed as usize / 7) % (n * n));
+            risk[s] = 0.0;
+            risk[t] = 0.0;
+            let g = RiskGrid::new(n, n, risk, "t").unwrap();
+            let opts = SearchOptions { threshold, ..SearchOptions::default() };
+            let res = Solver::new().solve(&g, s, t, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
+            if let Some(r) = res.route {
+                let cells = r.to_cells(&g);
+                let p = straighten(&g, &cells, threshold, margin);
+                let v = check_legs(&g, &p, g.cell(s), g.cell(t), threshold, margin);
+                prop_assert!(v.ok(), "{:?} for {:?}", v.violations, p);
+                prop_assert!(flown_length(&p) <= (cells.len() - 1) as f64 + 1e-9);
+                // The mission gate's trace (supercover, no margin) agrees.
+                let map = crate::grid::RiskMap::new(g.clone(), crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 25.0 }, 30.0, "t");
+                let opts = crate::mission::MissionOptions {
+                    altitude_m: 30.0,
+                    end: crate::mission::EndAction::None,
+                    speed_mps: None,
+                    flavour: crate::mission::Flavour::Px4,
+                    home: None,
+                };
+                if let Ok(m) = crate::mission::route_to_mission(&p, &map.georef, &opts) {
+                    let trace = crate::mission::trace_mission(&m, crate::mission::Flavour::Px4, &map, threshold);
+                    prop_assert!(trace.violations.is_empty(), "{:?}", trace.violations);
+                }
+            }
+        }
+    }
+}
