@@ -137,7 +137,8 @@ fn segment_meets_box(a: (f64, f64), b: (f64, f64), x0: f64, x1: f64, y0: f64, y1
     const HAIR: f64 = 1e-9;
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, q) in [(-dx, a.0 - (x0 - HAIR)), (dx, (x1 + HAIR) - a.0), (-dy, a.1 - (y0 - HAIR)), (dy, (y1 + HAIR) - a.1)] {
+    for (p, q) in [(-dx, a.0 - (x0 - HAIR)), (dx, (x1 + HAIR) - a.0), (-dy, a.1 - (y0 - HAIR)), (dy, (y1 + HAIR) - a.1)]
+    {
         if p == 0.0 {
             if q < 0.0 {
                 return false;

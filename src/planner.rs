@@ -4,10 +4,10 @@
 //! route it returns has passed the independent checker ([`crate::check`]).
 
 use crate::check::{check_legs, check_route};
-use crate::mission::legs::{flown_length, straighten, Legs};
-use crate::mission::waypoints::turning_points;
 use crate::grid::{Cell, RiskGrid};
 use crate::heuristic::{by_name, Heuristic, HeuristicError};
+use crate::mission::legs::{flown_length, straighten, Legs};
+use crate::mission::waypoints::turning_points;
 use crate::request::{PlanRequest, SearchSettings};
 use crate::search::{guarantee, SearchError, SearchStats, Solver};
 

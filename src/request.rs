@@ -220,7 +220,7 @@ impl PlanRequest {
     pub fn new(map: &RiskMap, start: Cell, goal: Cell) -> Result<Self, GridError> {
         map.grid.check_endpoint("start", start, &map.source)?;
         map.grid.check_endpoint("goal", goal, &map.source)?;
-        Ok(PlanRequest { start, goal, margin: legs::margin_cells(map.georef.cell_size_m) })
+        Ok(PlanRequest { start, goal, margin: legs::planning_margin_cells(map.georef.cell_size_m) })
     }
 
     /// The cross-track margin straight legs keep, in cells (from the map's cell size).

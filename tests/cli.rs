@@ -80,7 +80,7 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
             .iter()
             .map(|p| Cell::new(p[0].as_u64().unwrap() as u32, p[1].as_u64().unwrap() as u32))
             .collect();
-        let margin = riskplan::mission::legs::margin_cells(m.georef.cell_size_m);
+        let margin = riskplan::mission::legs::planning_margin_cells(m.georef.cell_size_m);
         let legs = riskplan::check::check_legs(&m.grid, &points, Cell::new(2, 15), Cell::new(11, 7), 0.9, margin);
         assert!(legs.ok(), "{:?}", legs.violations);
         assert!((v["flown_safety"].as_f64().unwrap() - legs.safety).abs() < 1e-12);

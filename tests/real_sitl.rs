@@ -268,24 +268,42 @@ fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 
         .fold(f64::INFINITY, f64::min)
 }
 
-fn fly(kind: Kind, cell_m: f64) {
+fn cells_of(v: &Value) -> Vec<Cell> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|c| Cell::new(c[0].as_u64().unwrap() as u32, c[1].as_u64().unwrap() as u32))
+        .collect()
+}
+
+/// Flies `from` -> `to` on the demo map at `cell_m` m cells with `--legs legs`
+/// and checks that the track stays inside the cells the mission's legs cross
+/// (for straight legs: every cell each leg touches with the planner's margin,
+/// the cells the independent checker found free).
+fn fly(kind: Kind, cell_m: f64, legs: &str, from: &str, to: &str) {
     // ArduCopter at 10x, PX4 at 5x (its lockstep simulation keeps up there on 2 cores).
     let mut s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
     let dir = tempfile::tempdir().unwrap();
     let map_path = demo_at(cell_m, dir.path());
     let map_arg = map_path.to_str().unwrap();
-    let (code, plan) = run_json(&["plan", "--map", map_arg, "--from", "2,15", "--to", "11,7", "--json"]);
+    let (code, plan) = run_json(&["plan", "--map", map_arg, "--from", from, "--to", to, "--legs", legs, "--json"]);
     assert_eq!(code, 0, "{plan}");
-    let route: Vec<Cell> = plan["path"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| Cell::new(c[0].as_u64().unwrap() as u32, c[1].as_u64().unwrap() as u32))
-        .collect();
+    let points = cells_of(&plan["waypoints"]);
+    let mut route = cells_of(&plan["path"]);
+    if legs == "straight" {
+        assert!(points.iter().zip(&points[1..]).any(|(a, b)| a.x != b.x && a.y != b.y), "a diagonal leg: {plan}");
+        let margin = riskplan::mission::legs::planning_margin_cells(cell_m);
+        route = points
+            .windows(2)
+            .flat_map(|p| riskplan::grid::line::leg_cells(p[0], p[1], margin))
+            .map(|(x, y)| Cell::new(x as u32, y as u32))
+            .collect();
+    }
     let track_path = dir.path().join("track.json");
     for attempt in 1..=2 {
         let (code, v) = run_json(&[
-            "upload", "--link", &s.link, "--map", map_arg, "--from", "2,15", "--to", "11,7", "--fence", "--json",
+            "upload", "--link", &s.link, "--map", map_arg, "--from", from, "--to", to, "--legs", legs, "--fence",
+            "--json",
         ]);
         assert_eq!(code, 0, "{v}");
         let py_link = s.link.replace("tcpout:", "tcp:");
@@ -318,18 +336,19 @@ fn fly(kind: Kind, cell_m: f64) {
         let (lat, lon, alt) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap());
         if alt > 1.0 {
             worst = worst.max(distance_outside(&georef, &route, LatLon { lat, lon }));
-            off_line = off_line.max(distance_from_centre_line(&georef, &route, LatLon { lat, lon }));
+            off_line = off_line.max(distance_from_centre_line(&georef, &points, LatLon { lat, lon }));
         }
     }
     let last = track.last().unwrap();
     let (gx, gy) = georef.latlon_to_grid(LatLon { lat: last[0].as_f64().unwrap(), lon: last[1].as_f64().unwrap() });
     eprintln!(
-        "{kind:?}, {cell_m} m cells: {} points, at most {off_line:.2} m from the centre line, {worst:.2} m outside the route's cells, landed at grid ({gx:.2}, {gy:.2}), {:.0} s",
+        "{kind:?}, {cell_m} m cells, {legs} legs: {} points, at most {off_line:.2} m from the centre line, {worst:.2} m outside the route's cells, landed at grid ({gx:.2}, {gy:.2}), {:.0} s",
         track.len(),
         flight["seconds"].as_f64().unwrap()
     );
-    assert_eq!(worst, 0.0, "{kind:?} at {cell_m} m cells left the route's cells by {worst:.2} m");
-    assert_eq!((gx.floor(), gy.floor()), (11.0, 7.0), "landed on the goal cell");
+    assert_eq!(worst, 0.0, "{kind:?} at {cell_m} m cells ({legs} legs) left the legs' cells by {worst:.2} m");
+    let goal = to.split_once(',').map(|(x, y)| (x.parse::<f64>().unwrap(), y.parse::<f64>().unwrap())).unwrap();
+    assert_eq!((gx.floor(), gy.floor()), goal, "landed on the goal cell");
 }
 
 fn plan_origin(map: &Path) -> (f64, f64) {
@@ -339,26 +358,26 @@ fn plan_origin(map: &Path) -> (f64, f64) {
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn ardupilot_flies_inside_the_route_at_20_m_cells() {
-    fly(Kind::ArduPilot, 20.0);
+fn ardupilot_flies_inside_the_straight_legs_at_20_m_cells() {
+    fly(Kind::ArduPilot, 20.0, "straight", "1,15", "10,0");
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn ardupilot_flies_inside_the_route_at_5_m_cells() {
-    fly(Kind::ArduPilot, 5.0);
+fn ardupilot_flies_inside_the_straight_legs_at_5_m_cells() {
+    fly(Kind::ArduPilot, 5.0, "straight", "1,15", "10,0");
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn px4_flies_inside_the_route_at_20_m_cells() {
-    fly(Kind::Px4, 20.0);
+fn px4_flies_inside_the_straight_legs_at_20_m_cells() {
+    fly(Kind::Px4, 20.0, "straight", "1,15", "10,0");
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn px4_flies_inside_the_route_at_5_m_cells() {
-    fly(Kind::Px4, 5.0);
+fn px4_flies_inside_the_grid_route_at_5_m_cells() {
+    fly(Kind::Px4, 5.0, "grid", "2,15", "11,7");
 }
 
 fn daemon_goals(kind: Kind) {

@@ -1,5 +1,6 @@
 //! Command-line flags and their parsers.
 
+use crate::grid::geotiff::RiskModel;
 use crate::grid::{Cell, LatLon, LoadOptions};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -123,21 +124,29 @@ impl SearchArgs {
 /// How a map file is read.
 #[derive(Debug, Clone, Args)]
 pub struct MapArgs {
-    /// Map file: our georeferenced .json or a 2-D float .npy array.
+    /// Map file: our georeferenced .json, a 2-D float .npy array, or a
+    /// single-band GeoTIFF (.tif) in EPSG:4326 or a WGS84 UTM zone.
     #[arg(long, value_name = "FILE")]
     pub map: PathBuf,
     /// Replace the map's origin (north-west corner of cell 0,0), e.g. 32.7157,-117.1611.
     #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
     pub origin: Option<LatLon>,
-    /// Replace the map's cell size in metres (default for .npy: 10).
+    /// Replace the map's cell size in metres (default for .npy: 10); a
+    /// GeoTIFF is resampled to it (default: its own pixel size).
     #[arg(long, value_name = "M")]
     pub cell_size: Option<f64>,
+    /// How a GeoTIFF band's values become risks: direct (values are risks in
+    /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
+    /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
+    /// area 8 m², failure 1e-3, shelter 0; see docs/maps.md).
+    #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
+    pub risk_model: RiskModel,
 }
 
 impl MapArgs {
     /// The load overrides.
     pub fn load_options(&self) -> LoadOptions {
-        LoadOptions { origin: self.origin, cell_size_m: self.cell_size }
+        LoadOptions { origin: self.origin, cell_size_m: self.cell_size, risk_model: self.risk_model }
     }
 }
 
@@ -258,6 +267,12 @@ pub struct EvalArgs {
     /// Replace every map's cell size, metres.
     #[arg(long, value_name = "M")]
     pub cell_size: Option<f64>,
+    /// How a GeoTIFF band's values become risks: direct (values are risks in
+    /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
+    /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
+    /// area 8 m², failure 1e-3, shelter 0; see docs/maps.md).
+    #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
+    pub risk_model: RiskModel,
 }
 
 /// Map kinds for gen-maps.
@@ -363,8 +378,13 @@ pub fn parse_cell(s: &str) -> Result<Cell, String> {
     Ok(Cell::new(a.parse().map_err(|_| err())?, b.parse().map_err(|_| err())?))
 }
 
+/// Parses `--risk-model`.
+pub fn parse_risk_model(s: &str) -> Result<RiskModel, String> {
+    RiskModel::parse(s)
+}
+
 /// Parses `LAT,LON` in degrees.
-pub fn parse_latlon(s: &str) -> Result<LatLon, String> {
+fn parse_latlon(s: &str) -> Result<LatLon, String> {
     let err = || format!("`{s}` is not a position: write latitude,longitude in degrees, e.g. 32.7157,-117.1611");
     let (a, b) = parse_pair(s).ok_or_else(err)?;
     let (lat, lon): (f64, f64) = (a.parse().map_err(|_| err())?, b.parse().map_err(|_| err())?);
@@ -465,6 +485,12 @@ pub struct UploadArgs {
     /// Replace the map's cell size in metres.
     #[arg(long, value_name = "M")]
     pub cell_size: Option<f64>,
+    /// How a GeoTIFF band's values become risks: direct (values are risks in
+    /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
+    /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
+    /// area 8 m², failure 1e-3, shelter 0; see docs/maps.md).
+    #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
+    pub risk_model: RiskModel,
     /// Start cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
     pub from: Option<Cell>,

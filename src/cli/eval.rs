@@ -40,7 +40,7 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
     if a.repeat == 0 {
         return Err(InputError("--repeat must be at least 1".into()).into());
     }
-    let opts = LoadOptions { origin: a.origin, cell_size_m: a.cell_size };
+    let opts = LoadOptions { origin: a.origin, cell_size_m: a.cell_size, risk_model: a.risk_model };
     let (maps, given, lines) = if a.task_file.is_empty() {
         let paths = expand(&a.maps)?;
         let maps: Vec<RiskMap> = paths.iter().map(|p| load_map(p, &opts)).collect::<Result<_, _>>()?;

@@ -50,9 +50,8 @@ pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
     let path: &[Cell] = route.map(|r| r.cells()).unwrap_or_default();
     if let Some(png) = &a.png {
         let cells: Option<Vec<usize>> = route.map(|r| r.cells().iter().map(|&c| grid.index(c)).collect());
-        let legs: Option<Vec<usize>> = route
-            .filter(|r| r.legs() == Legs::Straight)
-            .map(|r| r.points().iter().map(|&c| grid.index(c)).collect());
+        let legs: Option<Vec<usize>> =
+            route.filter(|r| r.legs() == Legs::Straight).map(|r| r.points().iter().map(|&c| grid.index(c)).collect());
         let pic = Picture {
             grid,
             fenced: Some(&map.fenced),
@@ -133,8 +132,15 @@ pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
 
 pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
     let map = load_map(&a.map.map, &a.map.load_options())?;
-    let pic =
-        Picture { grid: &map.grid, fenced: Some(&map.fenced), start: None, goal: None, route: None, legs: None, expansions: None };
+    let pic = Picture {
+        grid: &map.grid,
+        fenced: Some(&map.fenced),
+        start: None,
+        goal: None,
+        route: None,
+        legs: None,
+        expansions: None,
+    };
     render_png(&pic, &a.png)?;
     say!("{}", a.png.display());
     Ok(EXIT_OK)

@@ -80,7 +80,7 @@ fn check_lists(req: &UploadRequest, built: &Built, flavour: Flavour) -> Result<(
 /// Loads a map to fly on: with `--origin` and `--cell-size` applied, and
 /// refused when it has no georeference.
 fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate::grid::GridError> {
-    let map = load_map(path, &LoadOptions { origin: a.origin, cell_size_m: a.cell_size })?;
+    let map = load_map(path, &LoadOptions { origin: a.origin, cell_size_m: a.cell_size, risk_model: a.risk_model })?;
     map.require_georeference()?;
     Ok(map)
 }
@@ -156,8 +156,7 @@ fn build(a: &UploadArgs, req: &UploadRequest, flavour: Flavour) -> Result<Built,
             };
             let mission = route_to_mission(route.points(), &map.georef, &options)?;
             let fence = if a.fence {
-                let opts =
-                    FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.flown_cells() };
+                let opts = FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.flown_cells() };
                 let f = fence_items(map, &opts)?;
                 if let Some(note) = f.merge_note() {
                     eprintln!("note: {note}");

@@ -145,9 +145,9 @@ pub struct LegSaving {
 
 /// Straight legs for a checked grid route (the checker traces them too).
 fn leg_saving(map: &RiskMap, cells: &[crate::grid::Cell], threshold: f64) -> LegSaving {
-    use crate::mission::legs::{flown_length, margin_cells, straighten};
+    use crate::mission::legs::{flown_length, planning_margin_cells, straighten};
     let g = &map.grid;
-    let margin = margin_cells(map.georef.cell_size_m);
+    let margin = planning_margin_cells(map.georef.cell_size_m);
     let corners = crate::mission::waypoints::turning_points(cells);
     let (first, last) = (cells[0], cells[cells.len() - 1]);
     let mut points = straighten(g, cells, threshold, margin);

@@ -91,8 +91,16 @@ pub enum GridError {
         /// Why.
         reason: String,
     },
-    /// The file extension is neither `.json` nor `.npy`.
-    #[error("{file}: unknown map format (expected a .json or .npy file)")]
+    /// A GeoTIFF that cannot be used, and why.
+    #[error("{file}: {reason}")]
+    Tiff {
+        /// The file.
+        file: String,
+        /// Why.
+        reason: String,
+    },
+    /// The file extension is none of `.json`, `.npy`, `.tif`.
+    #[error("{file}: unknown map format (expected a .json, .npy or .tif GeoTIFF file)")]
     UnknownFormat {
         /// The file.
         file: String,

@@ -1,6 +1,7 @@
 //! Loading and saving map files: our georeferenced JSON format (documented
 //! in `maps/README.md`) and NumPy `.npy` arrays.
 
+use super::geotiff::{self, RiskModel};
 use super::{check_risk, npy, GeoRef, Geofence, GridError, LatLon, RiskGrid, RiskMap, MAX_SIDE};
 use serde_json::{json, Value};
 use std::path::Path;
@@ -32,8 +33,11 @@ pub const DEFAULT_FLIGHT_ALT_M: f64 = 30.0;
 pub struct LoadOptions {
     /// Replaces the map's origin (the north-west corner of cell (0, 0)).
     pub origin: Option<LatLon>,
-    /// Replaces the map's cell size, metres.
+    /// Replaces the map's cell size, metres (for a GeoTIFF: the cell size it
+    /// is resampled to).
     pub cell_size_m: Option<f64>,
+    /// How a GeoTIFF's values become risks.
+    pub risk_model: RiskModel,
 }
 
 /// Loads a `.json` or `.npy` map, validates it and applies its geofence.
@@ -54,6 +58,26 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
             map
         }
         Some("json") | Some("geojson") => parse_json(&bytes, &file, path)?,
+        Some("tif") | Some("tiff") => {
+            if opts.origin.is_some() {
+                return Err(GridError::Field {
+                    file,
+                    field: "--origin".into(),
+                    reason: "cannot move a GeoTIFF: it carries its own georeference".into(),
+                });
+            }
+            if let Some(c) = opts.cell_size_m.filter(|c| !(*c > 0.0 && *c <= MAX_CELL_M)) {
+                return Err(GridError::Field {
+                    file,
+                    field: "--cell-size".into(),
+                    reason: format!("is {c}; it must be a number of metres in (0, {MAX_CELL_M}]"),
+                });
+            }
+            let raster = geotiff::read(&bytes, &file)?;
+            drop(bytes);
+            let map = geotiff::resample(&raster, &file, opts.cell_size_m, opts.risk_model)?;
+            return Ok(map);
+        }
         _ => return Err(GridError::UnknownFormat { file }),
     };
     if let Some(o) = opts.origin {

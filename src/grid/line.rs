@@ -1,6 +1,7 @@
-//! The cells a straight leg between two cell centres touches.
+//! The cells a straight leg touches.
 //!
-//! A leg is the segment between the centres of two cells, widened by a
+//! A leg is a segment (between the centres of two cells, or any two points
+//! of a mission), widened by a
 //! margin `m` (in cells, `0 <= m < 0.5`): a cell counts as touched when the
 //! closed segment meets its square grown by `m` on every side. With `m = 0`
 //! this is the supercover (a leg through a corner touches both side
@@ -23,35 +24,42 @@ pub const MAX_MARGIN: f64 = 0.49;
 /// with `margin` cells on each side, column by column in travel order.
 /// Coordinates may fall outside any grid (negative ones too).
 pub fn leg_cells(a: Cell, b: Cell, margin: f64) -> Vec<(i64, i64)> {
+    let c = |p: Cell| (p.x as f64 + 0.5, p.y as f64 + 0.5);
+    segment_cells(c(a), c(b), margin)
+}
+
+/// Cells touched by the segment from `a` to `b` in grid coordinates (cell
+/// (x, y) is the square [x, x + 1] x [y, y + 1]) with `margin` cells on each
+/// side, column by column in travel order, rows in travel order within.
+pub fn segment_cells(a: (f64, f64), b: (f64, f64), margin: f64) -> Vec<(i64, i64)> {
     let m = margin.clamp(0.0, MAX_MARGIN);
-    let (ax, ay, bx, by) = (a.x as i64, a.y as i64, b.x as i64, b.y as i64);
-    let step_x = if bx >= ax { 1 } else { -1 };
-    let step_y = if by >= ay { 1 } else { -1 };
+    let (xmin, xmax) = (a.0.min(b.0), a.0.max(b.0));
+    let first_col = (xmin - 1.0 - m - SLACK).ceil() as i64;
+    let last_col = (xmax + m + SLACK).floor() as i64;
+    let cols: Vec<i64> =
+        if b.0 >= a.0 { (first_col..=last_col).collect() } else { (first_col..=last_col).rev().collect() };
     let mut out = Vec::new();
-    let mut x = ax;
-    loop {
-        let (lo, hi) = if ax == bx {
-            (ay.min(by) as f64, ay.max(by) as f64)
+    for x in cols {
+        let (lo, hi) = if xmax - xmin < 1e-12 {
+            (a.1.min(b.1), a.1.max(b.1))
         } else {
             // The part of the segment over this column's grown interval.
-            let (xmin, xmax) = (ax.min(bx) as f64, ax.max(bx) as f64);
-            let x0 = (x as f64 - 0.5 - m).max(xmin);
-            let x1 = (x as f64 + 0.5 + m).min(xmax);
-            let slope = (by - ay) as f64 / (bx - ax) as f64;
-            let (y0, y1) = (ay as f64 + slope * (x0 - ax as f64), ay as f64 + slope * (x1 - ax as f64));
+            let x0 = (x as f64 - m - SLACK).max(xmin);
+            let x1 = (x as f64 + 1.0 + m + SLACK).min(xmax);
+            if x0 > x1 {
+                continue;
+            }
+            let slope = (b.1 - a.1) / (b.0 - a.0);
+            let (y0, y1) = (a.1 + slope * (x0 - a.0), a.1 + slope * (x1 - a.0));
             (y0.min(y1), y0.max(y1))
         };
-        let first = (lo - 0.5 - m - SLACK).ceil() as i64;
-        let last = (hi + 0.5 + m + SLACK).floor() as i64;
-        if step_y > 0 {
+        let first = (lo - 1.0 - m - SLACK).ceil() as i64;
+        let last = (hi + m + SLACK).floor() as i64;
+        if b.1 >= a.1 {
             out.extend((first..=last).map(|y| (x, y)));
         } else {
             out.extend((first..=last).rev().map(|y| (x, y)));
         }
-        if x == bx {
-            break;
-        }
-        x += step_x;
     }
     out
 }
@@ -106,11 +114,17 @@ mod tests {
 
     #[test]
     fn the_margin_widens_and_never_misses_a_sampled_cell() {
-        for (a, b) in [(c(0, 0), c(5, 2)), (c(3, 7), c(0, 0)), (c(1, 1), c(9, 4)), (c(6, 0), c(0, 5)), (c(0, 0), c(2, 9))] {
+        for (a, b) in
+            [(c(0, 0), c(5, 2)), (c(3, 7), c(0, 0)), (c(1, 1), c(9, 4)), (c(6, 0), c(0, 5)), (c(0, 0), c(2, 9))]
+        {
             for m in [0.0, 0.1, 0.3] {
                 let got: std::collections::BTreeSet<_> = leg_cells(a, b, m).into_iter().collect();
                 let want = sampled(a, b, m);
-                assert!(want.is_subset(&got), "{a} -> {b} margin {m}: missing {:?}", want.difference(&got).collect::<Vec<_>>());
+                assert!(
+                    want.is_subset(&got),
+                    "{a} -> {b} margin {m}: missing {:?}",
+                    want.difference(&got).collect::<Vec<_>>()
+                );
                 // Every cell listed is within reach of the segment (no stray cells).
                 for &(x, y) in &got {
                     let near = sampled(a, b, m + 0.05).contains(&(x, y));

@@ -9,8 +9,9 @@
 mod error;
 pub mod geofence;
 pub mod georef;
-pub mod line;
+pub mod geotiff;
 mod io;
+pub mod line;
 pub mod npy;
 mod stamps;
 

@@ -49,15 +49,24 @@ impl Legs {
 /// look-ahead linear on very long routes).
 pub const MAX_LOOKAHEAD: usize = 1024;
 
-/// The cross-track margin a leg keeps from the cells beside it, in cells:
-/// the acceptance radius the missions use (a quarter of a cell, at most
-/// 2 m), since that is how far the vehicle is allowed to be off its track.
+/// The cross-track margin a mission's legs are checked with, in cells: the
+/// acceptance radius the missions use (a quarter of a cell, at most 2 m),
+/// since that is how far the vehicle is allowed to be off its track. The
+/// mission gate and replay trace legs with it.
 pub fn margin_cells(cell_size_m: f64) -> f64 {
     if cell_size_m > 0.0 && cell_size_m.is_finite() {
         (2.0 / cell_size_m).min(0.25)
     } else {
         0.25
     }
+}
+
+/// The margin the planner keeps, in cells: [`margin_cells`] and 5 cm more,
+/// so that a leg it accepts still passes the gate's trace once its end
+/// points are rounded to the 1e-7 degrees (about 1 cm) of a mission item.
+pub fn planning_margin_cells(cell_size_m: f64) -> f64 {
+    let extra = if cell_size_m > 0.0 && cell_size_m.is_finite() { 0.05 / cell_size_m } else { 0.0 };
+    (margin_cells(cell_size_m) + extra).min(crate::grid::line::MAX_MARGIN)
 }
 
 /// The risk (`-ln` safety) of flying from `a` to `b` in a straight line:
@@ -145,7 +154,8 @@ mod tests {
     #[test]
     fn a_staircase_on_an_open_map_becomes_one_leg() {
         let g = RiskGrid::new(6, 6, vec![0.0; 36], "t").unwrap();
-        let route: Vec<Cell> = (0..5).flat_map(|k| [Cell::new(k, k), Cell::new(k + 1, k)]).chain([Cell::new(5, 5)]).collect();
+        let route: Vec<Cell> =
+            (0..5).flat_map(|k| [Cell::new(k, k), Cell::new(k + 1, k)]).chain([Cell::new(5, 5)]).collect();
         assert!(check_route(&g, &route, route[0], Cell::new(5, 5), 0.9).ok());
         let p = straighten(&g, &route, 0.9, 0.1);
         assert_eq!(p, vec![Cell::new(0, 0), Cell::new(5, 5)]);
@@ -177,7 +187,8 @@ mod tests {
         /// maps, every shortened route passes the independent checker and
         /// the mission gate's own trace, and is never longer than the grid route.
         #[test]
-        fn straight_legs_pass_the_independent_checker((n, risk, threshold, seed) in arb_map(), margin in 0.02f64..0.3) {
+        fn straight_legs_pass_the_independent_checker((n, risk, threshold, seed) in arb_map(), cell_m in prop_oneof![Just(1.0f64), Just(5.0), Just(10.0), Just(25.0), Just(200.0)]) {
+            let margin = planning_margin_cells(cell_m);
             let mut risk = risk;
             let (s, t) = ((seed as usize) % (n * n), (seed as usize / 7) % (n * n));
             risk[s] = 0.0;
@@ -192,7 +203,7 @@ mod tests {
                 prop_assert!(v.ok(), "{:?} for {:?}", v.violations, p);
                 prop_assert!(flown_length(&p) <= (cells.len() - 1) as f64 + 1e-9);
                 // The mission gate's trace (supercover, no margin) agrees.
-                let map = crate::grid::RiskMap::new(g.clone(), crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 25.0 }, 30.0, "t");
+                let map = crate::grid::RiskMap::new(g.clone(), crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: cell_m }, 30.0, "t");
                 let opts = crate::mission::MissionOptions {
                     altitude_m: 30.0,
                     end: crate::mission::EndAction::None,

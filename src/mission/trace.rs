@@ -2,13 +2,17 @@
 //! plan file, or read back from an autopilot or a recording) against a map.
 //!
 //! Each leg between two positioned items is walked as a straight segment
-//! in grid coordinates with a supercover traversal: every cell the segment
-//! touches is listed, both cells when it passes exactly through a corner,
-//! so the check is conservative. The safety is then the product of
-//! `(1 - r)` over the cells entered after the first, as for routes.
+//! in grid coordinates ([`crate::grid::line::segment_cells`]): every cell
+//! the segment touches, widened by the cross-track margin the planner keeps
+//! ([`crate::mission::legs::margin_cells`]), is listed, both side cells
+//! when it passes through a corner, so the check is conservative. The
+//! safety is the product of `(1 - r)` over every cell each leg touches
+//! besides the one it starts from, as for planned routes.
 
 use super::gate::{GLOBAL_FRAMES, POSITIONAL};
+use super::legs::margin_cells;
 use super::{Flavour, MissionItem};
+use crate::grid::line::segment_cells;
 use crate::grid::{Cell, LatLon, RiskMap};
 
 /// What flying a mission over a map would do.
@@ -24,47 +28,6 @@ pub struct MissionTrace {
     pub violations: Vec<String>,
     /// What the trace could not check, in words.
     pub warnings: Vec<String>,
-}
-
-/// Cells touched by the segment from `a` to `b` (grid coordinates), in order.
-pub fn segment_cells(a: (f64, f64), b: (f64, f64)) -> Vec<(i64, i64)> {
-    let (mut x, mut y) = (a.0.floor() as i64, a.1.floor() as i64);
-    let (xe, ye) = (b.0.floor() as i64, b.1.floor() as i64);
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let (sx, sy) = (if dx > 0.0 { 1 } else { -1 }, if dy > 0.0 { 1 } else { -1 });
-    let next_boundary = |p: f64, c: i64, s: i64| if s > 0 { (c + 1) as f64 - p } else { p - c as f64 };
-    let (mut tx, mut ty) = (
-        if dx != 0.0 { next_boundary(a.0, x, sx) / dx.abs() } else { f64::INFINITY },
-        if dy != 0.0 { next_boundary(a.1, y, sy) / dy.abs() } else { f64::INFINITY },
-    );
-    let (ddx, ddy) = (
-        if dx != 0.0 { 1.0 / dx.abs() } else { f64::INFINITY },
-        if dy != 0.0 { 1.0 / dy.abs() } else { f64::INFINITY },
-    );
-    let mut out = vec![(x, y)];
-    let limit = (xe - x).abs() + (ye - y).abs() + 2;
-    for _ in 0..limit * 2 {
-        if (x, y) == (xe, ye) || (tx > 1.0 && ty > 1.0) {
-            break;
-        }
-        if (tx - ty).abs() < 1e-12 {
-            // Through a corner: both side cells are touched.
-            out.push((x + sx, y));
-            out.push((x, y + sy));
-            x += sx;
-            y += sy;
-            tx += ddx;
-            ty += ddy;
-        } else if tx < ty {
-            x += sx;
-            tx += ddx;
-        } else {
-            y += sy;
-            ty += ddy;
-        }
-        out.push((x, y));
-    }
-    out
 }
 
 /// An item the vehicle flies to: every positional mission command (waypoints,
@@ -97,35 +60,45 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
             g.height()
         ));
     }
-    let mut raw: Vec<(i64, i64)> = Vec::new();
-    for pair in points.windows(2).filter(|p| near(p[0].1) && near(p[1].1)) {
-        raw.extend(segment_cells(pair[0].1, pair[1].1));
-    }
+    // Each leg's cells, with the cell it starts from (not entered by it).
+    let floor = |p: (f64, f64)| (p.0.floor() as i64, p.1.floor() as i64);
+    let margin = margin_cells(map.georef.cell_size_m);
+    let mut legs: Vec<((i64, i64), Vec<(i64, i64)>)> = points
+        .windows(2)
+        .filter(|p| near(p[0].1) && near(p[1].1))
+        .map(|p| (floor(p[0].1), segment_cells(p[0].1, p[1].1, margin)))
+        .collect();
     if let [(_, p)] = points[..] {
-        raw.push((p.0.floor() as i64, p.1.floor() as i64));
+        legs.push((floor(p), vec![floor(p)]));
     }
-    raw.dedup();
-    let mut cells = Vec::new();
+    let mut cells: Vec<Cell> = Vec::new();
     let mut off_map = Vec::new();
+    let mut reported = std::collections::HashSet::new();
     let (mut safety, mut log_sum) = (1.0f64, 0.0f64);
-    for (k, &(x, y)) in raw.iter().enumerate() {
-        if x < 0 || y < 0 || x >= g.width() as i64 || y >= g.height() as i64 {
-            off_map.push((x, y));
-            continue;
+    for (from, leg) in &legs {
+        for &(x, y) in leg {
+            if x < 0 || y < 0 || x >= g.width() as i64 || y >= g.height() as i64 {
+                off_map.push((x, y));
+                continue;
+            }
+            let c = Cell::new(x as u32, y as u32);
+            let i = g.index(c);
+            if reported.insert(c) {
+                if map.fenced[i] {
+                    violations.push(format!("the mission crosses the geofence at cell {c}"));
+                } else if g.is_blocked(i) {
+                    violations.push(format!("the mission crosses blocked cell {c}"));
+                }
+            }
+            if (x, y) != *from {
+                let r = g.risk(i).min(1.0);
+                safety *= 1.0 - r;
+                log_sum += crate::grid::step_cost(r);
+            }
+            if cells.last() != Some(&c) {
+                cells.push(c);
+            }
         }
-        let c = Cell::new(x as u32, y as u32);
-        let i = g.index(c);
-        if map.fenced[i] {
-            violations.push(format!("the mission crosses the geofence at cell {c}"));
-        } else if g.is_blocked(i) {
-            violations.push(format!("the mission crosses blocked cell {c}"));
-        }
-        if k > 0 {
-            let r = g.risk(i).min(1.0);
-            safety *= 1.0 - r;
-            log_sum += crate::grid::step_cost(r);
-        }
-        cells.push(c);
     }
     if let Some((x, y)) = off_map.first() {
         let more = if off_map.len() > 1 { format!(" and {} more cells", off_map.len() - 1) } else { String::new() };
@@ -141,10 +114,7 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
                 .into(),
         );
     }
-    let length_m = points
-        .windows(2)
-        .map(|p| (p[1].1 .0 - p[0].1 .0).hypot(p[1].1 .1 - p[0].1 .1))
-        .sum::<f64>()
+    let length_m = points.windows(2).map(|p| (p[1].1 .0 - p[0].1 .0).hypot(p[1].1 .1 - p[0].1 .1)).sum::<f64>()
         * map.georef.cell_size_m;
     MissionTrace { cells, safety, length_m, violations, warnings }
 }
@@ -157,10 +127,10 @@ mod tests {
 
     #[test]
     fn axis_and_diagonal_segments() {
-        assert_eq!(segment_cells((0.5, 0.5), (3.5, 0.5)), vec![(0, 0), (1, 0), (2, 0), (3, 0)]);
+        assert_eq!(segment_cells((0.5, 0.5), (3.5, 0.5), 0.0), vec![(0, 0), (1, 0), (2, 0), (3, 0)]);
         // Exactly through the corner between (0, 0) and (1, 1): both side cells too.
-        assert_eq!(segment_cells((0.5, 0.5), (1.5, 1.5)), vec![(0, 0), (1, 0), (0, 1), (1, 1)]);
-        let s = segment_cells((0.5, 0.5), (2.5, 1.5));
+        assert_eq!(segment_cells((0.5, 0.5), (1.5, 1.5), 0.0), vec![(0, 0), (0, 1), (1, 0), (1, 1)]);
+        let s = segment_cells((0.5, 0.5), (2.5, 1.5), 0.1);
         assert_eq!(s.first(), Some(&(0, 0)));
         assert_eq!(s.last(), Some(&(2, 1)));
     }
