@@ -6,6 +6,7 @@ mod cli;
 mod corpus;
 mod daemon;
 mod daemon_clock;
+mod geotiff;
 mod learned;
 mod link;
 mod parsers;

@@ -58,6 +58,17 @@ pub enum Command {
     GenMaps(GenMapsArgs),
     /// Draw a map as PNG.
     Render(RenderArgs),
+    /// Turn a GeoTIFF risk raster into a riskplan JSON map.
+    ///
+    /// Reads a single-band GeoTIFF in EPSG:4326 or a WGS84 UTM zone
+    /// (EPSG:326xx, 327xx), resamples it onto the local tangent plane at
+    /// --cell-size (default: its own pixel size), each cell taking the
+    /// largest risk of the pixels it overlaps (nodata and the outside of the
+    /// raster are blocked), and writes our JSON map, for inspection, for
+    /// `render`, and for boards that should not parse TIFFs in flight. It
+    /// plans the same routes as the GeoTIFF itself. Example:
+    ///   riskplan import population.tif --risk-model density --cell-size 25 --out city.json
+    Import(ImportArgs),
     /// Plan a route (or read a plan file) and upload it to an autopilot over MAVLink.
     ///
     /// The route passes the independent safety check first; nothing is
@@ -354,6 +365,33 @@ pub struct GenMapsArgs {
     /// Attach this geofence (GeoJSON FeatureCollection or our form) to every JSON map.
     #[arg(long, value_name = "FILE")]
     pub geofence: Option<PathBuf>,
+}
+
+/// `riskplan import`.
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// The GeoTIFF (.tif).
+    #[arg(value_name = "FILE.tif")]
+    pub tif: PathBuf,
+    /// The JSON map to write.
+    #[arg(long, value_name = "FILE.json")]
+    pub out: PathBuf,
+    /// Grid cell size in metres (default: the raster's pixel size, the larger side).
+    #[arg(long, value_name = "M")]
+    pub cell_size: Option<f64>,
+    /// How the band's values become risks: direct (risks in [0, 1]) or
+    /// density[:area=M2,failure=P,shelter=S] (people per km²; see docs/maps.md).
+    #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
+    pub risk_model: RiskModel,
+    /// A geofence (GeoJSON, or our form) written into the map and applied to it.
+    #[arg(long, value_name = "FILE")]
+    pub geofence: Option<PathBuf>,
+    /// Flight altitude above home written into the map, metres.
+    #[arg(long, value_name = "M", default_value_t = 30.0)]
+    pub flight_alt: f64,
+    /// The map's name (default: the file's stem).
+    #[arg(long)]
+    pub name: Option<String>,
 }
 
 /// `riskplan render`.

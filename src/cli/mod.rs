@@ -15,6 +15,7 @@ mod daemon;
 mod dataset;
 mod eval;
 mod genmaps;
+mod import;
 mod plan;
 mod upload;
 
@@ -75,6 +76,7 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
         Command::Eval(a) => eval::run(a),
         Command::GenMaps(a) => genmaps::run(a),
         Command::Render(a) => plan::render(a),
+        Command::Import(a) => import::run(a),
         Command::Upload(a) => upload::upload(a),
         Command::Download(a) => upload::download(a),
         Command::Clear(a) => upload::clear(a),

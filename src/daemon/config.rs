@@ -126,6 +126,10 @@ pub struct PlannerSection {
     pub replan_on_map_change: bool,
     /// Directory with the transformer models (for the learned heuristics).
     pub models: Option<PathBuf>,
+    /// For a GeoTIFF map: the cell size it is resampled to, m (default: its pixel size).
+    pub cell_size_m: Option<f64>,
+    /// For a GeoTIFF map, as `--risk-model`: `direct` or `density[:area=..,failure=..,shelter=..]`.
+    pub risk_model: Option<String>,
     /// The Riskmap2.0 model file, as `--model`.
     pub model: Option<PathBuf>,
 }
@@ -176,6 +180,9 @@ pub struct Config {
     /// `link.allow_peers`, validated.
     #[serde(skip)]
     pub peers: Vec<crate::link::Peer>,
+    /// How `planner.map` is read (`planner.cell_size_m`, `planner.risk_model`), validated.
+    #[serde(skip)]
+    pub load: crate::grid::LoadOptions,
 }
 
 fn d_system() -> u8 {
@@ -277,6 +284,20 @@ impl Config {
             legs: p.legs.clone(),
         };
         cfg.search = SearchSettings::new(&raw, Names::Section("planner")).map_err(invalid)?;
+        if let Some(c) = p.cell_size_m.filter(|c| !(*c > 0.0 && *c <= crate::grid::MAX_CELL_M)) {
+            return bad(
+                "planner.cell_size_m",
+                format!("is {c}; it must be in (0, {}] metres", crate::grid::MAX_CELL_M),
+            );
+        }
+        let risk_model = match p.risk_model.as_deref() {
+            None => Default::default(),
+            Some(s) => match crate::grid::geotiff::RiskModel::parse(s) {
+                Ok(m) => m,
+                Err(reason) => return bad("planner.risk_model", reason),
+            },
+        };
+        cfg.load = crate::grid::LoadOptions { origin: None, cell_size_m: p.cell_size_m, risk_model };
         let raw =
             RawMission { altitude_m: p.altitude_m, speed_mps: p.speed_mps, end: p.end.clone(), max_alt_m: p.max_alt_m };
         cfg.mission = MissionSettings::new(&raw, false, Names::Section("planner")).map_err(invalid)?;

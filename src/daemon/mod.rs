@@ -16,7 +16,7 @@ mod worker;
 
 pub use config::{Config, ConfigError};
 
-use crate::grid::{load_map, LatLon, LoadOptions, RiskMap};
+use crate::grid::{load_map, LatLon, RiskMap};
 use crate::link::conn::Recorder;
 use crate::link::ops::Cancel;
 use crate::link::tlog::TlogWriter;
@@ -84,7 +84,7 @@ fn make_planner(cfg: &Config) -> Result<Planner, DaemonError> {
 /// model, the signing key), and a goal file if one is given, without
 /// opening the link. Returns what would be done.
 pub fn check(cfg: &Config, goal: Option<&std::path::Path>) -> Result<String, DaemonError> {
-    let map = load_map(&cfg.planner.map, &LoadOptions::default())?;
+    let map = load_map(&cfg.planner.map, &cfg.load)?;
     map.require_georeference()?;
     link_config(cfg)?;
     let mut planner = make_planner(cfg)?;
@@ -247,7 +247,7 @@ fn start(cfg: Config) -> Result<Started, DaemonError> {
         let path = path.display().to_string();
         move |source| DaemonError::Io { path, source }
     };
-    let map = load_map(&cfg.planner.map, &LoadOptions::default())?;
+    let map = load_map(&cfg.planner.map, &cfg.load)?;
     map.require_georeference()?;
     let inbox = Inbox::open(&cfg.goals.inbox, cfg.goals.max_file_bytes).map_err(io(&cfg.goals.inbox))?;
     std::fs::create_dir_all(&cfg.record.dir).map_err(io(&cfg.record.dir))?;

@@ -377,7 +377,7 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
         return;
     }
     st.map_stamp = stamp;
-    let loaded = crate::grid::load_map(&st.cfg.planner.map, &Default::default());
+    let loaded = crate::grid::load_map(&st.cfg.planner.map, &st.cfg.load);
     let map = match loaded.and_then(|m| m.require_georeference().map(|()| m)) {
         Ok(m) => m,
         Err(e) => {

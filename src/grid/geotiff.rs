@@ -107,11 +107,11 @@ impl RiskModel {
     fn check(&self, v: f64) -> Option<String> {
         match self {
             RiskModel::Direct if !(0.0..=1.0).contains(&v) => Some(format!(
-                "{v} is not a risk in [0, 1]; if the band is a population density (people per km²), \
+                "{v}, which is not a risk in [0, 1]; if the band is a population density (people per km²), \
                  read it with --risk-model density"
             )),
             RiskModel::Density { .. } if !(v >= 0.0 && v.is_finite()) => {
-                Some(format!("{v} is not a population density (people per km², >= 0)"))
+                Some(format!("{v}, which is not a population density (people per km², >= 0)"))
             }
             _ => None,
         }
@@ -332,7 +332,10 @@ pub fn resample(raster: &Raster, file: &str, cell_size_m: Option<f64>, model: Ri
             continue;
         }
         if let Some(why) = model.check(v) {
-            return Err(bad(file, format!("pixel (column {}, row {}) is {why}", k % raster.width, k / raster.width)));
+            return Err(bad(
+                file,
+                format!("pixel (column {}, row {}) holds {why}", k % raster.width, k / raster.width),
+            ));
         }
     }
     let proj = Projection::new(raster.crs, file)?;
