@@ -143,6 +143,13 @@ proptest! {
     }
 
     #[test]
+    fn geotiff_never_panics(e in edits(), raw in prop::collection::vec(any::<u8>(), 0..160)) {
+        let good = valid("tests/fixtures/small-utm.tif");
+        let _ = with_file("m.tif", &mutate(good, &e), |p| load_map(p, &LoadOptions::default()));
+        let _ = with_file("m.tif", &raw, |p| load_map(p, &LoadOptions::default()));
+    }
+
+    #[test]
     fn geojson_never_panics(e in json_edits()) {
         let good = valid("maps/city/demo-fence.geojson");
         let _ = with_file("f.geojson", &mutate(good, &e), Geofence::read);
