@@ -69,8 +69,10 @@ maps: build
 	$(BIN) gen-maps --kind city --size 16 --count 1 --seed 2026 --wind-dir 250 --name demo --geofence maps/city/demo-fence.geojson --out maps/city
 
 ## The paper's Table I on 100 unseen maps per size (generated, not bundled), every heuristic,
-## both searches; tables in out/eval/*.txt, JSON next to them.
-EVAL_H ?= manhattan,exact,riskmap2,state,focal
+## both searches; tables in out/eval/*.txt, JSON next to them; the paper's table beside ours in
+## out/eval/table1.md and as bars in out/eval/table1.png (riskmap2-oracle: Riskmap2.0 with perfect
+## labels, what training can reach).
+EVAL_H ?= manhattan,exact,riskmap2,state,focal,lagrange,riskmap2-oracle
 eval-table: build setup
 	@mkdir -p $(OUT)/eval
 	for s in 16 24 32; do \
@@ -82,9 +84,11 @@ eval-table: build setup
 	    $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic $(EVAL_H) --search $$search \
 	      --json-out $(OUT)/eval/$$set-$$search.json | tee $(OUT)/eval/$$set-$$search.txt; \
 	  done; \
-	  $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic exact,focal --no-shortcut \
+	  $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic exact,focal,lagrange --no-shortcut \
 	    --json-out $(OUT)/eval/$$set-asd-noshortcut.json | tee $(OUT)/eval/$$set-asd-noshortcut.txt; \
 	done
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check matplotlib
+	$(VENV)/bin/python models/eval_table.py $(OUT)/eval --png $(OUT)/eval/table1.png | tee $(OUT)/eval/table1.md
 
 ## The training side (PyTorch, about 5.6 GB): never needed by `make test`.
 train-setup: $(TRAIN_VENV)/.installed
