@@ -149,7 +149,7 @@ pub struct MapArgs {
     /// How a GeoTIFF band's values become risks: direct (values are risks in
     /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
     /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
-    /// area 8 m², failure 1e-3, shelter 0; see docs/maps.md).
+    /// area 8 m², failure 1e-3, shelter 0; see maps/README.md).
     #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
     pub risk_model: RiskModel,
 }
@@ -281,7 +281,7 @@ pub struct EvalArgs {
     /// How a GeoTIFF band's values become risks: direct (values are risks in
     /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
     /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
-    /// area 8 m², failure 1e-3, shelter 0; see docs/maps.md).
+    /// area 8 m², failure 1e-3, shelter 0; see maps/README.md).
     #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
     pub risk_model: RiskModel,
 }
@@ -380,7 +380,7 @@ pub struct ImportArgs {
     #[arg(long, value_name = "M")]
     pub cell_size: Option<f64>,
     /// How the band's values become risks: direct (risks in [0, 1]) or
-    /// density[:area=M2,failure=P,shelter=S] (people per km²; see docs/maps.md).
+    /// density[:area=M2,failure=P,shelter=S] (people per km²; see maps/README.md).
     #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
     pub risk_model: RiskModel,
     /// A geofence (GeoJSON, or our form) written into the map and applied to it.
@@ -526,7 +526,7 @@ pub struct UploadArgs {
     /// How a GeoTIFF band's values become risks: direct (values are risks in
     /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
     /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
-    /// area 8 m², failure 1e-3, shelter 0; see docs/maps.md).
+    /// area 8 m², failure 1e-3, shelter 0; see maps/README.md).
     #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
     pub risk_model: RiskModel,
     /// Start cell as column,row.
