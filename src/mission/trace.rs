@@ -15,6 +15,9 @@ use super::{Flavour, MissionItem};
 use crate::grid::line::segment_cells;
 use crate::grid::{Cell, LatLon, RiskMap};
 
+/// A cell's column and row, possibly off the map.
+type GridXY = (i64, i64);
+
 /// What flying a mission over a map would do.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissionTrace {
@@ -63,7 +66,7 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
     // Each leg's cells, with the cell it starts from (not entered by it).
     let floor = |p: (f64, f64)| (p.0.floor() as i64, p.1.floor() as i64);
     let margin = margin_cells(map.georef.cell_size_m);
-    let mut legs: Vec<((i64, i64), Vec<(i64, i64)>)> = points
+    let mut legs: Vec<(GridXY, Vec<GridXY>)> = points
         .windows(2)
         .filter(|p| near(p[0].1) && near(p[1].1))
         .map(|p| (floor(p[0].1), segment_cells(p[0].1, p[1].1, margin)))
