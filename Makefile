@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test test-sitl demo bench maps eval-table clean train-setup train-riskmap2 train-city train-state
+.PHONY: all build setup test test-sitl demo bench maps eval-table clean train-setup train-riskmap2 train-city train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -120,6 +120,12 @@ train-state: build train-setup
 	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state-train.npz \
 	  --val $(OUT)/data/state-val.npz --out models/riskmap-state --work $(OUT)/train $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap-state --notes models/notes/riskmap-state.md
+
+## The Lagrangian multiplier model (lagrange-learned): training maps, labels per multiplier from
+## riskplan eval --per-task, a softmax over multipliers fitted with numpy, ONNX export (a few seconds
+## after about 3 minutes of data), cached in out/lambda.
+train-lambda: build train-setup
+	$(TRAIN_VENV)/bin/python models/train/train_lambda.py --bin $(BIN) --work $(OUT)/lambda --out models/lagrange-lambda
 
 ## Riskmap2.0 for 16 x 16 city maps.
 train-city:

@@ -117,6 +117,19 @@ fn a_size_without_a_model_is_a_clear_error() {
 }
 
 #[test]
+fn the_multiplier_model_matches_its_golden_file() {
+    let golden = read_json("models/lagrange-lambda.golden.json");
+    let mut m = riskplan::heuristic::lagrange::LambdaModel::load().unwrap();
+    let cases = golden.as_array().unwrap();
+    assert!(cases.len() >= 4);
+    for (k, c) in cases.iter().enumerate() {
+        let f: Vec<f32> = floats(&c["features"]);
+        let f: [f32; riskplan::heuristic::lagrange::FEATURES] = f.try_into().unwrap();
+        assert_eq!(m.predict(&f).unwrap(), c["lambda"].as_f64().unwrap(), "golden input {k}");
+    }
+}
+
+#[test]
 fn focal_at_w_1_returns_the_oracles_optimal_length() {
     use crate::util::oracle::optimal_length;
     let mut focal = by_name("focal").unwrap();

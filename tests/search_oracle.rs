@@ -83,6 +83,8 @@ fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
         ("manhattan", SearchOptions { risk_bound: false, ..d }),
         ("lagrange", d),
         ("lagrange", SearchOptions { shortcut: false, risk_bound: false, ..d }),
+        ("lagrange-learned", d),
+        ("lagrange-learned", SearchOptions { shortcut: false, risk_bound: false, ..d }),
     ]
 }
 

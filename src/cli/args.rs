@@ -235,6 +235,10 @@ pub struct PlanArgs {
 /// `riskplan eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
+    /// The multipliers of the `lagrange` heuristic (default 95,285,950), e.g.
+    /// to make the multiplier model's training data (models/train/train_lambda.py).
+    #[arg(long, value_name = "L,L,...", value_delimiter = ',')]
+    pub lambdas: Vec<f64>,
     /// Map files (.json or .npy); quoted globs such as 'maps/random16/*.json' are expanded.
     #[arg(long, value_name = "FILE", num_args = 1.., required_unless_present = "task_file")]
     pub maps: Vec<String>,

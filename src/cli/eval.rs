@@ -58,7 +58,11 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         options,
         min_manhattan: a.min_manhattan,
         repeat: a.repeat,
+        lambdas: a.lambdas.clone(),
     };
+    if a.lambdas.iter().any(|l| !(*l >= 0.0 && l.is_finite())) {
+        return Err(InputError(format!("--lambdas {:?}: each multiplier must be a number >= 0", a.lambdas)).into());
+    }
     let mut per_task = match &a.per_task {
         Some(p) => Some(std::io::BufWriter::new(
             std::fs::File::create(p).map_err(|e| InputError(format!("--per-task {}: {e}", p.display())))?,
@@ -79,7 +83,7 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         if let (Some(out), None) = (per_task.as_mut(), &write_error) {
             let line = lines.get(k).cloned();
             for (name, run) in a.heuristic.iter().zip(runs) {
-                let v = per_task_line(&maps, task, r, name, run, line.as_ref());
+                let v = per_task_line(&maps, task, r, name, run, line.as_ref(), -cfg.options.threshold.ln());
                 if let Err(e) = writeln!(out, "{v}") {
                     write_error = Some(e);
                 }
@@ -118,6 +122,7 @@ fn per_task_line(
     heuristic: &str,
     run: &Run,
     line: Option<&Value>,
+    budget: f64,
 ) -> Value {
     let g = &maps[task.map].grid;
     let (s, t) = (g.cell(task.start), g.cell(task.goal));
@@ -129,6 +134,9 @@ fn per_task_line(
         (None, Some(_)) => "missed",
         (Some(_), None) => "rejected",
     };
+    let mut table = crate::heuristic::DistanceTable::default();
+    table.start(&crate::heuristic::Query { grid: g, start: task.start, goal: task.goal, budget });
+    let features = crate::heuristic::lagrange::query_features(g, &mut table, task.start, task.goal, budget).to_vec();
     json!({
         "map": maps[task.map].source,
         "start": [s.x, s.y],
@@ -142,6 +150,7 @@ fn per_task_line(
         "shortest_ignoring_risk": r.unconstrained,
         "binding": r.binding(),
         "verdict": verdict,
+        "query_features": features,
         "task": line,
     })
 }

@@ -73,6 +73,8 @@ pub struct EvalConfig {
     pub min_manhattan: u32,
     /// Runs per task and heuristic; the time is their median.
     pub repeat: usize,
+    /// The `lagrange` heuristic's multipliers (empty: its defaults).
+    pub lambdas: Vec<f64>,
 }
 
 /// One sampled task.
@@ -250,8 +252,13 @@ pub fn evaluate_tasks(
     cfg: &EvalConfig,
     mut tick: impl FnMut(&Task, &Reference, &[Run]),
 ) -> Result<Report, EvalError> {
-    let mut heuristics: Vec<Box<dyn Heuristic>> =
-        cfg.heuristics.iter().map(|n| by_name(n)).collect::<Result<_, _>>()?;
+    let make = |n: &String| -> Result<Box<dyn Heuristic>, crate::heuristic::HeuristicError> {
+        if n == "lagrange" && !cfg.lambdas.is_empty() {
+            return Ok(Box::new(crate::heuristic::lagrange::Lagrange::with_lambdas(cfg.lambdas.clone())));
+        }
+        by_name(n)
+    };
+    let mut heuristics: Vec<Box<dyn Heuristic>> = cfg.heuristics.iter().map(make).collect::<Result<_, _>>()?;
     let mut solver = Solver::new();
     let mut refs = Vec::with_capacity(tasks.len());
     let mut runs: Vec<Vec<Run>> = vec![Vec::with_capacity(tasks.len()); heuristics.len()];

@@ -108,6 +108,15 @@ impl DistanceTable {
         }
     }
 
+    /// The least `-ln(safety)` among the shortest routes from `v` (infinite if none).
+    pub fn risk_to_go(&mut self, grid: &RiskGrid, v: usize) -> f64 {
+        if self.distance(grid, v) == UNREACHABLE {
+            f64::INFINITY
+        } else {
+            self.risk_to_go[v]
+        }
+    }
+
     /// Expands the whole BFS (what an eager table holds); returns the cells reached.
     pub fn finish(&mut self, grid: &RiskGrid) -> usize {
         while self.head < self.queue.len() {

@@ -11,9 +11,21 @@
 //! Each `D_lambda` is a backward Dijkstra from the goal, lazy and resumable
 //! like the exact distance: a cell's value is settled only when asked for,
 //! so queries the set-up settles never pay for it.
+//!
+//! `lagrange` (and `focal`, which adds the transformer's tie-breaks) uses
+//! three fixed multipliers ([`LAMBDAS`]). `lagrange-learned` asks a small model
+//! (`models/lagrange-lambda.onnx`, trained by `models/train/train_lambda.py`)
+//! for one multiplier per query from a few numbers the set-up already
+//! knows ([`query_features`]): one backward Dijkstra instead of three. Any
+//! multiplier gives a lower bound, so the search stays exact whatever the
+//! model says. Measured, it expands more labels than the three fixed
+//! multipliers and saves no time (the model call costs what the two
+//! Dijkstras it saves cost): an experiment, kept with its numbers.
 
-use super::{ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
+use super::exact::UNREACHABLE;
+use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use crate::grid::{RiskGrid, Stamps};
+use std::path::PathBuf;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -70,17 +82,117 @@ impl LagrangeTable {
     }
 }
 
+/// How many numbers [`query_features`] gives.
+pub const FEATURES: usize = 6;
+
+/// What the multiplier model sees of a query, all known after the set-up:
+/// the shortest distance `d` (log), the least risk among the shortest
+/// routes over the budget, that distance over the Manhattan distance (the
+/// detour blocked cells force), the mean entry cost of the free cells in
+/// the start-goal box times `d` over the budget, the box's blocked share,
+/// and the budget (log). Sampled on at most 64 x 64 cells of the box.
+pub fn query_features(grid: &RiskGrid, table: &mut DistanceTable, start: usize, goal: usize, budget: f64) -> [f32; FEATURES] {
+    let d = table.distance(grid, start);
+    let d = if d == UNREACHABLE { 0.0 } else { f64::from(d) };
+    let budget = if budget.is_finite() && budget > 0.0 { budget } else { 1e-9 };
+    let sp = (table.risk_to_go(grid, start) / budget).min(100.0);
+    let (a, b) = (grid.cell(start), grid.cell(goal));
+    let manhattan = f64::from(a.x.abs_diff(b.x) + a.y.abs_diff(b.y)).max(1.0);
+    let (x0, x1) = (a.x.min(b.x) as usize, a.x.max(b.x) as usize);
+    let (y0, y1) = (a.y.min(b.y) as usize, a.y.max(b.y) as usize);
+    let (sx, sy) = ((x1 - x0) / 64 + 1, (y1 - y0) / 64 + 1);
+    let (mut cost, mut free, mut all) = (0.0f64, 0usize, 0usize);
+    for y in (y0..=y1).step_by(sy) {
+        for x in (x0..=x1).step_by(sx) {
+            let i = y * grid.width() + x;
+            all += 1;
+            if !grid.is_blocked(i) {
+                free += 1;
+                cost += grid.costs()[i];
+            }
+        }
+    }
+    let mean_cost = if free > 0 { cost / free as f64 } else { 0.0 };
+    [
+        (d + 1.0).ln() as f32,
+        sp as f32,
+        (d / manhattan) as f32,
+        (mean_cost * d / budget).min(100.0) as f32,
+        (1.0 - free as f64 / all.max(1) as f64) as f32,
+        budget.ln() as f32,
+    ]
+}
+
+/// The multiplier model: `features` float32 [1, FEATURES] -> `lambda` float32 [1].
+pub struct LambdaModel {
+    session: ort::session::Session,
+    path: PathBuf,
+}
+
+impl LambdaModel {
+    /// Loads `lagrange-lambda.onnx` from the model directory.
+    pub fn load() -> Result<Self, HeuristicError> {
+        let path = super::learned::model_dir().join("lagrange-lambda.onnx");
+        let session = super::learned::session(&path, "lagrange-learned")?;
+        Ok(LambdaModel { session, path })
+    }
+
+    /// The multiplier for a query with these features.
+    pub fn predict(&mut self, f: &[f32; FEATURES]) -> Result<f64, HeuristicError> {
+        let err = |e: ort::Error| HeuristicError::Failed {
+            name: "lagrange-learned".into(),
+            reason: format!("model {}: {e}", self.path.display()),
+        };
+        let input = ort::value::TensorRef::from_array_view(([1usize, FEATURES], &f[..])).map_err(err)?;
+        let out = self.session.run(ort::inputs!["features" => input]).map_err(err)?;
+        let (_, v) = out["lambda"].try_extract_tensor::<f32>().map_err(err)?;
+        Ok(f64::from(v[0]).max(0.0))
+    }
+}
+
 /// The exact distance, tightened by Lagrangian bounds on the remaining budget.
-#[derive(Debug, Default, Clone)]
+#[derive(Default)]
 pub struct Lagrange {
     exact: ExactDistance,
     tables: Vec<LagrangeTable>,
     budget: f64,
+    /// Fixed multipliers (empty: [`LAMBDAS`]).
+    lambdas: Vec<f64>,
+    /// Learned: one multiplier per query from the model (loaded on first use).
+    learned: bool,
+    model: Option<LambdaModel>,
+}
+
+impl std::fmt::Debug for Lagrange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Lagrange").field("lambdas", &self.lambdas).field("learned", &self.learned).finish()
+    }
+}
+
+impl Lagrange {
+    /// With these fixed multipliers.
+    pub fn with_lambdas(lambdas: Vec<f64>) -> Self {
+        Lagrange { lambdas, ..Default::default() }
+    }
+
+    /// With one multiplier per query from the multiplier model.
+    pub fn learned() -> Self {
+        Lagrange { learned: true, ..Default::default() }
+    }
+
+    /// The model file, for a learned one that ran.
+    pub fn model_path(&self) -> Option<PathBuf> {
+        self.model.as_ref().map(|m| m.path.clone())
+    }
 }
 
 impl Heuristic for Lagrange {
     fn name(&self) -> &str {
-        "lagrange"
+        if self.learned {
+            "lagrange-learned"
+        } else {
+            "lagrange"
+        }
     }
 
     fn properties(&self) -> Properties {
@@ -94,10 +206,21 @@ impl Heuristic for Lagrange {
     }
 
     fn begin_search(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        if self.tables.len() != LAMBDAS.len() {
-            self.tables = LAMBDAS.iter().map(|&lambda| LagrangeTable { lambda, ..Default::default() }).collect();
-        }
-        for t in &mut self.tables {
+        let lambdas: Vec<f64> = if self.learned {
+            if self.model.is_none() {
+                self.model = Some(LambdaModel::load()?);
+            }
+            let table = self.exact.distance_table().expect("the exact heuristic has a table");
+            let f = query_features(q.grid, table, q.start, q.goal, q.budget);
+            vec![self.model.as_mut().expect("loaded above").predict(&f)?]
+        } else if self.lambdas.is_empty() {
+            LAMBDAS.to_vec()
+        } else {
+            self.lambdas.clone()
+        };
+        self.tables.resize_with(lambdas.len(), Default::default);
+        for (t, lambda) in self.tables.iter_mut().zip(lambdas) {
+            t.lambda = lambda;
             t.start(q.grid, q.goal);
         }
         Ok(())
@@ -127,5 +250,9 @@ impl Heuristic for Lagrange {
 
     fn distance_table(&mut self) -> Option<&mut super::DistanceTable> {
         self.exact.distance_table()
+    }
+
+    fn model(&self) -> Option<PathBuf> {
+        self.model_path()
     }
 }

@@ -122,7 +122,7 @@ pub struct Riskmap2Model {
 
 /// One ONNX Runtime session on `path` (intra-op threads from the settings);
 /// errors name the heuristic `name`.
-fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
+pub(crate) fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
     let failed = |reason: String| failed_as(name, reason);
     let env = environment().map_err(failed)?;
     if !path.exists() {
@@ -162,7 +162,7 @@ impl Riskmap2Model {
 }
 
 /// The models there are, by size.
-fn model_dir() -> PathBuf {
+pub(crate) fn model_dir() -> PathBuf {
     settings()
         .models
         .or_else(|| std::env::var_os("RISKPLAN_MODELS").map(PathBuf::from))
@@ -267,13 +267,18 @@ impl Heuristic for Riskmap2 {
 /// remaining budget, [`Lagrange`]), the Riskmap2.0 value to order equal f:
 /// admissible, so the route is optimal; the model decides only among
 /// equally good labels.
-#[derive(Default)]
 pub struct Focal {
     bound: Lagrange,
     learned: Riskmap2,
     /// Per cell, the model's value less the cell's Manhattan distance to the
     /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
     off_route: Vec<f64>,
+}
+
+impl Default for Focal {
+    fn default() -> Self {
+        Focal { bound: Lagrange::default(), learned: Riskmap2::default(), off_route: Vec::new() }
+    }
 }
 
 impl Heuristic for Focal {

@@ -115,7 +115,7 @@ pub trait Heuristic: Send {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange", "riskmap2-oracle"];
+pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange", "lagrange-learned", "riskmap2-oracle"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
@@ -126,6 +126,7 @@ pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
         "state" => Ok(Box::new(learned::State::default())),
         "focal" => Ok(Box::new(learned::Focal::default())),
         "lagrange" => Ok(Box::new(lagrange::Lagrange::default())),
+        "lagrange-learned" => Ok(Box::new(lagrange::Lagrange::learned())),
         "riskmap2-oracle" => Ok(Box::new(oracle::Riskmap2Oracle::default())),
         _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
     }
