@@ -98,17 +98,21 @@ $(TRAIN_VENV)/.installed: models/train/requirements.txt
 	$(TRAIN_VENV)/bin/pip install --quiet --disable-pip-version-check -r models/train/requirements.txt
 	touch $@
 
-## Riskmap2.0 for one map size: datasets (train 1000 maps x 130 tasks, val 100 x 20), training
+## Riskmap2.0 for one map size: datasets (train R2MAPS maps x 130 tasks, val 100 x 20), training
 ## with resumable checkpoints in out/train, ONNX export, golden file and loss curve in models/.
 ## KIND=city trains on the city generator's maps (models/riskmap2-city16).
 KIND ?= random
+## The committed riskmap2-16 and riskmap2-city16 were made with these (2000 maps, 10 epochs,
+## 2 x 2-cell tokens); riskmap2-24 and -32 with 1000 maps and 2 epochs (their cards say so).
+R2MAPS ?= 2000
+R2ARGS ?= --epochs 10 --patch 2
 R2NAME = riskmap2-$(if $(filter city,$(KIND)),city,)$(SIZE)
 train-riskmap2: build train-setup
 	@mkdir -p $(OUT)/data
-	$(BIN) dataset riskmap2 --kind $(KIND) --size $(SIZE) --maps 1000 --tasks-per-map 130 --seed 1 --split train --out $(OUT)/data/$(R2NAME)-train.npz
+	$(BIN) dataset riskmap2 --kind $(KIND) --size $(SIZE) --maps $(R2MAPS) --tasks-per-map 130 --seed 1 --split train --out $(OUT)/data/$(R2NAME)-train.npz
 	$(BIN) dataset riskmap2 --kind $(KIND) --size $(SIZE) --maps 100 --tasks-per-map 20 --seed 1 --split val --out $(OUT)/data/$(R2NAME)-val.npz
 	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/$(R2NAME)-train.npz \
-	  --val $(OUT)/data/$(R2NAME)-val.npz --out models/$(R2NAME) --work $(OUT)/train $(TRAIN_ARGS)
+	  --val $(OUT)/data/$(R2NAME)-val.npz --out models/$(R2NAME) --work $(OUT)/train $(R2ARGS) $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/$(R2NAME) --notes models/notes/$(R2NAME).md
 
 ## Riskmap-state for 16 x 16 and 64 x 64 together: datasets (train 4000 maps x 64 labels per size,

@@ -52,11 +52,12 @@ def riskmap2(stem, t):
         R2_IO.format(cells=n * n, n=n, c=c, top=c - 2, pen=t.get("penalty", 4), blk=c - 1),
         f"- **Golden file:** `{name}.golden.json`, two validation inputs and their `classes`.",
         f"- **Data** (`riskplan dataset riskmap2 --kind {kind} --size {n} --seed 1`, see `README.md`):",
-        "  training 1000 maps of the `train` split x 130 feasible tasks (130,000 entries);",
+        f"  training {t.get('train_maps', 1000)} maps of the `train` split x 130 feasible tasks"
+        f" ({t.get('train_entries', 130000):,} entries);",
         "  validation 100 maps of the `val` split x 20 tasks (2,000 entries); epsilon 0.9.",
         "- **Architecture:** the paper's: start and goal embedding tables and a linear",
         "  embedding of the risk, added per token, a transformer encoder",
-        f"  (d_model {t['d_model']}, 4 heads, feed-forward 128, {t['layers']} layers, dropout 0) and a",
+        f"  (d_model {t['d_model']}, 4 heads, feed-forward {t.get('ff', 128)}, {t['layers']} layers, dropout 0) and a",
         f"  per-cell head; {t['params']:,} parameters. Additions, because they work:",
         "  - a learned positional embedding per token and embeddings of each token's",
         "    offset (dx, dy) to the start and to the goal (without position the encoder",
@@ -71,8 +72,9 @@ def riskmap2(stem, t):
     lines += [
         f"  - cross-entropy weighted {t.get('on_weight', 1)}x on on-route cells (about 6% of cells;",
         "    unweighted, the model calls nearly all of them off-route).",
-        f"- **Training:** `make train-{'city' if kind == 'city' else 'riskmap2 SIZE=' + str(n)}` (its defaults:",
-        f"  {t['epochs']} epochs): AdamW, one-cycle schedule peaking at lr {t['lr']}, weight decay",
+        f"- **Training:** `make train-{'city' if kind == 'city' else 'riskmap2 SIZE=' + str(n)}`"
+        f"{'' if t.get('train_maps', 1000) == 2000 else ' R2MAPS=1000 R2ARGS=--epochs=' + str(t['epochs'])} ("
+        f"{t['epochs']} epochs): AdamW, one-cycle schedule peaking at lr {t['lr']}, weight decay",
         f"  0.01, batch {t['batch']}, seed {t['seed']}. {t['seconds']:.0f} s ({t['seconds'] / 60:.0f} min) on"
         f" {t['threads']} CPU threads ({t['device']}),",
         "  with other work on the same 2-core machine.",

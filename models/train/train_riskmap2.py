@@ -169,6 +169,7 @@ def main():
     torch.set_num_threads(a.threads)
     dev = "cuda" if torch.cuda.is_available() else "cpu"
     train, val = load(a.train), load(a.val)
+    a.train_entries, a.train_maps = train["start"], len(train["maps"])
     n, classes, penalty = train["meta"][0], train["meta"][1], train["meta"][3]
     a.patch = a.patch or (1 if n <= 16 else 2)
     model = Riskmap2(n, classes, penalty, d=a.d_model, layers=a.layers, ff=a.ff, patch=a.patch, head=a.head).to(dev)
@@ -238,7 +239,8 @@ def export(model, n, classes, a, seconds, log_path, val):
                        layers=a.layers, ff=a.ff, patch=a.patch, head=a.head, on_weight=a.on_weight, seed=a.seed, seconds=seconds, threads=a.threads,
                        device="cuda" if torch.cuda.is_available() else "cpu",
                        val_loss=vloss, val_cell_accuracy=vacc, val_on_route_recall=vrec,
-                       params=sum(p.numel() for p in model.parameters())), f, indent=1)
+                       params=sum(p.numel() for p in model.parameters()),
+                       train_entries=len(a.train_entries), train_maps=a.train_maps), f, indent=1)
     print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), val accuracy {vacc:.4f}")
 
 
