@@ -10,9 +10,11 @@
 //!
 //! Straight legs ([`check_legs`]) are traced here too, by a method of the
 //! checker's own: a flood fill from the leg's first cell over the
-//! 8-neighbours whose square, grown by the margin, the segment meets (a
-//! clipping test), so it shares no code with the traversal that made them.
+//! 8-neighbours whose square, grown by the margin, the segment meets (the
+//! geofence's clipping test), so it shares no code with the traversal that
+//! made them.
 
+use crate::grid::geofence::segment_touches_box;
 use crate::grid::{Cell, RiskGrid};
 
 /// One way a route breaks the rules.
@@ -131,36 +133,14 @@ pub fn check_route(grid: &RiskGrid, route: &[Cell], start: Cell, goal: Cell, thr
     Verdict { violations, safety: product, length: route.len() - 1 }
 }
 
-/// Whether the closed segment from `a` to `b` meets the box `[x0, x1] x [y0, y1]`
-/// (Liang-Barsky clipping, with a hair of slack so that touching counts).
-fn segment_meets_box(a: (f64, f64), b: (f64, f64), x0: f64, x1: f64, y0: f64, y1: f64) -> bool {
-    const HAIR: f64 = 1e-9;
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, q) in [(-dx, a.0 - (x0 - HAIR)), (dx, (x1 + HAIR) - a.0), (-dy, a.1 - (y0 - HAIR)), (dy, (y1 + HAIR) - a.1)]
-    {
-        if p == 0.0 {
-            if q < 0.0 {
-                return false;
-            }
-        } else {
-            let t = q / p;
-            if p < 0.0 {
-                t0 = t0.max(t);
-            } else {
-                t1 = t1.min(t);
-            }
-        }
-    }
-    t0 <= t1
-}
-
 /// The cells the leg from the centre of `a` to the centre of `b` touches,
 /// grown by `margin` cells: a flood fill over 8-neighbours from `a`.
 fn touched(a: Cell, b: Cell, margin: f64) -> Vec<(i64, i64)> {
     let (pa, pb) = ((a.x as f64, a.y as f64), (b.x as f64, b.y as f64));
-    let h = 0.5 + margin;
-    let meets = |(x, y): (i64, i64)| segment_meets_box(pa, pb, x as f64 - h, x as f64 + h, y as f64 - h, y as f64 + h);
+    // Liang-Barsky clipping (the geofence's), with a hair of slack so that touching counts.
+    let h = 0.5 + margin + 1e-9;
+    let meets =
+        |(x, y): (i64, i64)| segment_touches_box(pa, pb, (x as f64 - h, y as f64 - h), (x as f64 + h, y as f64 + h));
     let mut seen = std::collections::HashSet::new();
     let first = (a.x as i64, a.y as i64);
     let mut todo = vec![first];

@@ -449,7 +449,7 @@ fn boundary_cells(poly: &[(f64, f64)], width: usize, height: usize) -> Vec<bool>
 }
 
 /// Liang-Barsky: does segment a-b touch the closed box [lo, hi]?
-fn segment_touches_box(a: (f64, f64), b: (f64, f64), lo: (f64, f64), hi: (f64, f64)) -> bool {
+pub(crate) fn segment_touches_box(a: (f64, f64), b: (f64, f64), lo: (f64, f64), hi: (f64, f64)) -> bool {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
     for (p, q) in [(-dx, a.0 - lo.0), (dx, hi.0 - a.0), (-dy, a.1 - lo.1), (dy, hi.1 - a.1)] {

@@ -25,9 +25,9 @@
 use super::exact::UNREACHABLE;
 use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use crate::grid::{RiskGrid, Stamps};
-use std::path::PathBuf;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::path::PathBuf;
 
 /// The multipliers, in moves per unit of `-ln(safety)`: a route that
 /// spends the whole 0.9 budget (0.105) "costs" 10, 30 or 100 moves.
@@ -91,7 +91,13 @@ pub const FEATURES: usize = 6;
 /// detour blocked cells force), the mean entry cost of the free cells in
 /// the start-goal box times `d` over the budget, the box's blocked share,
 /// and the budget (log). Sampled on at most 64 x 64 cells of the box.
-pub fn query_features(grid: &RiskGrid, table: &mut DistanceTable, start: usize, goal: usize, budget: f64) -> [f32; FEATURES] {
+pub fn query_features(
+    grid: &RiskGrid,
+    table: &mut DistanceTable,
+    start: usize,
+    goal: usize,
+    budget: f64,
+) -> [f32; FEATURES] {
     let d = table.distance(grid, start);
     let d = if d == UNREACHABLE { 0.0 } else { f64::from(d) };
     let budget = if budget.is_finite() && budget > 0.0 { budget } else { 1e-9 };

@@ -215,6 +215,12 @@ fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, Heuristi
     Riskmap2Model::load(&path, n)
 }
 
+/// Per cell, the heuristic value of a Riskmap2.0 class (`class(i)`), infinite where blocked.
+pub(crate) fn class_values(g: &crate::grid::RiskGrid, class: impl Fn(usize) -> f64, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend((0..g.len()).map(|i| if g.is_blocked(i) { f64::INFINITY } else { class(i) }));
+}
+
 /// The Riskmap2.0 heuristic (the paper's: not admissible).
 #[derive(Default)]
 pub struct Riskmap2 {
@@ -248,8 +254,7 @@ impl Heuristic for Riskmap2 {
         let classes = model
             .classes(&risk, q.start as i64, q.goal as i64)
             .map_err(|e| failed(format!("model {}: {e}", model.path.display())))?;
-        self.values.clear();
-        self.values.extend((0..g.len()).map(|i| if g.is_blocked(i) { f64::INFINITY } else { classes[i] as f64 }));
+        class_values(g, |i| classes[i] as f64, &mut self.values);
         Ok(())
     }
 

@@ -115,7 +115,8 @@ pub trait Heuristic: Send {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange", "lagrange-learned", "riskmap2-oracle"];
+pub const NAMES: &[&str] =
+    &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange", "lagrange-learned", "riskmap2-oracle"];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {

@@ -44,8 +44,7 @@ impl Heuristic for Riskmap2Oracle {
         let n = g.width().max(g.height()) as u32;
         let blocked = (2 * (n - 1) + PENALTY + 1).min(255) as u8;
         let classes = riskmap2_labels(g, q.goal, &route, PENALTY, blocked);
-        self.values.clear();
-        self.values.extend((0..g.len()).map(|i| if g.is_blocked(i) { f64::INFINITY } else { classes[i] as f64 }));
+        super::learned::class_values(g, |i| f64::from(classes[i]), &mut self.values);
         Ok(())
     }
 
