@@ -224,7 +224,8 @@ pub struct PlanArgs {
     pub search: SearchArgs,
     /// Print one JSON object: status, path, length, safety, nodes_explored,
     /// nodes_generated, search_ms, heuristic_ms, heuristic, search, focal_w,
-    /// guarantee (optimal, at most w x optimal, or none).
+    /// guarantee (optimal, at most w x optimal, or none), model, legs,
+    /// waypoints, grid_m, flown_m, flown_safety.
     #[arg(long)]
     pub json: bool,
     /// Draw the map, the route and the labels expanded per cell to this PNG.
@@ -517,7 +518,7 @@ pub struct UploadArgs {
     /// (with --map, its legs are checked against the map first).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["from", "to"])]
     pub plan: Option<PathBuf>,
-    /// Plan on this map (.json or .npy) and upload the route. A .npy map
+    /// Plan on this map (.json, .npy or GeoTIFF .tif) and upload the route. A .npy map
     /// needs --origin (and --cell-size): riskplan flies only georeferenced maps.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
@@ -575,7 +576,8 @@ pub struct UploadArgs {
     /// plan without --map): each is listed in a warning instead of refused.
     #[arg(long)]
     pub allow_unchecked: bool,
-    /// Print one JSON object: status, target_system, items, fence_items, verified, duration_ms.
+    /// Print one JSON object: status, target_system, items, fence_items, verified, duration_ms,
+    /// and for a planned route `route`: legs, length (grid moves), grid_m, flown_m, waypoints, safety.
     #[arg(long)]
     pub json: bool,
 }
