@@ -272,18 +272,13 @@ impl Heuristic for Riskmap2 {
 /// remaining budget, [`Lagrange`]), the Riskmap2.0 value to order equal f:
 /// admissible, so the route is optimal; the model decides only among
 /// equally good labels.
+#[derive(Default)]
 pub struct Focal {
     bound: Lagrange,
     learned: Riskmap2,
     /// Per cell, the model's value less the cell's Manhattan distance to the
     /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
     off_route: Vec<f64>,
-}
-
-impl Default for Focal {
-    fn default() -> Self {
-        Focal { bound: Lagrange::default(), learned: Riskmap2::default(), off_route: Vec::new() }
-    }
 }
 
 impl Heuristic for Focal {
