@@ -277,6 +277,8 @@ fn cells_of(v: &Value) -> Vec<Cell> {
 }
 
 /// Flies `from` -> `to` on the demo map at `cell_m` m cells with `--legs legs`
+/// (`from` must be the SITL's home cell, 2,15: the vehicle takes off where it
+/// stands and flies from there to the first waypoint)
 /// and checks that the track stays inside the cells the mission's legs cross
 /// (for straight legs: every cell each leg touches with the planner's margin,
 /// the cells the independent checker found free).
@@ -359,19 +361,19 @@ fn plan_origin(map: &Path) -> (f64, f64) {
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
 fn ardupilot_flies_inside_the_straight_legs_at_20_m_cells() {
-    fly(Kind::ArduPilot, 20.0, "straight", "1,15", "10,0");
+    fly(Kind::ArduPilot, 20.0, "straight", "2,15", "9,1");
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
 fn ardupilot_flies_inside_the_straight_legs_at_5_m_cells() {
-    fly(Kind::ArduPilot, 5.0, "straight", "1,15", "10,0");
+    fly(Kind::ArduPilot, 5.0, "straight", "2,15", "9,1");
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
 fn px4_flies_inside_the_straight_legs_at_20_m_cells() {
-    fly(Kind::Px4, 20.0, "straight", "1,15", "10,0");
+    fly(Kind::Px4, 20.0, "straight", "2,15", "9,1");
 }
 
 #[test]
