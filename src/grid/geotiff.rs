@@ -229,20 +229,12 @@ pub fn read(bytes: &[u8], file: &str) -> Result<Raster, GridError> {
             "it is placed by a ModelTransformation (rotated or sheared); warp it north-up with gdalwarp",
         ));
     }
-    let scale = d
-        .find_tag(Tag::ModelPixelScaleTag)
-        .map_err(tiff_err)?
-        .map(|v| v.into_f64_vec())
-        .transpose()
-        .map_err(tiff_err)?
-        .ok_or_else(|| bad(file, "it has no ModelPixelScale tag"))?;
-    let tie = d
-        .find_tag(Tag::ModelTiepointTag)
-        .map_err(tiff_err)?
-        .map(|v| v.into_f64_vec())
-        .transpose()
-        .map_err(tiff_err)?
-        .ok_or_else(|| bad(file, "it has no ModelTiepoint tag"))?;
+    let mut doubles = |tag: Tag, name: &str| -> Result<Vec<f64>, GridError> {
+        let v = d.find_tag(tag).map_err(tiff_err)?.ok_or_else(|| bad(file, format!("it has no {name} tag")))?;
+        v.into_f64_vec().map_err(tiff_err)
+    };
+    let scale = doubles(Tag::ModelPixelScaleTag, "ModelPixelScale")?;
+    let tie = doubles(Tag::ModelTiepointTag, "ModelTiepoint")?;
     let (sx, sy) = (scale.first().copied().unwrap_or(0.0), scale.get(1).copied().unwrap_or(0.0));
     if !(sx > 0.0 && sy > 0.0 && sx.is_finite() && sy.is_finite()) || tie.len() < 6 {
         return Err(bad(file, format!("its pixel scale {scale:?} or tie point {tie:?} is not usable")));
