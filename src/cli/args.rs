@@ -9,9 +9,12 @@ use std::path::PathBuf;
 ///
 /// A map is a grid of cells with risk in [0, 1] (1 = blocked). A route is
 /// feasible when the product of (1 - risk) over the cells it enters is at
-/// least the threshold (0.9). `plan` finds the shortest feasible route;
-/// `eval` compares heuristics as in the paper's Table I; `gen-maps` makes
-/// seeded random and city maps; `render` draws a map.
+/// least the threshold (0.9). `plan` finds the shortest feasible route and
+/// flies it in straight legs where every cell they touch is free and the
+/// safety holds (`--legs grid` keeps the grid corners); `eval` compares
+/// heuristics as in the paper's Table I; `gen-maps` makes seeded random
+/// and city maps; `import` turns a GeoTIFF (risk or population density) into
+/// a map; `render` draws a map. Maps: .json, .npy, or GeoTIFF .tif.
 ///
 /// Exit codes: 0 done, 1 failure, 2 invalid input, 3 no feasible route,
 /// 4 link or autopilot failure.
