@@ -86,25 +86,41 @@ impl Verdict {
     }
 }
 
-/// Checks `route` (cells from start to goal) on `grid` against `threshold`.
-pub fn check_route(grid: &RiskGrid, route: &[Cell], start: Cell, goal: Cell, threshold: f64) -> Verdict {
+/// The checks every route shares, whatever its moves: it starts at the
+/// start and ends at the goal, and its first cell is on the grid and free.
+/// `None` for an empty route.
+fn check_ends(grid: &RiskGrid, cells: &[Cell], start: Cell, goal: Cell) -> Option<Vec<Violation>> {
+    let (&first, &last) = (cells.first()?, cells.last()?);
     let mut violations = Vec::new();
-    let (Some(&first), Some(&last)) = (route.first(), route.last()) else {
-        return Verdict { violations: vec![Violation::Empty], safety: 0.0, length: 0 };
-    };
     if first != start {
         violations.push(Violation::WrongStart(first));
     }
     if last != goal {
         violations.push(Violation::WrongEnd(last));
     }
-    let inside = |c: Cell| (c.x as usize) < grid.width() && (c.y as usize) < grid.height();
-    let risk_at = |c: Cell| grid.risks()[c.y as usize * grid.width() + c.x as usize];
-    if !inside(first) {
+    if (first.x as usize) >= grid.width() || (first.y as usize) >= grid.height() {
         violations.push(Violation::Outside(0));
-    } else if risk_at(first) >= 1.0 {
+    } else if grid.risks()[first.y as usize * grid.width() + first.x as usize] >= 1.0 {
         violations.push(Violation::Blocked(0, first));
     }
+    Some(violations)
+}
+
+/// The verdict once the entered cells' `-ln(1 - r)` summed to `log_sum`.
+fn verdict(mut violations: Vec<Violation>, log_sum: f64, product: f64, threshold: f64, length: usize) -> Verdict {
+    if log_sum > -threshold.ln() {
+        violations.push(Violation::Unsafe { safety: product, threshold });
+    }
+    Verdict { violations, safety: product, length }
+}
+
+/// Checks `route` (cells from start to goal) on `grid` against `threshold`.
+pub fn check_route(grid: &RiskGrid, route: &[Cell], start: Cell, goal: Cell, threshold: f64) -> Verdict {
+    let Some(mut violations) = check_ends(grid, route, start, goal) else {
+        return Verdict { violations: vec![Violation::Empty], safety: 0.0, length: 0 };
+    };
+    let inside = |c: Cell| (c.x as usize) < grid.width() && (c.y as usize) < grid.height();
+    let risk_at = |c: Cell| grid.risks()[c.y as usize * grid.width() + c.x as usize];
     let mut log_sum = 0.0f64;
     let mut product = 1.0f64;
     for (k, pair) in route.windows(2).enumerate() {
@@ -127,10 +143,7 @@ pub fn check_route(grid: &RiskGrid, route: &[Cell], start: Cell, goal: Cell, thr
         product *= 1.0 - r;
         log_sum += -(-r).ln_1p();
     }
-    if log_sum > -threshold.ln() {
-        violations.push(Violation::Unsafe { safety: product, threshold });
-    }
-    Verdict { violations, safety: product, length: route.len() - 1 }
+    verdict(violations, log_sum, product, threshold, route.len() - 1)
 }
 
 /// The cells the leg from the centre of `a` to the centre of `b` touches,
@@ -166,23 +179,11 @@ fn touched(a: Cell, b: Cell, margin: f64) -> Vec<(i64, i64)> {
 /// besides the cell it starts from, which must meet `threshold`.
 /// `length` is the number of legs.
 pub fn check_legs(grid: &RiskGrid, points: &[Cell], start: Cell, goal: Cell, threshold: f64, margin: f64) -> Verdict {
-    let mut violations = Vec::new();
-    let (Some(&first), Some(&last)) = (points.first(), points.last()) else {
+    let Some(mut violations) = check_ends(grid, points, start, goal) else {
         return Verdict { violations: vec![Violation::Empty], safety: 0.0, length: 0 };
     };
-    if first != start {
-        violations.push(Violation::WrongStart(first));
-    }
-    if last != goal {
-        violations.push(Violation::WrongEnd(last));
-    }
     let (w, h) = (grid.width() as i64, grid.height() as i64);
     let risk_at = |x: i64, y: i64| grid.risks()[(y * w + x) as usize];
-    if first.x as i64 >= w || first.y as i64 >= h {
-        violations.push(Violation::Outside(0));
-    } else if risk_at(first.x as i64, first.y as i64) >= 1.0 {
-        violations.push(Violation::Blocked(0, first));
-    }
     let (mut log_sum, mut product) = (0.0f64, 1.0f64);
     for (k, pair) in points.windows(2).enumerate() {
         let leg = k + 1;
@@ -207,10 +208,7 @@ pub fn check_legs(grid: &RiskGrid, points: &[Cell], start: Cell, goal: Cell, thr
             violations.push(Violation::LegOutside(leg));
         }
     }
-    if log_sum > -threshold.ln() {
-        violations.push(Violation::Unsafe { safety: product, threshold });
-    }
-    Verdict { violations, safety: product, length: points.len() - 1 }
+    verdict(violations, log_sum, product, threshold, points.len() - 1)
 }
 
 #[cfg(test)]

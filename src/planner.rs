@@ -177,20 +177,36 @@ impl Planner {
     }
 }
 
-/// `route` flown in straight legs where the independent checker accepts
-/// them and they are shorter or need fewer waypoints; else `route` as it is.
-fn straight_legs(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, threshold: f64) -> CheckedRoute {
-    let points = straighten(grid, &route.cells, threshold, req.margin());
-    let shorter = flown_length(&points) < route.flown_length() - 1e-9 || points.len() < route.points.len();
-    if !shorter {
-        return route;
+/// Straight legs for the checked grid route `cells` (whose corners are
+/// `corners`), with their safety: only when they are shorter or need fewer
+/// waypoints than the corners and the independent checker accepts them.
+pub fn checked_straight_legs(
+    grid: &RiskGrid,
+    cells: &[Cell],
+    corners: &[Cell],
+    threshold: f64,
+    margin: f64,
+) -> Option<(Vec<Cell>, f64)> {
+    let points = straighten(grid, cells, threshold, margin);
+    if !(flown_length(&points) < flown_length(corners) - 1e-9 || points.len() < corners.len()) {
+        return None;
     }
-    let verdict = check_legs(grid, &points, req.start(), req.goal(), threshold, req.margin());
+    let (start, goal) = (*cells.first()?, *cells.last()?);
+    let verdict = check_legs(grid, &points, start, goal, threshold, margin);
     if !verdict.ok() {
         tracing::warn!(why = %verdict.explain(), "straight legs failed the independent check; flying the grid route");
-        return route;
+        return None;
     }
-    CheckedRoute { points, legs: Legs::Straight, safety: verdict.safety, ..route }
+    Some((points, verdict.safety))
+}
+
+/// `route` flown in straight legs where [`checked_straight_legs`] gives
+/// them; else `route` as it is.
+fn straight_legs(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, threshold: f64) -> CheckedRoute {
+    match checked_straight_legs(grid, &route.cells, &route.points, threshold, req.margin()) {
+        Some((points, safety)) => CheckedRoute { points, legs: Legs::Straight, safety, ..route },
+        None => route,
+    }
 }
 
 #[cfg(test)]

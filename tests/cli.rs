@@ -3,7 +3,7 @@
 //! `gen-maps` determinism, `eval` JSON and PNG output.
 
 use crate::util::oracle::optimal_length;
-use crate::util::{riskplan, root};
+use crate::util::{cells_of, riskplan, root};
 use riskplan::check::check_route;
 use riskplan::grid::{load_map, Cell, LoadOptions};
 use serde_json::Value;
@@ -63,23 +63,13 @@ fn plan_json_has_exactly_the_documented_fields_and_an_optimal_checked_route() {
         let want = if search == "asd" { "optimal" } else { "none (asd-paper rounds safety to 3 decimals)" };
         assert_eq!(v["guarantee"], want);
         let m = load_map(Path::new(&map), &LoadOptions::default()).unwrap();
-        let path: Vec<Cell> = v["path"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|p| Cell::new(p[0].as_u64().unwrap() as u32, p[1].as_u64().unwrap() as u32))
-            .collect();
+        let path = cells_of(&v["path"]);
         let verdict = check_route(&m.grid, &path, Cell::new(2, 15), Cell::new(11, 7), 0.9);
         assert!(verdict.ok(), "{:?}", verdict.violations);
         assert_eq!(v["length"].as_u64().unwrap() as usize, path.len() - 1);
         assert!((v["safety"].as_f64().unwrap() - verdict.safety).abs() < 1e-12);
         // The legs flown: traced by the checker, as safe as the rules ask, never longer.
-        let points: Vec<Cell> = v["waypoints"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|p| Cell::new(p[0].as_u64().unwrap() as u32, p[1].as_u64().unwrap() as u32))
-            .collect();
+        let points = cells_of(&v["waypoints"]);
         let margin = riskplan::mission::legs::planning_margin_cells(m.georef.cell_size_m);
         let legs = riskplan::check::check_legs(&m.grid, &points, Cell::new(2, 15), Cell::new(11, 7), 0.9, margin);
         assert!(legs.ok(), "{:?}", legs.violations);

@@ -13,7 +13,7 @@
 use crate::daemon::{wait_for, Daemon};
 use crate::util::real::{runtime, Kind, RealSitl, HOME};
 use crate::util::sitl::{python, Sitl};
-use crate::util::{riskplan, root};
+use crate::util::{cells_of, riskplan, root};
 use riskplan::grid::{Cell, GeoRef, LatLon};
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
 use riskplan::mission::{MissionItem, MissionType};
@@ -266,14 +266,6 @@ fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 
             (gx - ax - t * dx).hypot(gy - ay - t * dy) * georef.cell_size_m
         })
         .fold(f64::INFINITY, f64::min)
-}
-
-fn cells_of(v: &Value) -> Vec<Cell> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|c| Cell::new(c[0].as_u64().unwrap() as u32, c[1].as_u64().unwrap() as u32))
-        .collect()
 }
 
 /// Flies `from` -> `to` on the demo map at `cell_m` m cells with `--legs legs`

@@ -82,8 +82,10 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         bar.inc(1);
         if let (Some(out), None) = (per_task.as_mut(), &write_error) {
             let line = lines.get(k).cloned();
+            // The multiplier model's input, once per task (the same for every heuristic).
+            let features = task_features(&maps, task, -cfg.options.threshold.ln());
             for (name, run) in a.heuristic.iter().zip(runs) {
-                let v = per_task_line(&maps, task, r, name, run, line.as_ref(), -cfg.options.threshold.ln());
+                let v = per_task_line(&maps, task, r, name, run, line.as_ref(), &features);
                 if let Err(e) = writeln!(out, "{v}") {
                     write_error = Some(e);
                 }
@@ -113,6 +115,14 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
     Ok(EXIT_OK)
 }
 
+/// What `lagrange-learned`'s model would see of `task` ([`crate::heuristic::lagrange::query_features`]).
+fn task_features(maps: &[RiskMap], task: &Task, budget: f64) -> Vec<f32> {
+    let g = &maps[task.map].grid;
+    let mut table = crate::heuristic::DistanceTable::default();
+    table.start(&crate::heuristic::Query { grid: g, start: task.start, goal: task.goal, budget });
+    crate::heuristic::lagrange::query_features(g, &mut table, task.start, task.goal, budget).to_vec()
+}
+
 /// One line of `--per-task`: the task, what the heuristic did, the verdict,
 /// and the task file's own fields (a peer's time, an optimum) under `task`.
 fn per_task_line(
@@ -122,7 +132,7 @@ fn per_task_line(
     heuristic: &str,
     run: &Run,
     line: Option<&Value>,
-    budget: f64,
+    features: &[f32],
 ) -> Value {
     let g = &maps[task.map].grid;
     let (s, t) = (g.cell(task.start), g.cell(task.goal));
@@ -134,9 +144,6 @@ fn per_task_line(
         (None, Some(_)) => "missed",
         (Some(_), None) => "rejected",
     };
-    let mut table = crate::heuristic::DistanceTable::default();
-    table.start(&crate::heuristic::Query { grid: g, start: task.start, goal: task.goal, budget });
-    let features = crate::heuristic::lagrange::query_features(g, &mut table, task.start, task.goal, budget).to_vec();
     json!({
         "map": maps[task.map].source,
         "start": [s.x, s.y],

@@ -10,9 +10,7 @@ pub(super) fn run(a: ImportArgs) -> Result<u8, Failure> {
     if !(a.flight_alt > 0.0 && a.flight_alt <= 10_000.0) {
         return Err(InputError(format!("--flight-alt {} must be in (0, 10000] metres", a.flight_alt)).into());
     }
-    if let Some(c) = a.cell_size.filter(|c| !(*c > 0.0 && *c <= crate::grid::MAX_CELL_M)) {
-        return Err(InputError(format!("--cell-size {c} must be in (0, {}] metres", crate::grid::MAX_CELL_M)).into());
-    }
+    crate::grid::check_cell_size(a.cell_size, &file)?;
     let bytes = crate::bounded::read_bounded(&a.tif, crate::bounded::MAX_MAP_BYTES)
         .map_err(|cause| GridError::Io { path: a.tif.clone(), cause })?;
     let raster = geotiff::read(&bytes, &file)?;

@@ -172,10 +172,16 @@ pub fn riskmap2_labels(g: &RiskGrid, goal: usize, route: &[usize], penalty: u32,
         .collect()
 }
 
+/// The number of Riskmap2.0 classes on an `n` x `n` map: every Manhattan
+/// distance, with and without `penalty`, and the blocked class (the last).
+pub fn riskmap2_classes(n: usize, penalty: u32) -> u32 {
+    (2 * (n as u32 - 1) + penalty + 2).min(256)
+}
+
 /// Generates a Riskmap2.0 dataset.
 pub fn riskmap2(p: &Riskmap2Params, threads: usize, tick: &(dyn Fn() + Sync)) -> Riskmap2Data {
     let n = p.source.size();
-    let num_classes = (2 * (n as u32 - 1) + p.penalty + 2).min(256);
+    let num_classes = riskmap2_classes(n, p.penalty);
     let blocked = (num_classes - 1) as u8;
     let per_map = par_maps(p.maps, threads, tick, &|i| {
         let seed = dataset_map_seed(p.seed, p.split, i as u64);

@@ -147,15 +147,11 @@ pub struct LegSaving {
 
 /// Straight legs for a checked grid route (the checker traces them too).
 fn leg_saving(map: &RiskMap, cells: &[crate::grid::Cell], threshold: f64) -> LegSaving {
-    use crate::mission::legs::{flown_length, planning_margin_cells, straighten};
-    let g = &map.grid;
+    use crate::mission::legs::{flown_length, planning_margin_cells};
     let margin = planning_margin_cells(map.georef.cell_size_m);
     let corners = crate::mission::waypoints::turning_points(cells);
-    let (first, last) = (cells[0], cells[cells.len() - 1]);
-    let mut points = straighten(g, cells, threshold, margin);
-    if !crate::check::check_legs(g, &points, first, last, threshold, margin).ok() {
-        points = corners.clone();
-    }
+    let points = crate::planner::checked_straight_legs(&map.grid, cells, &corners, threshold, margin)
+        .map_or_else(|| corners.clone(), |(points, _)| points);
     let cell = map.georef.cell_size_m;
     LegSaving {
         grid_m: (cells.len() - 1) as f64 * cell,

@@ -40,12 +40,25 @@ pub struct LoadOptions {
     pub risk_model: RiskModel,
 }
 
-/// Loads a `.json` or `.npy` map, validates it and applies its geofence.
+/// Refuses a `--cell-size` outside (0, [`MAX_CELL_M`]] metres.
+pub fn check_cell_size(cell_size_m: Option<f64>, file: &str) -> Result<(), GridError> {
+    match cell_size_m {
+        Some(c) if !(c > 0.0 && c <= MAX_CELL_M) => Err(GridError::Field {
+            file: file.into(),
+            field: "--cell-size".into(),
+            reason: format!("is {c}; it must be a number of metres in (0, {MAX_CELL_M}]"),
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// Loads a `.json`, `.npy` or GeoTIFF map, validates it and applies its geofence.
 pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
     let file = path.display().to_string();
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let bytes = crate::bounded::read_bounded(path, crate::bounded::MAX_MAP_BYTES)
         .map_err(|cause| GridError::Io { path: path.into(), cause })?;
+    check_cell_size(opts.cell_size_m, &file)?;
     let mut map = match ext.as_deref() {
         Some("npy") => {
             let a = npy::parse(&bytes, &file)?;
@@ -66,13 +79,6 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
                     reason: "cannot move a GeoTIFF: it carries its own georeference".into(),
                 });
             }
-            if let Some(c) = opts.cell_size_m.filter(|c| !(*c > 0.0 && *c <= MAX_CELL_M)) {
-                return Err(GridError::Field {
-                    file,
-                    field: "--cell-size".into(),
-                    reason: format!("is {c}; it must be a number of metres in (0, {MAX_CELL_M}]"),
-                });
-            }
             let raster = geotiff::read(&bytes, &file)?;
             drop(bytes);
             let map = geotiff::resample(&raster, &file, opts.cell_size_m, opts.risk_model)?;
@@ -85,13 +91,6 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
         map.georeferenced = true;
     }
     if let Some(c) = opts.cell_size_m {
-        if !(c > 0.0 && c <= MAX_CELL_M) {
-            return Err(GridError::Field {
-                file,
-                field: "--cell-size".into(),
-                reason: format!("is {c}; it must be a number of metres in (0, {MAX_CELL_M}]"),
-            });
-        }
         map.georef.cell_size_m = c;
     }
     if let Some(f) = map.geofence.take() {

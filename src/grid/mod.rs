@@ -18,7 +18,7 @@ mod stamps;
 pub use error::GridError;
 pub use geofence::Geofence;
 pub use georef::{GeoRef, LatLon};
-pub use io::{load_map, save_map_json, LoadOptions, DEFAULT_FLIGHT_ALT_M, MAX_CELL_M};
+pub use io::{check_cell_size, load_map, save_map_json, LoadOptions, DEFAULT_FLIGHT_ALT_M, MAX_CELL_M};
 pub use stamps::Stamps;
 
 /// Largest accepted side length (cells).

@@ -156,48 +156,60 @@ impl LambdaModel {
     }
 }
 
+/// Where a query's multipliers come from.
+enum Multipliers {
+    /// The same ones for every query.
+    Fixed(Vec<f64>),
+    /// One per query from the multiplier model (loaded on first use).
+    Learned(Option<LambdaModel>),
+}
+
 /// The exact distance, tightened by Lagrangian bounds on the remaining budget.
-#[derive(Default)]
 pub struct Lagrange {
     exact: ExactDistance,
     tables: Vec<LagrangeTable>,
     budget: f64,
-    /// Fixed multipliers (empty: [`LAMBDAS`]).
-    lambdas: Vec<f64>,
-    /// Learned: one multiplier per query from the model (loaded on first use).
-    learned: bool,
-    model: Option<LambdaModel>,
+    multipliers: Multipliers,
+}
+
+impl Default for Lagrange {
+    /// The fixed [`LAMBDAS`].
+    fn default() -> Self {
+        Lagrange::with_lambdas(LAMBDAS.to_vec())
+    }
 }
 
 impl std::fmt::Debug for Lagrange {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Lagrange").field("lambdas", &self.lambdas).field("learned", &self.learned).finish()
+        match &self.multipliers {
+            Multipliers::Fixed(l) => f.debug_struct("Lagrange").field("lambdas", l).finish(),
+            Multipliers::Learned(_) => f.debug_struct("Lagrange").field("learned", &true).finish(),
+        }
     }
 }
 
 impl Lagrange {
     /// With these fixed multipliers.
     pub fn with_lambdas(lambdas: Vec<f64>) -> Self {
-        Lagrange { lambdas, ..Default::default() }
+        Lagrange {
+            exact: ExactDistance::default(),
+            tables: Vec::new(),
+            budget: 0.0,
+            multipliers: Multipliers::Fixed(lambdas),
+        }
     }
 
     /// With one multiplier per query from the multiplier model.
     pub fn learned() -> Self {
-        Lagrange { learned: true, ..Default::default() }
-    }
-
-    /// The model file, for a learned one that ran.
-    pub fn model_path(&self) -> Option<PathBuf> {
-        self.model.as_ref().map(|m| m.path.clone())
+        Lagrange { multipliers: Multipliers::Learned(None), ..Lagrange::with_lambdas(Vec::new()) }
     }
 }
 
 impl Heuristic for Lagrange {
     fn name(&self) -> &str {
-        if self.learned {
-            "lagrange-learned"
-        } else {
-            "lagrange"
+        match self.multipliers {
+            Multipliers::Fixed(_) => "lagrange",
+            Multipliers::Learned(_) => "lagrange-learned",
         }
     }
 
@@ -212,20 +224,21 @@ impl Heuristic for Lagrange {
     }
 
     fn begin_search(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        let lambdas: Vec<f64> = if self.learned {
-            if self.model.is_none() {
-                self.model = Some(LambdaModel::load()?);
+        let predicted;
+        let lambdas: &[f64] = match &mut self.multipliers {
+            Multipliers::Fixed(l) => l,
+            Multipliers::Learned(model) => {
+                let model = match model {
+                    Some(m) => m,
+                    None => model.insert(LambdaModel::load()?),
+                };
+                let table = self.exact.distance_table().expect("the exact heuristic has a table");
+                predicted = [model.predict(&query_features(q.grid, table, q.start, q.goal, q.budget))?];
+                &predicted
             }
-            let table = self.exact.distance_table().expect("the exact heuristic has a table");
-            let f = query_features(q.grid, table, q.start, q.goal, q.budget);
-            vec![self.model.as_mut().expect("loaded above").predict(&f)?]
-        } else if self.lambdas.is_empty() {
-            LAMBDAS.to_vec()
-        } else {
-            self.lambdas.clone()
         };
         self.tables.resize_with(lambdas.len(), Default::default);
-        for (t, lambda) in self.tables.iter_mut().zip(lambdas) {
+        for (t, &lambda) in self.tables.iter_mut().zip(lambdas) {
             t.lambda = lambda;
             t.start(q.grid, q.goal);
         }
@@ -258,7 +271,11 @@ impl Heuristic for Lagrange {
         self.exact.distance_table()
     }
 
+    /// The multiplier model's file, for a learned one that ran.
     fn model(&self) -> Option<PathBuf> {
-        self.model_path()
+        match &self.multipliers {
+            Multipliers::Learned(Some(m)) => Some(m.path.clone()),
+            _ => None,
+        }
     }
 }

@@ -9,7 +9,7 @@
 //! per query). Not admissible, like the model it stands for.
 
 use super::{ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
-use crate::dataset::riskmap2_labels;
+use crate::dataset::{riskmap2_classes, riskmap2_labels};
 use crate::search::{Algorithm, SearchOptions, Solver};
 
 /// The penalty the bundled models were trained with.
@@ -41,8 +41,8 @@ impl Heuristic for Riskmap2Oracle {
             .solve(g, q.start, q.goal, &mut self.exact, Algorithm::Asd, &opts)
             .map_err(|e| HeuristicError::Failed { name: "riskmap2-oracle".into(), reason: e.to_string() })?;
         let route = res.route.map(|r| r.cells).unwrap_or_default();
-        let n = g.width().max(g.height()) as u32;
-        let blocked = (2 * (n - 1) + PENALTY + 1).min(255) as u8;
+        let n = g.width().max(g.height());
+        let blocked = (riskmap2_classes(n, PENALTY) - 1) as u8;
         let classes = riskmap2_labels(g, q.goal, &route, PENALTY, blocked);
         super::learned::class_values(g, |i| f64::from(classes[i]), &mut self.values);
         Ok(())

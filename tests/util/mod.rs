@@ -14,6 +14,13 @@ pub fn riskplan(args: &[&str]) -> Output {
 }
 
 /// The repository root.
+/// Cells from a JSON array of `[x, y]` pairs (a route's `path`, its `waypoints`).
+pub fn cells_of(v: &serde_json::Value) -> Vec<riskplan::grid::Cell> {
+    let xy =
+        |p: &serde_json::Value| riskplan::grid::Cell::new(p[0].as_u64().unwrap() as u32, p[1].as_u64().unwrap() as u32);
+    v.as_array().unwrap().iter().map(xy).collect()
+}
+
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
