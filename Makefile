@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test test-sitl demo bench maps eval-table clean train-setup train-riskmap2 train-city train-state train-lambda
+.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-city train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -89,6 +89,38 @@ eval-table: build setup
 	done
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check matplotlib
 	$(VENV)/bin/python models/eval_table.py $(OUT)/eval --png $(OUT)/eval/table1.png | tee $(OUT)/eval/table1.md
+
+## Generalisation of the city model: 100 unseen city maps per set, each set changing one thing
+## against its training maps (wind speed, a fixed direction, building layout, the wake model, the
+## .npy format), Manhattan against Riskmap2.0 with each of GEN_MODELS (--model), asd-paper, 1000
+## tasks; the table in out/general/general.md.
+GEN_MODELS ?= models/riskmap2-city16.onnx models/riskmap2-16.onnx
+GEN_SETS := base wind4 wind14 dir37 dense big gaussian npy
+gen_args_base := --seed 9301
+gen_args_wind4 := --seed 9302 --wind-speed 4
+gen_args_wind14 := --seed 9303 --wind-speed 14
+gen_args_dir37 := --seed 9304 --wind-dir 37
+gen_args_dense := --seed 9305 --buildings 14,20 --side 10,30
+gen_args_big := --seed 9306 --buildings 2,4 --side 40,70 --height 30,80
+gen_args_gaussian := --seed 9307 --wake gaussian
+gen_args_npy := --seed 9301 --format npy
+gen_desc_base := nothing (same generator, unseen seeds)
+gen_desc_wind4 := wind 4 m/s (trained at 8)
+gen_desc_wind14 := wind 14 m/s
+gen_desc_dir37 := wind from 37 degrees on every map (trained on multiples of 5, drawn per map)
+gen_desc_dense := 14-20 buildings of 10-30 m (trained 5-10 of 12-40 m)
+gen_desc_big := 2-4 buildings of 40-70 m, 30-80 m tall
+gen_desc_gaussian := another wake model (Gaussian, Bastankhah and Porte-Agel)
+gen_desc_npy := the base maps as .npy (no generator kind: the model must be named)
+gen_maps = $(if $(filter npy,$(1)),$(OUT)/general/$(1)/*.npy,$(OUT)/general/$(1)/*.json)
+eval-general: build setup
+	@rm -rf $(OUT)/general; mkdir -p $(OUT)/general
+	@$(foreach set,$(GEN_SETS),$(BIN) gen-maps --kind city --size 16 --count 100 --out $(OUT)/general/$(set) $(gen_args_$(set)) > /dev/null && \
+	  printf '%s\t%s\n' $(set) '$(gen_desc_$(set))' >> $(OUT)/general/sets.tsv &&) true
+	@$(foreach set,$(GEN_SETS),$(foreach m,$(GEN_MODELS), \
+	  $(BIN) eval --maps "$(call gen_maps,$(set))" --tasks 1000 --seed 1 --heuristic manhattan,riskmap2 --search asd-paper --model $(m) \
+	    --json-out $(OUT)/general/$(set)--$(basename $(notdir $(m))).json > $(OUT)/general/$(set)--$(basename $(notdir $(m))).txt &&)) true
+	$(PYTHON) models/eval_general.py $(OUT)/general | tee $(OUT)/general/general.md
 
 ## The training side (PyTorch, about 5.6 GB): never needed by `make test`.
 train-setup: $(TRAIN_VENV)/.installed

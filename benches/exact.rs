@@ -171,7 +171,13 @@ fn generated(repeats: usize) {
             let slow = solver.solve(&grid, s, t, &mut h, Algorithm::Asd, &plain).unwrap().route.map(|r| r.length());
             assert_eq!(slow, Some(route.length()), "{size}: the set-up changed the optimum");
             let mut dt = riskplan::heuristic::DistanceTable::default();
-            dt.start(&riskplan::heuristic::Query { grid: &grid, start: s, goal: t, budget: f64::INFINITY });
+            dt.start(&riskplan::heuristic::Query {
+                grid: &grid,
+                start: s,
+                goal: t,
+                budget: f64::INFINITY,
+                upper: f64::INFINITY,
+            });
             let binding = route.length() > dt.distance(&grid, s) as usize;
             let mut times = Vec::with_capacity(repeats);
             for _ in 0..repeats {

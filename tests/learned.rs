@@ -131,10 +131,17 @@ fn the_multiplier_model_matches_its_golden_file() {
 
 #[test]
 fn focal_at_w_1_returns_the_oracles_optimal_length() {
+    // The default (model after 4 labels per cell), and the model from the first label on.
+    let lazy = focal_matches_the_oracle(by_name("focal").unwrap().as_mut());
+    let eager = focal_matches_the_oracle(&mut riskplan::heuristic::learned::Focal::with_model_after(0));
+    assert!(eager > 0 && lazy < eager, "model calls: {lazy} by default, {eager} from the first label");
+}
+
+/// Checks `focal` on 75 tasks; returns how many searches ran the model.
+fn focal_matches_the_oracle(focal: &mut dyn riskplan::heuristic::Heuristic) -> usize {
     use crate::util::oracle::optimal_length;
-    let mut focal = by_name("focal").unwrap();
     assert!(focal.properties().admissible);
-    let mut checked = 0;
+    let (mut checked, mut model_calls) = (0, 0);
     for (k, low_max) in [0.01, 0.03, 0.06].into_iter().enumerate() {
         let p = RandomParams { size: 16, low_max, ..RandomParams::default() };
         for i in 0..25u64 {
@@ -147,7 +154,8 @@ fn focal_at_w_1_returns_the_oracles_optimal_length() {
             }
             for shortcut in [true, false] {
                 let opts = SearchOptions { shortcut, ..SearchOptions::default() };
-                let res = solve(&g, s, t, focal.as_mut(), Algorithm::Asd, &opts).unwrap();
+                let res = solve(&g, s, t, focal, Algorithm::Asd, &opts).unwrap();
+                model_calls += usize::from(focal.model().is_some());
                 assert_eq!(res.route.as_ref().map(|r| r.length()), optimal_length(&g, s, t, 0.9), "map {k}/{i}");
                 if let Some(route) = res.route {
                     let cells = route.to_cells(&g);
@@ -158,6 +166,7 @@ fn focal_at_w_1_returns_the_oracles_optimal_length() {
         }
     }
     assert!(checked > 60);
+    model_calls
 }
 
 #[test]

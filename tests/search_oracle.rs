@@ -93,6 +93,9 @@ fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
 struct ScrambledFocal {
     exact: ExactDistance,
     seed: u64,
+    /// After this many expansions the order changes (as `focal`'s does
+    /// when its model runs), so the search must reorder its open list.
+    retie_at: Option<u64>,
 }
 
 impl Heuristic for ScrambledFocal {
@@ -107,6 +110,13 @@ impl Heuristic for ScrambledFocal {
     }
     fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         self.exact.estimate(q, labels, out)
+    }
+    fn retie_after(&self, _q: &Query) -> Option<u64> {
+        self.retie_at
+    }
+    fn retie(&mut self, _q: &Query) -> Result<(), HeuristicError> {
+        self.seed = self.seed.rotate_left(17) ^ 0x5555;
+        Ok(())
     }
     fn tiebreak(&self, cell: usize) -> f64 {
         let x = (cell as u64 ^ self.seed).wrapping_mul(0x9E37_79B9_7F4A_7C15);
@@ -127,6 +137,7 @@ proptest! {
         recipe in recipe(),
         bound in prop_oneof![Just(1.0), Just(1.2), Just(1.5), Just(3.0)],
         seed in any::<u64>(),
+        retie_at in prop::option::of(1u64..40),
         draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
         si in 0usize..144,
         gi in 0usize..144,
@@ -136,7 +147,7 @@ proptest! {
         prop_assume!(ends.is_some());
         let (start, goal) = ends.unwrap();
         let expected = optimal_length(&grid, start, goal, 0.9);
-        let mut heur = ScrambledFocal { exact: ExactDistance::default(), seed };
+        let mut heur = ScrambledFocal { exact: ExactDistance::default(), seed, retie_at };
         for shortcut in [true, false] {
             let opts = SearchOptions { focal_w: bound, shortcut, ..SearchOptions::default() };
             let res = solve(&grid, start, goal, &mut heur, Algorithm::Asd, &opts).unwrap();
@@ -284,7 +295,7 @@ proptest! {
         let grid = make_grid(w, h, recipe, &draws);
         let goal = gi % grid.len();
         prop_assume!(!grid.is_blocked(goal));
-        let q = Query { grid: &grid, start: goal, goal, budget: f64::INFINITY };
+        let q = Query { grid: &grid, start: goal, goal, budget: f64::INFINITY, upper: f64::INFINITY };
         let (mut lazy, mut full) = (DistanceTable::default(), DistanceTable::default());
         lazy.start(&q);
         full.start(&q);

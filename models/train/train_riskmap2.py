@@ -164,6 +164,7 @@ def main():
     p.add_argument("--head", choices=["structured", "flat"], default="structured")
     p.add_argument("--on-weight", type=float, default=5.0,
                    help="cross-entropy weight of cells on the optimal route (off-route cells: 1)")
+    p.add_argument("--init", help="start from this checkpoint's weights (fine-tuning: fresh optimiser and schedule)")
     a = p.parse_args()
     torch.manual_seed(a.seed)
     torch.set_num_threads(a.threads)
@@ -179,6 +180,9 @@ def main():
     ckpt = os.path.join(a.work, f"{name}.pt")
     log_path = os.path.join(a.work, f"{name}-loss.csv")
     epoch0, step, seconds = 0, 0, 0.0
+    if a.init and not os.path.exists(ckpt):
+        model.load_state_dict(torch.load(a.init, map_location=dev)["model"])
+        print(f"initialised from {a.init}", flush=True)
     if os.path.exists(ckpt):
         st = torch.load(ckpt, map_location=dev)
         model.load_state_dict(st["model"])
@@ -240,7 +244,7 @@ def export(model, n, classes, a, seconds, log_path, val):
                        device="cuda" if torch.cuda.is_available() else "cpu",
                        val_loss=vloss, val_cell_accuracy=vacc, val_on_route_recall=vrec,
                        params=sum(p.numel() for p in model.parameters()),
-                       train_entries=len(a.train_entries), train_maps=a.train_maps), f, indent=1)
+                       train_entries=len(a.train_entries), train_maps=a.train_maps, init=a.init), f, indent=1)
     print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), val accuracy {vacc:.4f}")
 
 

@@ -243,6 +243,11 @@ pub struct EvalArgs {
     /// to make the multiplier model's training data (models/train/train_lambda.py).
     #[arg(long, value_name = "L,L,...", value_delimiter = ',')]
     pub lambdas: Vec<f64>,
+    /// Run `focal`'s model once a search has expanded this many labels
+    /// (default 4 per map cell, about where the call pays for itself; 0: as
+    /// soon as a search starts, to measure what the model's ordering does).
+    #[arg(long, value_name = "LABELS")]
+    pub focal_model_after: Option<u64>,
     /// Map files (.json or .npy); quoted globs such as 'maps/random16/*.json' are expanded.
     #[arg(long, value_name = "FILE", num_args = 1.., required_unless_present = "task_file")]
     pub maps: Vec<String>,
@@ -301,6 +306,26 @@ pub enum MapKind {
     Random,
     /// Buildings and their wind wakes (Röckle-type model), block-averaged.
     City,
+}
+
+/// City wake models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum WakeName {
+    /// Röckle-type zones: front eddy, cavity, far wake (QUIC-URB's).
+    Rockle,
+    /// Bastankhah & Porté-Agel's Gaussian wake, no cavity or front eddy.
+    Gaussian,
+}
+
+/// `MIN,MAX` with 0 <= MIN <= MAX.
+fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("`{s}`: expected MIN,MAX"))?;
+    let num = |t: &str| t.trim().parse::<f64>().map_err(|e| format!("`{t}`: {e}"));
+    let (lo, hi) = (num(a)?, num(b)?);
+    if !(lo >= 0.0 && lo <= hi && hi.is_finite()) {
+        return Err(format!("`{s}`: need 0 <= MIN <= MAX"));
+    }
+    Ok((lo, hi))
 }
 
 /// Output formats for gen-maps.
@@ -370,6 +395,22 @@ pub struct GenMapsArgs {
     /// City: plain block means, as the paper (a coarse cell partly covered by a building is not blocked).
     #[arg(long)]
     pub pure_mean: bool,
+    /// City: the wake model (a second one, to test models on another simulator's maps).
+    #[arg(long, value_enum, default_value = "rockle")]
+    pub wake: WakeName,
+    /// City: number of buildings per map, drawn from MIN to MAX.
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "5,10")]
+    pub buildings: (f64, f64),
+    /// City: building footprint sides, drawn from MIN to MAX metres.
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "12,40")]
+    pub side: (f64, f64),
+    /// City: building heights, drawn from MIN to MAX metres.
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "15,60")]
+    pub height: (f64, f64),
+    /// City: draw the wind speed (4-14 m/s), building count (3-16) and sides (10-50 m) per map
+    /// (overrides --wind-speed, --buildings and --side; the training data of a general model).
+    #[arg(long)]
+    pub vary: bool,
     /// Attach this geofence (GeoJSON FeatureCollection or our form) to every JSON map.
     #[arg(long, value_name = "FILE")]
     pub geofence: Option<PathBuf>,
@@ -681,6 +722,9 @@ pub struct DatasetCommon {
     /// Low-risk cells draw r from U(0, LOW_MAX) (random maps).
     #[arg(long, default_value_t = 0.01)]
     pub low_max: f64,
+    /// City maps: draw wind speed, building count and sides per map (see gen-maps --vary).
+    #[arg(long)]
+    pub vary: bool,
     /// Worker threads (default: all cores); the output does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,

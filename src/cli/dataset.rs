@@ -15,7 +15,7 @@ fn source(c: &DatasetCommon, size: usize) -> Result<MapSource, InputError> {
         MapKind::Random => MapSource::Random(RandomParams { size, low_max: c.low_max, ..RandomParams::default() }),
         MapKind::City => {
             let fine = (128 / size).max(1) * size;
-            MapSource::City(CityParams { size, fine, ..CityParams::default() })
+            MapSource::City(CityParams { size, fine, vary: c.vary, ..CityParams::default() })
         }
     })
 }

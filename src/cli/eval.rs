@@ -59,6 +59,7 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         min_manhattan: a.min_manhattan,
         repeat: a.repeat,
         lambdas: a.lambdas.clone(),
+        focal_model_after: a.focal_model_after,
     };
     if a.lambdas.iter().any(|l| !(*l >= 0.0 && l.is_finite())) {
         return Err(InputError(format!("--lambdas {:?}: each multiplier must be a number >= 0", a.lambdas)).into());
@@ -119,7 +120,7 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
 fn task_features(maps: &[RiskMap], task: &Task, budget: f64) -> Vec<f32> {
     let g = &maps[task.map].grid;
     let mut table = crate::heuristic::DistanceTable::default();
-    table.start(&crate::heuristic::Query { grid: g, start: task.start, goal: task.goal, budget });
+    table.start(&crate::heuristic::Query { grid: g, start: task.start, goal: task.goal, budget, upper: f64::INFINITY });
     crate::heuristic::lagrange::query_features(g, &mut table, task.start, task.goal, budget).to_vec()
 }
 

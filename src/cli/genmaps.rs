@@ -1,9 +1,9 @@
 //! `riskplan gen-maps`.
 
-use super::args::{FormatName, GenMapsArgs, MapKind};
+use super::args::{FormatName, GenMapsArgs, MapKind, WakeName};
 use super::{Failure, InputError, EXIT_OK};
 use crate::grid::{GeoRef, Geofence, RiskMap};
-use crate::mapgen::{city_map, map_seed, random_map, write_map, CityParams, Format, RandomParams};
+use crate::mapgen::{city_map, map_seed, random_map, write_map, CityParams, Format, RandomParams, Wake};
 use serde_json::json;
 
 fn check(a: &GenMapsArgs) -> Result<(), InputError> {
@@ -69,12 +69,20 @@ pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
                     flight_alt_m: a.alt,
                     k_crit: a.k_crit,
                     pure_mean: a.pure_mean,
-                    ..CityParams::default()
+                    wake: match a.wake {
+                        WakeName::Rockle => Wake::Rockle,
+                        WakeName::Gaussian => Wake::Gaussian,
+                    },
+                    buildings: (a.buildings.0 as u32, a.buildings.1 as u32),
+                    side_m: a.side,
+                    height_m: a.height,
+                    vary: a.vary,
                 };
                 let m = city_map(&p, seed);
+                let wake = format!("{:?}", p.wake).to_lowercase();
                 let gen = json!({"kind": "city", "set_seed": a.seed, "index": i, "map_seed": seed,
-                    "fine": p.fine, "wind_speed_mps": p.wind_speed, "wind_from_deg": m.wind_dir_deg,
-                    "k_crit": p.k_crit, "buildings": m.buildings, "pure_mean": p.pure_mean});
+                    "fine": p.fine, "wind_speed_mps": m.wind_speed, "wind_from_deg": m.wind_dir_deg,
+                    "k_crit": p.k_crit, "buildings": m.buildings, "pure_mean": p.pure_mean, "wake": wake});
                 (m.grid, p.cell_size_m, gen)
             }
         };

@@ -75,6 +75,8 @@ pub struct EvalConfig {
     pub repeat: usize,
     /// The `lagrange` heuristic's multipliers (empty: its defaults).
     pub lambdas: Vec<f64>,
+    /// After how many expanded labels `focal` runs its model (`None`: its default).
+    pub focal_model_after: Option<u64>,
 }
 
 /// One sampled task.
@@ -192,7 +194,13 @@ pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: 
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
     let res = solver.solve(grid, task.start, task.goal, &mut exact, Algorithm::Asd, &opts)?;
     let mut table = DistanceTable::default();
-    table.start(&crate::heuristic::Query { grid, start: task.start, goal: task.goal, budget: f64::INFINITY });
+    table.start(&crate::heuristic::Query {
+        grid,
+        start: task.start,
+        goal: task.goal,
+        budget: f64::INFINITY,
+        upper: f64::INFINITY,
+    });
     let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
     let legs = res.route.as_ref().map(|r| leg_saving(&maps[task.map], &r.to_cells(grid), threshold));
@@ -252,6 +260,9 @@ pub fn evaluate_tasks(
         if n == "lagrange" && !cfg.lambdas.is_empty() {
             return Ok(Box::new(crate::heuristic::lagrange::Lagrange::with_lambdas(cfg.lambdas.clone())));
         }
+        if let (true, Some(k)) = (n == "focal", cfg.focal_model_after) {
+            return Ok(Box::new(crate::heuristic::learned::Focal::with_model_after(k)));
+        }
         by_name(n)
     };
     let mut heuristics: Vec<Box<dyn Heuristic>> = cfg.heuristics.iter().map(make).collect::<Result<_, _>>()?;
@@ -263,6 +274,8 @@ pub fn evaluate_tasks(
         let r = reference(&mut solver, maps, task, cfg.options.threshold)?;
         these.clear();
         for (k, h) in heuristics.iter_mut().enumerate() {
+            // Loading a model is a one-off, not a query's cost: outside the timing.
+            h.load(&maps[task.map].grid)?;
             let mut run = run_one(&mut solver, maps, task, h.as_mut(), cfg.algorithm, &cfg.options)?;
             if cfg.repeat > 1 {
                 let mut ms = vec![run.search_ms];

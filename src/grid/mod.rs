@@ -25,7 +25,7 @@ pub use stamps::Stamps;
 pub const MAX_SIDE: usize = 4096;
 
 /// A grid cell by column and row.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Cell {
     /// Column, grows east.
     pub x: u32,

@@ -8,9 +8,13 @@
 //! remaining safety, as Riskmap-state does, and is what a model that
 //! predicts good multipliers would plug into while staying exact.
 //!
-//! Each `D_lambda` is a backward Dijkstra from the goal, lazy and resumable
-//! like the exact distance: a cell's value is settled only when asked for,
-//! so queries the set-up settles never pay for it.
+//! Each `D_lambda` is a backward search from the goal, lazy and resumable
+//! like the exact distance (Reverse Resumable A*): a cell's value is
+//! settled only when asked for, so queries the set-up settles never pay
+//! for it, and cells are settled in order of `D_lambda` plus their
+//! Manhattan distance to the start (consistent, as every move costs at
+//! least 1), so the search grows towards the labels that ask, not around
+//! the goal. A settled cell's value is exact whichever cell asked.
 //!
 //! `lagrange` (and `focal`, which adds the transformer's tie-breaks) uses
 //! three fixed multipliers ([`LAMBDAS`]). `lagrange-learned` asks a small model
@@ -40,12 +44,26 @@ struct LagrangeTable {
     seen: Stamps,
     done: Stamps,
     dist: Vec<f64>,
+    /// By `D_lambda` plus the Manhattan distance to `toward`.
     heap: BinaryHeap<Reverse<(u64, u32)>>,
+    /// The query's start cell.
+    toward: crate::grid::Cell,
+    /// Values beyond this are not needed exactly (see [`LagrangeTable::start`]).
+    cap: f64,
 }
 
 impl LagrangeTable {
-    fn start(&mut self, grid: &RiskGrid, goal: usize) {
+    /// Starts the table for a query. A label whose `D_lambda` exceeds
+    /// `upper + lambda * budget` has a bound past `upper` whatever its
+    /// remaining budget, and is dropped: cells beyond that are not settled,
+    /// and their value is reported as the cap, still a lower bound.
+    fn start(&mut self, grid: &RiskGrid, goal: usize, start: usize, upper: f64, budget: f64) {
         let n = grid.len();
+        self.toward = grid.cell(start);
+        self.cap = upper + self.lambda * budget + 1.0;
+        if !self.cap.is_finite() {
+            self.cap = f64::INFINITY;
+        }
         if self.seen.next_query(n) {
             self.dist = vec![0.0; n];
         }
@@ -53,14 +71,23 @@ impl LagrangeTable {
         self.heap.clear();
         self.seen.set(goal);
         self.dist[goal] = 0.0;
-        self.heap.push(Reverse((0f64.to_bits(), goal as u32)));
+        let key = self.to_start(grid, goal);
+        self.heap.push(Reverse((key.to_bits(), goal as u32)));
     }
 
-    /// `D_lambda(v)`, infinite when the goal cannot be reached.
+    /// Manhattan distance from `v` to the start: a consistent lower bound
+    /// on the rest of a backward route to it.
+    fn to_start(&self, grid: &RiskGrid, v: usize) -> f64 {
+        let c = grid.cell(v);
+        f64::from(c.x.abs_diff(self.toward.x) + c.y.abs_diff(self.toward.y))
+    }
+
+    /// `D_lambda(v)`, or a lower bound on it when that is past the cap
+    /// (infinite when the goal cannot be reached at all).
     fn value(&mut self, grid: &RiskGrid, v: usize) -> f64 {
         let cost = grid.costs();
         while !self.done.has(v) {
-            let Some(Reverse((bits, u))) = self.heap.pop() else { return f64::INFINITY };
+            let Some(Reverse((_, u))) = self.heap.pop() else { return self.cap };
             let u = u as usize;
             if self.done.has(u) {
                 continue;
@@ -68,13 +95,14 @@ impl LagrangeTable {
             self.done.set(u);
             // Entering u from a neighbour costs one move and lambda * cost[u].
             let step = 1.0 + self.lambda * cost[u];
-            let d = f64::from_bits(bits) + step;
+            let d = self.dist[u] + step;
             for &w in grid.open_neighbors(u) {
                 let w = w as usize;
-                if !self.seen.has(w) || d < self.dist[w] {
+                if d <= self.cap && (!self.seen.has(w) || d < self.dist[w]) {
                     self.seen.set(w);
                     self.dist[w] = d;
-                    self.heap.push(Reverse((d.to_bits(), w as u32)));
+                    let key = d + self.to_start(grid, w);
+                    self.heap.push(Reverse((key.to_bits(), w as u32)));
                 }
             }
         }
@@ -218,6 +246,13 @@ impl Heuristic for Lagrange {
         Properties { admissible: true, consistent: false }
     }
 
+    fn load(&mut self, _grid: &RiskGrid) -> Result<(), HeuristicError> {
+        if let Multipliers::Learned(model @ None) = &mut self.multipliers {
+            *model = Some(LambdaModel::load()?);
+        }
+        Ok(())
+    }
+
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         self.budget = q.budget;
         self.exact.prepare(q)
@@ -240,7 +275,7 @@ impl Heuristic for Lagrange {
         self.tables.resize_with(lambdas.len(), Default::default);
         for (t, &lambda) in self.tables.iter_mut().zip(lambdas) {
             t.lambda = lambda;
-            t.start(q.grid, q.goal);
+            t.start(q.grid, q.goal, q.start, q.upper, q.budget);
         }
         Ok(())
     }

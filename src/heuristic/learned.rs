@@ -230,6 +230,20 @@ pub struct Riskmap2 {
     used: Option<PathBuf>,
 }
 
+impl Riskmap2 {
+    /// The model for maps like `g`, loaded on first use.
+    fn model_for(&mut self, g: &crate::grid::RiskGrid) -> Result<&mut Riskmap2Model, HeuristicError> {
+        if g.width() != g.height() {
+            return Err(failed(format!("the model needs a square map, this one is {} x {}", g.width(), g.height())));
+        }
+        let n = g.width();
+        Ok(match self.models.entry((n, g.kind().map(str::to_string))) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, g.kind())?),
+        })
+    }
+}
+
 impl Heuristic for Riskmap2 {
     fn name(&self) -> &str {
         "riskmap2"
@@ -239,21 +253,19 @@ impl Heuristic for Riskmap2 {
         Properties { admissible: false, consistent: false }
     }
 
+    fn load(&mut self, grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
+        self.model_for(grid).map(|_| ())
+    }
+
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         let g = q.grid;
-        if g.width() != g.height() {
-            return Err(failed(format!("the model needs a square map, this one is {} x {}", g.width(), g.height())));
-        }
-        let n = g.width();
-        let model = match self.models.entry((n, g.kind().map(str::to_string))) {
-            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, g.kind())?),
-        };
-        self.used = Some(model.path.clone());
+        let model = self.model_for(g)?;
+        let path = model.path.clone();
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
         let classes = model
             .classes(&risk, q.start as i64, q.goal as i64)
             .map_err(|e| failed(format!("model {}: {e}", model.path.display())))?;
+        self.used = Some(path);
         class_values(g, |i| classes[i] as f64, &mut self.values);
         Ok(())
     }
@@ -272,13 +284,35 @@ impl Heuristic for Riskmap2 {
 /// remaining budget, [`Lagrange`]), the Riskmap2.0 value to order equal f:
 /// admissible, so the route is optimal; the model decides only among
 /// equally good labels.
+///
+/// The model runs only once a search has expanded [`Focal::model_after`]
+/// labels (by default [`FOCAL_LABELS_PER_CELL`] per map cell); until then
+/// equal f are ordered as in `lagrange`. A query the set-up settles, or a
+/// search that ends sooner, never pays for a model call.
 #[derive(Default)]
 pub struct Focal {
     bound: Lagrange,
     learned: Riskmap2,
     /// Per cell, the model's value less the cell's Manhattan distance to the
     /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
+    /// Empty until the model has run for this query.
     off_route: Vec<f64>,
+    model_after: Option<u64>,
+}
+
+/// `focal`'s default: the model runs once a search has expanded this many
+/// labels per map cell. About where the search has spent what one model
+/// call costs (0.36 ms for a 16 x 16 query, 1.5 ms at 32 x 32, against
+/// 0.3-0.5 us per expanded label), so the call at most doubles a query's
+/// time, and searches that small never pay for it.
+pub const FOCAL_LABELS_PER_CELL: u64 = 4;
+
+impl Focal {
+    /// `focal` calling its model once `labels` labels are expanded (0: as
+    /// soon as the search starts).
+    pub fn with_model_after(labels: u64) -> Self {
+        Focal { model_after: Some(labels), ..Focal::default() }
+    }
 }
 
 impl Heuristic for Focal {
@@ -290,13 +324,24 @@ impl Heuristic for Focal {
         self.bound.properties()
     }
 
+    fn load(&mut self, grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
+        self.learned.load(grid)
+    }
+
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.off_route.clear();
         self.bound.prepare(q)
     }
 
-    /// The model runs only for queries the set-up shortcut did not settle.
     fn begin_search(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        self.bound.begin_search(q)?;
+        self.bound.begin_search(q)
+    }
+
+    fn retie_after(&self, q: &Query) -> Option<u64> {
+        Some(self.model_after.unwrap_or(FOCAL_LABELS_PER_CELL * q.grid.len() as u64).max(1))
+    }
+
+    fn retie(&mut self, q: &Query) -> Result<(), HeuristicError> {
         self.learned.prepare(q)?;
         // Among equal f the Manhattan part of the class says nothing new;
         // whether the model puts the cell on the route does.
@@ -314,11 +359,16 @@ impl Heuristic for Focal {
     }
 
     fn tiebreak(&self, cell: usize) -> f64 {
-        self.off_route[cell]
+        self.off_route.get(cell).copied().unwrap_or(0.0)
     }
 
+    /// The model file, when this query's search ran the model.
     fn model(&self) -> Option<PathBuf> {
-        self.learned.model()
+        if self.off_route.is_empty() {
+            None
+        } else {
+            self.learned.model()
+        }
     }
 
     fn distance_table(&mut self) -> Option<&mut DistanceTable> {
@@ -424,9 +474,7 @@ impl Heuristic for State {
                 g.height()
             )));
         }
-        if self.model.is_none() {
-            self.model = Some(StateModel::load(&model_dir().join("riskmap-state"))?);
-        }
+        self.load(g)?;
         let mut risk = vec![1.0f32; STATE_PAD * STATE_PAD];
         for y in 0..g.height() {
             for x in 0..g.width() {
@@ -436,6 +484,13 @@ impl Heuristic for State {
         let goal = g.cell(q.goal);
         self.width = g.width();
         self.model.as_mut().expect("loaded above").encode(risk, [goal.x as f32, goal.y as f32])
+    }
+
+    fn load(&mut self, _grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
+        if self.model.is_none() {
+            self.model = Some(StateModel::load(&model_dir().join("riskmap-state"))?);
+        }
+        Ok(())
     }
 
     fn estimate(&mut self, _q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {

@@ -47,6 +47,10 @@ pub struct Query<'a> {
     pub goal: usize,
     /// The risk budget, `-ln(threshold)` (infinite when not known).
     pub budget: f64,
+    /// The length of a feasible route the search already knows (infinite
+    /// before it knows one): labels whose estimate takes them past it are
+    /// dropped, so a heuristic need not be exact beyond it.
+    pub upper: f64,
 }
 
 /// What a heuristic guarantees.
@@ -85,6 +89,12 @@ pub trait Heuristic: Send {
     fn name(&self) -> &str;
     /// Its guarantees.
     fn properties(&self) -> Properties;
+    /// Loads what the heuristic needs for maps like `grid` (model
+    /// sessions), so that no query pays for it; `prepare` loads it too when
+    /// this was not called. Cheap when already loaded.
+    fn load(&mut self, _grid: &RiskGrid) -> Result<(), HeuristicError> {
+        Ok(())
+    }
     /// Called once per query before any estimate.
     fn prepare(&mut self, query: &Query) -> Result<(), HeuristicError>;
     /// Appends one estimate per label to `out` (`f64::INFINITY`: the goal
@@ -95,6 +105,17 @@ pub trait Heuristic: Send {
     /// needs (`focal`'s model call), so that queries the set-up settles
     /// never pay for it.
     fn begin_search(&mut self, _query: &Query) -> Result<(), HeuristicError> {
+        Ok(())
+    }
+    /// After how many expanded labels the search should call
+    /// [`Heuristic::retie`] (`None`: never). `focal` runs its model only
+    /// once a search has grown big enough for the call to pay.
+    fn retie_after(&self, _query: &Query) -> Option<u64> {
+        None
+    }
+    /// Recomputes [`Heuristic::tiebreak`]; the search then reorders its
+    /// open labels by the new values.
+    fn retie(&mut self, _query: &Query) -> Result<(), HeuristicError> {
         Ok(())
     }
     /// The model file the last query used, for a learned heuristic that ran one.

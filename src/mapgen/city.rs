@@ -36,6 +36,19 @@
 //! `1 - prod(1 - r_i)`. Buildings taller than the flight altitude are
 //! blocked (r = 1); lower ones only cast their weakened wake.
 //!
+//! ## A second wake model
+//! [`Wake::Gaussian`] replaces the zones by the self-similar Gaussian wake
+//! of Bastankhah & Porté-Agel (2014), written for wind turbines and used
+//! here for buildings as a model of a different family (no front eddy, no
+//! cavity, a smooth wake that widens linearly): behind the leeward face at
+//! distance `d`, `sigma = 0.36 W + 0.12 d`, the centre-line velocity
+//! deficit `C = 1 - sqrt(1 - C_T W^2 / (8 sigma^2))` with `C_T = 0.9`, and
+//! turbulent kinetic energy `k = 1.5 (C U_H)^2 exp(-t^2 / (2 sigma^2))
+//! exp(-(z - H/2)^2 / (2 sigma^2))` (a wake centred at mid-height) up to
+//! `d = 12 H` (the 1.5 makes the wake behind a 30 m building at 8 m/s
+//! cost about what the first model's cavity costs). It exists to test whether a model trained on the first
+//! simulator's maps helps on another's.
+//!
 //! The fine grid (default 128 x 128) is averaged in blocks down to the
 //! output size (default 16 x 16) as in the paper. Because an average would
 //! let a route graze a building, a coarse cell containing any blocked fine
@@ -70,6 +83,22 @@ pub struct CityParams {
     pub side_m: (f64, f64),
     /// Plain block means (the paper), even where a building is inside.
     pub pure_mean: bool,
+    /// The wake model.
+    pub wake: Wake,
+    /// Draw the wind speed from U(4, 14) m/s, the building count from 3 to
+    /// 16 and the footprint sides from U(10, 50) m per map, instead of the
+    /// fields above (domain randomisation for training data).
+    pub vary: bool,
+}
+
+/// Which wake model turns buildings into turbulence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Wake {
+    /// Röckle-type zones (front eddy, cavity, far wake), as QUIC-URB.
+    #[default]
+    Rockle,
+    /// Bastankhah & Porté-Agel's Gaussian wake.
+    Gaussian,
 }
 
 impl Default for CityParams {
@@ -86,6 +115,8 @@ impl Default for CityParams {
             height_m: (15.0, 60.0),
             side_m: (12.0, 40.0),
             pure_mean: false,
+            wake: Wake::Rockle,
+            vary: false,
         }
     }
 }
@@ -108,6 +139,8 @@ pub struct CityMap {
     pub grid: RiskGrid,
     /// Wind direction used (from), degrees.
     pub wind_dir_deg: f64,
+    /// Wind speed used at 10 m, m/s.
+    pub wind_speed: f64,
     /// Number of buildings placed.
     pub buildings: usize,
 }
@@ -118,10 +151,68 @@ pub fn city_map(p: &CityParams, seed: u64) -> CityMap {
     let mut rng = Rng::new(seed);
     let domain = p.size as f64 * p.cell_size_m;
     let wind_dir = p.wind_dir_deg.unwrap_or_else(|| (rng.below(72) * 5) as f64);
-    let buildings = place_buildings(p, domain, &mut rng);
-    let (survive, blocked) = simulate(p, &buildings, wind_dir);
-    let grid = downsample(p, &survive, &blocked);
-    CityMap { grid, wind_dir_deg: wind_dir, buildings: buildings.len() }
+    let mut p = *p;
+    if p.vary {
+        p.wind_speed = (rng.uniform(4.0, 14.0) * 10.0).round() / 10.0;
+        let n = rng.range_inclusive(3, 16) as u32;
+        p.buildings = (n, n);
+        p.side_m = (10.0, 50.0);
+    }
+    let buildings = place_buildings(&p, domain, &mut rng);
+    let (survive, blocked) = match p.wake {
+        Wake::Rockle => simulate(&p, &buildings, wind_dir),
+        Wake::Gaussian => simulate_gaussian(&p, &buildings, wind_dir),
+    };
+    let grid = downsample(&p, &survive, &blocked);
+    CityMap { grid, wind_dir_deg: wind_dir, wind_speed: p.wind_speed, buildings: buildings.len() }
+}
+
+/// Survival probability and building mask with the Gaussian wake ([`Wake::Gaussian`]).
+fn simulate_gaussian(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>, Vec<bool>) {
+    const CT: f64 = 0.9;
+    let domain = p.size as f64 * p.cell_size_m;
+    let fine_m = domain / p.fine as f64;
+    let th = wind_dir.to_radians();
+    let (dx, dy) = (-th.sin(), th.cos());
+    let (px, py) = (-dy, dx);
+    let z = p.flight_alt_m;
+    let nf = p.fine;
+    let mut survive = vec![1.0f64; nf * nf];
+    let mut blocked = vec![false; nf * nf];
+    for b in buildings {
+        let w = 2.0 * (px.abs() * b.half_x + py.abs() * b.half_y);
+        let l = 2.0 * (dx.abs() * b.half_x + dy.abs() * b.half_y);
+        let h = b.height;
+        let u_h = p.wind_speed * (h / 10.0).powf(0.25);
+        let reach = l / 2.0 + 12.0 * h;
+        for fy in 0..nf {
+            for fx in 0..nf {
+                let (x, y) = ((fx as f64 + 0.5) * fine_m, (fy as f64 + 0.5) * fine_m);
+                let (rx, ry) = (x - b.cx, y - b.cy);
+                if rx.abs() <= b.half_x && ry.abs() <= b.half_y {
+                    if h > z {
+                        blocked[fy * nf + fx] = true;
+                    }
+                    continue;
+                }
+                let s = rx * dx + ry * dy;
+                let t = rx * px + ry * py;
+                let d = s - l / 2.0;
+                if d <= 0.0 || s > reach {
+                    continue;
+                }
+                let sigma = 0.36 * w + 0.12 * d;
+                let c = 1.0 - (1.0 - CT * w * w / (8.0 * sigma * sigma)).max(0.0).sqrt();
+                let spread = (-(t * t + (z - h / 2.0).powi(2)) / (2.0 * sigma * sigma)).exp();
+                let k = 1.5 * (c * u_h).powi(2) * spread;
+                if k > 1e-9 {
+                    let r = 1.0 - (-k / p.k_crit).exp();
+                    survive[fy * nf + fx] *= 1.0 - r;
+                }
+            }
+        }
+    }
+    (survive, blocked)
 }
 
 /// Survival probability (1 - r) and building mask on the fine grid.
@@ -274,5 +365,30 @@ mod tests {
         let (s2, b2) = simulate(&high, &[b], 270.0);
         assert!(!b2[64 * 128 + 64]);
         assert!(1.0 - s2[64 * 128 + 72] < risk_at(180.0));
+    }
+
+    #[test]
+    fn the_gaussian_wake_is_smooth_downwind_and_absent_upwind() {
+        let p = CityParams { pure_mean: true, wake: Wake::Gaussian, ..Default::default() };
+        let b = Building { cx: 160.0, cy: 160.0, half_x: 15.0, half_y: 15.0, height: 50.0 };
+        let (survive, blocked) = simulate_gaussian(&p, &[b], 270.0);
+        assert!(blocked[64 * 128 + 64]);
+        let risk_at = |x: f64, y: f64| 1.0 - survive[(y / 2.5) as usize * 128 + (x / 2.5) as usize];
+        assert!(risk_at(180.0, 160.0) > 0.02, "wake just east: {}", risk_at(180.0, 160.0));
+        assert!(risk_at(300.0, 160.0) < risk_at(200.0, 160.0), "decays downwind");
+        assert!(risk_at(200.0, 190.0) < risk_at(200.0, 160.0), "narrower off the centre line");
+        assert_eq!(risk_at(140.0, 160.0), 0.0, "no front eddy");
+        // Another wake model: the same city gives different risks.
+        let q = CityParams { wind_dir_deg: Some(270.0), ..Default::default() };
+        assert_ne!(city_map(&q, 3).grid, city_map(&CityParams { wake: Wake::Gaussian, ..q }, 3).grid);
+    }
+
+    #[test]
+    fn varied_maps_draw_their_wind_speed() {
+        let p = CityParams { vary: true, ..Default::default() };
+        let speeds: Vec<f64> = (0..20).map(|s| city_map(&p, s).wind_speed).collect();
+        assert!(speeds.iter().all(|v| (4.0..=14.0).contains(v)), "{speeds:?}");
+        assert!(speeds.iter().any(|v| (v - speeds[0]).abs() > 1.0), "{speeds:?}");
+        assert_eq!(city_map(&CityParams::default(), 5).wind_speed, 8.0);
     }
 }

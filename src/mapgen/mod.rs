@@ -4,7 +4,7 @@
 pub mod city;
 pub mod random;
 
-pub use city::{city_map, CityParams};
+pub use city::{city_map, CityParams, Wake};
 pub use random::{random_map, RandomParams};
 
 use crate::grid::{save_map_json, GridError, RiskMap};

@@ -156,6 +156,27 @@ impl OpenList {
         self.by_f.remove(&(e.f.max(0.0).to_bits(), e.id));
         Some(e)
     }
+
+    /// Gives every open label the tie-break `tie(id)` and reorders.
+    fn retie(&mut self, tie: impl Fn(u32) -> f64) {
+        if self.w <= 1.0 {
+            let mut v = std::mem::take(&mut self.heap).into_vec();
+            for e in &mut v {
+                e.tie = tie(e.id);
+            }
+            self.heap = BinaryHeap::from(v);
+            return;
+        }
+        for FocalEntry(e) in std::mem::take(&mut self.focal).into_vec() {
+            let id = e.id as usize;
+            self.entries[id] = Some(e);
+        }
+        for e in self.entries.iter_mut().flatten() {
+            e.tie = tie(e.id);
+        }
+        // The next pop moves the labels within the bound back into FOCAL.
+        self.f_min = f64::NEG_INFINITY;
+    }
 }
 
 /// Expanded labels per cell, for the dominance test. Per-cell values are
@@ -231,7 +252,7 @@ pub(super) fn search(
     };
 
     // Set-up 1: the heuristic.
-    let query = Query { grid, start, goal, budget };
+    let mut query = Query { grid, start, goal, budget, upper: f64::INFINITY };
     let th = Instant::now();
     h.prepare(&query)?;
     stats.heuristic_time += th.elapsed();
@@ -279,6 +300,7 @@ pub(super) fn search(
         }
     }
 
+    query.upper = upper;
     let n = grid.len();
     expanded.next_query(n);
     let mut frontier = if props.consistent && opts.focal_w <= 1.0 {
@@ -299,6 +321,7 @@ pub(super) fn search(
     let th = Instant::now();
     h.begin_search(&query)?;
     h.estimate(&query, batch, hs)?;
+    let retie_at = h.retie_after(&query);
     stats.heuristic_time += th.elapsed();
     if hs[0].is_finite() {
         labels.push(Label { cell: start as u32, g: 0, risk: 0.0, parent: u32::MAX });
@@ -318,6 +341,12 @@ pub(super) fn search(
         }
         frontier.insert(c, l.g, l.risk);
         stats.nodes_explored += 1;
+        if retie_at == Some(stats.nodes_explored) {
+            let th = Instant::now();
+            h.retie(&query)?;
+            open.retie(|id| h.tiebreak(labels[id as usize].cell as usize));
+            stats.heuristic_time += th.elapsed();
+        }
         if opts.record_expansions {
             expansions[c] += 1;
         }
