@@ -314,3 +314,62 @@ impl Heuristic for Lagrange {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mapgen::{random_map, RandomParams};
+
+    /// Plain Dijkstra on `moves + lambda * risk` to the goal.
+    fn full(grid: &RiskGrid, goal: usize, lambda: f64) -> Vec<f64> {
+        let mut d = vec![f64::INFINITY; grid.len()];
+        d[goal] = 0.0;
+        let mut heap = BinaryHeap::new();
+        heap.push(Reverse((0f64.to_bits(), goal)));
+        while let Some(Reverse((bits, u))) = heap.pop() {
+            let du = f64::from_bits(bits);
+            if du > d[u] {
+                continue;
+            }
+            for &w in grid.open_neighbors(u) {
+                let nd = du + 1.0 + lambda * grid.costs()[u];
+                if nd < d[w as usize] {
+                    d[w as usize] = nd;
+                    heap.push(Reverse((nd.to_bits(), w as usize)));
+                }
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn tables_aimed_at_the_start_settle_exact_values_and_cap_the_rest() {
+        for seed in 0..40u64 {
+            let g = random_map(&RandomParams { size: 24, low_max: 0.05, ..RandomParams::default() }, seed);
+            let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
+            let (s, t) = (free[(seed as usize * 7) % free.len()], free[(seed as usize * 13 + 5) % free.len()]);
+            for lambda in LAMBDAS {
+                let want = full(&g, t, lambda);
+                for upper in [f64::INFINITY, 20.0] {
+                    let mut table = LagrangeTable { lambda, ..Default::default() };
+                    table.start(&g, t, s, upper, 0.1);
+                    let cap = upper + lambda * 0.1 + 1.0;
+                    for &v in &free {
+                        let got = table.value(&g, v);
+                        if want[v].is_infinite() {
+                            assert!(got >= cap, "seed {seed} lambda {lambda} cell {v}: unreachable, got {got}");
+                        } else if want[v] <= cap {
+                            assert!(
+                                (got - want[v]).abs() < 1e-9,
+                                "seed {seed} lambda {lambda} cell {v}: {got} vs {}",
+                                want[v]
+                            );
+                        } else {
+                            assert!(got <= want[v], "seed {seed} lambda {lambda} cell {v}: {got} above {}", want[v]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
