@@ -126,6 +126,13 @@ impl Planner {
         Ok(Planner { settings, solver: Solver::new(), heuristic })
     }
 
+    /// Loads what the heuristic needs for maps like `grid` (a learned
+    /// one's model), so that the first query does not pay for it and a
+    /// missing model is reported before any query.
+    pub fn load(&mut self, grid: &RiskGrid) -> Result<(), PlanError> {
+        Ok(self.heuristic.load(grid)?)
+    }
+
     /// The settings.
     pub fn settings(&self) -> &SearchSettings {
         &self.settings

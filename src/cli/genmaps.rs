@@ -79,10 +79,16 @@ pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
                     vary: a.vary,
                 };
                 let m = city_map(&p, seed);
-                let wake = format!("{:?}", p.wake).to_lowercase();
-                let gen = json!({"kind": "city", "set_seed": a.seed, "index": i, "map_seed": seed,
+                let mut gen = json!({"kind": "city", "set_seed": a.seed, "index": i, "map_seed": seed,
                     "fine": p.fine, "wind_speed_mps": m.wind_speed, "wind_from_deg": m.wind_dir_deg,
-                    "k_crit": p.k_crit, "buildings": m.buildings, "pure_mean": p.pure_mean, "wake": wake});
+                    "k_crit": p.k_crit, "buildings": m.buildings, "pure_mean": p.pure_mean});
+                // Only what differs from the first generator, so its maps keep their bytes.
+                if p.wake == Wake::Gaussian {
+                    gen["wake"] = json!("gaussian");
+                }
+                if p.vary {
+                    gen["varied"] = json!(true);
+                }
                 (m.grid, p.cell_size_m, gen)
             }
         };

@@ -71,12 +71,18 @@ pub enum DaemonError {
     },
 }
 
-/// The planner, made once (a learned heuristic loads its model here).
-fn make_planner(cfg: &Config) -> Result<Planner, DaemonError> {
-    Planner::new(cfg.search.clone()).map_err(|e| {
+/// The planner, made once; a learned heuristic loads its model for the
+/// map here, so a missing or wrong model stops the start, not the first goal.
+fn make_planner(cfg: &Config, grid: &crate::grid::RiskGrid) -> Result<Planner, DaemonError> {
+    let mut planner = Planner::new(cfg.search.clone()).map_err(|e| {
         let reason = e.to_string();
         DaemonError::Config(ConfigError::Invalid { file: "config".into(), key: "planner.heuristic".into(), reason })
-    })
+    })?;
+    planner.load(grid).map_err(|e| {
+        let key = if cfg.planner.model.is_some() { "planner.model" } else { "planner.heuristic" };
+        DaemonError::Config(ConfigError::Invalid { file: "config".into(), key: key.into(), reason: e.to_string() })
+    })?;
+    Ok(planner)
 }
 
 /// `riskplan daemon --check`: everything the daemon validates at start (the
@@ -87,7 +93,7 @@ pub fn check(cfg: &Config, goal: Option<&std::path::Path>) -> Result<String, Dae
     let map = load_map(&cfg.planner.map, &cfg.load)?;
     map.require_georeference()?;
     link_config(cfg)?;
-    let mut planner = make_planner(cfg)?;
+    let mut planner = make_planner(cfg, &map.grid)?;
     let mut said = format!(
         "configuration ok: map {} ({} x {} cells), {} heuristic, {} search, threshold {}",
         map.source,
@@ -260,7 +266,7 @@ fn start(cfg: Config) -> Result<Started, DaemonError> {
     let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
     let (link_cfg, tcfg) = link_config(&cfg)?;
     // Validated in Config::load; made here once, not per goal.
-    let planner = make_planner(&cfg)?;
+    let planner = make_planner(&cfg, &map.grid)?;
     events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
     info!(map = %cfg.planner.map.display(), link = %cfg.link.address, tlog = %tlog_path.display(), "daemon started");
     let map_stamp = map_stamp(&cfg.planner.map);
