@@ -270,6 +270,7 @@ pub fn evaluate_tasks(
     let mut refs = Vec::with_capacity(tasks.len());
     let mut runs: Vec<Vec<Run>> = vec![Vec::with_capacity(tasks.len()); heuristics.len()];
     let mut these = Vec::with_capacity(heuristics.len());
+    let mut models = vec![std::collections::BTreeSet::new(); heuristics.len()];
     for task in tasks {
         let r = reference(&mut solver, maps, task, cfg.options.threshold)?;
         these.clear();
@@ -285,6 +286,9 @@ pub fn evaluate_tasks(
                 ms.sort_by(f64::total_cmp);
                 run.search_ms = ms[ms.len() / 2];
             }
+            if let Some(m) = h.model() {
+                models[k].insert(m.display().to_string());
+            }
             runs[k].push(run);
             these.push(run);
         }
@@ -293,5 +297,5 @@ pub fn evaluate_tasks(
     }
     let guarantees: Vec<String> =
         heuristics.iter().map(|h| crate::search::guarantee(h.properties(), cfg.algorithm, &cfg.options)).collect();
-    Ok(Report::build(cfg, &guarantees, &refs, &runs))
+    Ok(Report::build(cfg, &guarantees, &models, &refs, &runs))
 }

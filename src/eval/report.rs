@@ -29,6 +29,8 @@ pub struct HeuristicSummary {
     pub search: String,
     /// What the search guarantees about route length with this heuristic.
     pub guarantee: String,
+    /// The model files its queries ran (learned heuristics), sorted.
+    pub models: Vec<String>,
     /// Tasks with a verified route.
     pub solved: usize,
     /// Mean labels expanded over all tasks.
@@ -119,7 +121,13 @@ fn subset(refs: &[Reference], runs: &[Run], keep: impl Fn(&Reference) -> bool) -
 }
 
 impl Report {
-    pub(super) fn build(cfg: &EvalConfig, guarantees: &[String], refs: &[Reference], runs: &[Vec<Run>]) -> Report {
+    pub(super) fn build(
+        cfg: &EvalConfig,
+        guarantees: &[String],
+        models: &[std::collections::BTreeSet<String>],
+        refs: &[Reference],
+        runs: &[Vec<Run>],
+    ) -> Report {
         let feasible = refs.iter().filter(|r| r.optimal.is_some()).count();
         let binding = refs.iter().filter(|r| r.binding()).count();
         let results = cfg
@@ -127,12 +135,14 @@ impl Report {
             .iter()
             .zip(runs)
             .zip(guarantees)
-            .map(|((name, runs), guarantee)| {
+            .zip(models)
+            .map(|(((name, runs), guarantee), models)| {
                 let all = subset(refs, runs, |_| true);
                 HeuristicSummary {
                     heuristic: name.clone(),
                     search: cfg.algorithm.name().into(),
                     guarantee: guarantee.clone(),
+                    models: models.iter().cloned().collect(),
                     solved: runs.iter().filter(|r| r.length.is_some()).count(),
                     nodes_explored_mean: all.nodes_explored_mean,
                     search_ms_mean: all.search_ms_mean,
@@ -210,6 +220,9 @@ pub fn format_table(r: &Report) -> String {
         s.push_str(&format!(" {}: {};", h.heuristic, h.guarantee));
     }
     s.push('\n');
+    for h in r.results.iter().filter(|h| !h.models.is_empty()) {
+        s.push_str(&format!("Models {} ran: {}\n", h.heuristic, h.models.join(", ")));
+    }
     type Pick = fn(&HeuristicSummary) -> &SubsetSummary;
     let sections: [(&str, Pick); 2] =
         [("Tasks with a feasible route", |h| &h.feasible), ("Tasks where the constraint binds", |h| &h.binding)];
