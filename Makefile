@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-city train-state train-lambda
+.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -163,9 +163,22 @@ train-state: build train-setup
 train-lambda: build train-setup
 	$(TRAIN_VENV)/bin/python models/train/train_lambda.py --bin $(BIN) --work $(OUT)/lambda --out models/lagrange-lambda
 
-## Riskmap2.0 for 16 x 16 city maps.
+## Riskmap2.0 for 16 x 16 city maps (the first city model; its checkpoint seeds the next).
 train-city:
 	$(MAKE) train-riskmap2 KIND=city SIZE=16 TRAIN_ARGS="$(TRAIN_ARGS)"
+
+## The committed riskmap2-city16: the first city model fine-tuned 6 epochs on city maps whose wind
+## speed, building count and sizes are drawn per map (dataset --vary, seed 3), for maps it was not
+## trained on (make eval-general measures that). Needs $(OUT)/train/riskmap2-city16.pt from train-city.
+train-city-general: build train-setup
+	@mkdir -p $(OUT)/data
+	$(BIN) dataset riskmap2 --kind city --vary --size 16 --maps 2000 --tasks-per-map 130 --seed 3 --split train --out $(OUT)/data/cityv16-train.npz
+	$(BIN) dataset riskmap2 --kind city --vary --size 16 --maps 100 --tasks-per-map 20 --seed 3 --split val --out $(OUT)/data/cityv16-val.npz
+	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/cityv16-train.npz \
+	  --val $(OUT)/data/cityv16-val.npz --out models/riskmap2-city16 --work $(OUT)/train-general \
+	  --epochs 6 --patch 2 --lr 5e-4 --init $(OUT)/train/riskmap2-city16.pt \
+	  --data "riskplan dataset riskmap2 --kind city --vary --size 16 --seed 3" --make "make train-city-general" $(TRAIN_ARGS)
+	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap2-city16 --notes models/notes/riskmap2-city16.md
 
 clean:
 	$(CARGO) clean

@@ -41,6 +41,10 @@ def riskmap2(stem, t):
     kind = "city" if "city" in name else "random"
     patch = t.get("patch", 1)
     tokens = (n // patch) ** 2
+    default_make = f"make train-{'city' if kind == 'city' else 'riskmap2 SIZE=' + str(n)}" + (
+        "" if t.get("train_maps", 1000) == 2000 else " R2MAPS=1000 R2ARGS=--epochs=" + str(t["epochs"]))
+    make = t.get("make", default_make)
+    init = f", fine-tuned from `{t['init']}`" if t.get("init") else ""
     lines = [
         f"# {name}: Riskmap2.0 for {n} x {n} {kind} maps",
         "",
@@ -51,7 +55,7 @@ def riskmap2(stem, t):
         f"- **File:** `{name}.onnx` ({size_of(stem + '.onnx')}, opset 17, dynamic batch axis).",
         R2_IO.format(cells=n * n, n=n, c=c, top=c - 2, pen=t.get("penalty", 4), blk=c - 1),
         f"- **Golden file:** `{name}.golden.json`, two validation inputs and their `classes`.",
-        f"- **Data** (`riskplan dataset riskmap2 --kind {kind} --size {n} --seed 1`, see `README.md`):",
+        f"- **Data** (`{t.get('data', f'riskplan dataset riskmap2 --kind {kind} --size {n} --seed 1')}`, see `README.md`):",
         f"  training {t.get('train_maps', 1000)} maps of the `train` split x 130 feasible tasks"
         f" ({t.get('train_entries', 130000):,} entries);",
         "  validation 100 maps of the `val` split x 20 tasks (2,000 entries); epsilon 0.9.",
@@ -72,9 +76,8 @@ def riskmap2(stem, t):
     lines += [
         f"  - cross-entropy weighted {t.get('on_weight', 1)}x on on-route cells (about 6% of cells;",
         "    unweighted, the model calls nearly all of them off-route).",
-        f"- **Training:** `make train-{'city' if kind == 'city' else 'riskmap2 SIZE=' + str(n)}`"
-        f"{'' if t.get('train_maps', 1000) == 2000 else ' R2MAPS=1000 R2ARGS=--epochs=' + str(t['epochs'])} ("
-        f"{t['epochs']} epochs): AdamW, one-cycle schedule peaking at lr {t['lr']}, weight decay",
+        f"- **Training:** `{make}` ({t['epochs']} epochs{init}): AdamW, one-cycle schedule peaking at lr {t['lr']},"
+        " weight decay",
         f"  0.01, batch {t['batch']}, seed {t['seed']}. {t['seconds']:.0f} s ({t['seconds'] / 60:.0f} min) on"
         f" {t['threads']} CPU threads ({t['device']}),",
         "  with other work on the same 2-core machine.",

@@ -165,6 +165,8 @@ def main():
     p.add_argument("--on-weight", type=float, default=5.0,
                    help="cross-entropy weight of cells on the optimal route (off-route cells: 1)")
     p.add_argument("--init", help="start from this checkpoint's weights (fine-tuning: fresh optimiser and schedule)")
+    p.add_argument("--data", help="the dataset command, for the model card")
+    p.add_argument("--make", help="the make target that trains this model, for the model card")
     a = p.parse_args()
     torch.manual_seed(a.seed)
     torch.set_num_threads(a.threads)
@@ -244,7 +246,8 @@ def export(model, n, classes, a, seconds, log_path, val):
                        device="cuda" if torch.cuda.is_available() else "cpu",
                        val_loss=vloss, val_cell_accuracy=vacc, val_on_route_recall=vrec,
                        params=sum(p.numel() for p in model.parameters()),
-                       train_entries=len(a.train_entries), train_maps=a.train_maps, init=a.init), f, indent=1)
+                       train_entries=len(a.train_entries), train_maps=a.train_maps,
+                       **{k: v for k, v in dict(init=a.init, data=a.data, make=a.make).items() if v}), f, indent=1)
     print(f"exported {onnx_path} ({os.path.getsize(onnx_path)} bytes), val accuracy {vacc:.4f}")
 
 
