@@ -285,7 +285,7 @@ impl Heuristic for Riskmap2 {
 /// admissible, so the route is optimal; the model decides only among
 /// equally good labels.
 ///
-/// The model runs only once a search has expanded [`Focal::model_after`]
+/// The model runs only once a search has expanded `model_after`
 /// labels (by default [`FOCAL_LABELS_PER_CELL`] per map cell); until then
 /// equal f are ordered as in `lagrange`. A query the set-up settles, or a
 /// search that ends sooner, never pays for a model call.
