@@ -151,6 +151,8 @@ impl Planner {
     /// Answers `req` on `grid`; `record` keeps the expansion order.
     pub fn plan(&mut self, grid: &RiskGrid, req: &PlanRequest, record: bool) -> Result<Planned, PlanError> {
         let (start, goal) = (req.start(), req.goal());
+        // Cheap once loaded; a size without a model is refused before any search.
+        self.heuristic.load(grid)?;
         let opts = self.settings.options(record);
         let alg = self.settings.algorithm();
         let res = self.solver.solve(grid, grid.index(start), grid.index(goal), self.heuristic.as_mut(), alg, &opts)?;
