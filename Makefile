@@ -135,7 +135,8 @@ $(TRAIN_VENV)/.installed: models/train/requirements.txt
 ## KIND=city trains on the city generator's maps (models/riskmap2-city16).
 KIND ?= random
 ## The committed riskmap2-16 and riskmap2-city16 were made with these (2000 maps, 10 epochs,
-## 2 x 2-cell tokens); riskmap2-24 and -32 with 1000 maps and 2 epochs (their cards say so).
+## 2 x 2-cell tokens); riskmap2-24 with R2ARGS='--epochs 5 --patch 2', riskmap2-32 with 1000 maps and
+## 2 epochs (their cards say so).
 R2MAPS ?= 2000
 R2ARGS ?= --epochs 10 --patch 2
 R2NAME = riskmap2-$(if $(filter city,$(KIND)),city,)$(SIZE)
