@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-city train-city-general train-state train-lambda
+.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -134,9 +134,10 @@ $(TRAIN_VENV)/.installed: models/train/requirements.txt
 ## with resumable checkpoints in out/train, ONNX export, golden file and loss curve in models/.
 ## KIND=city trains on the city generator's maps (models/riskmap2-city16).
 KIND ?= random
-## The committed riskmap2-16 and riskmap2-city16 were made with these (2000 maps, 10 epochs,
-## 2 x 2-cell tokens); riskmap2-24 with R2ARGS='--epochs 5 --patch 2', riskmap2-32 with 1000 maps and
-## 2 epochs (their cards say so).
+## The first rounds of riskmap2-16 and riskmap2-city16 were made with these (2000 maps, 10 epochs,
+## 2 x 2-cell tokens; the committed ones are fine-tuned from them: train-riskmap2-more,
+## train-city-general); riskmap2-24 with R2ARGS='--epochs 5 --patch 2', riskmap2-32 with 1000 maps
+## and 2 epochs (their cards say so).
 R2MAPS ?= 2000
 R2ARGS ?= --epochs 10 --patch 2
 R2NAME = riskmap2-$(if $(filter city,$(KIND)),city,)$(SIZE)
@@ -163,6 +164,17 @@ train-state: build train-setup
 ## after about 3 minutes of data), cached in out/lambda.
 train-lambda: build train-setup
 	$(TRAIN_VENV)/bin/python models/train/train_lambda.py --bin $(BIN) --work $(OUT)/lambda --out models/lagrange-lambda
+
+## The committed riskmap2-16: the 10-epoch model of train-riskmap2 SIZE=16 fine-tuned 5 epochs on
+## 4000 fresh maps (seed 4). Needs $(OUT)/train/riskmap2-16.pt and the validation set from it.
+train-riskmap2-more: build train-setup
+	@mkdir -p $(OUT)/data
+	$(BIN) dataset riskmap2 --kind random --size 16 --maps 4000 --tasks-per-map 130 --seed 4 --split train --out $(OUT)/data/riskmap2-16-more-train.npz
+	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/riskmap2-16-more-train.npz \
+	  --val $(OUT)/data/riskmap2-16-val.npz --out models/riskmap2-16 --work $(OUT)/train-more \
+	  --epochs 5 --patch 2 --lr 5e-4 --init $(OUT)/train/riskmap2-16.pt \
+	  --data "riskplan dataset riskmap2 --kind random --size 16 --maps 4000 --seed 4" --make "make train-riskmap2-more" $(TRAIN_ARGS)
+	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap2-16 --notes models/notes/riskmap2-16.md
 
 ## Riskmap2.0 for 16 x 16 city maps (the first city model; its checkpoint seeds the next).
 train-city:
