@@ -167,64 +167,31 @@ pub fn city_map(p: &CityParams, seed: u64) -> CityMap {
     CityMap { grid, wind_dir_deg: wind_dir, wind_speed: p.wind_speed, buildings: buildings.len() }
 }
 
-/// Survival probability and building mask with the Gaussian wake ([`Wake::Gaussian`]).
-fn simulate_gaussian(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>, Vec<bool>) {
-    const CT: f64 = 0.9;
-    let domain = p.size as f64 * p.cell_size_m;
-    let fine_m = domain / p.fine as f64;
-    let th = wind_dir.to_radians();
-    let (dx, dy) = (-th.sin(), th.cos());
-    let (px, py) = (-dy, dx);
-    let z = p.flight_alt_m;
-    let nf = p.fine;
-    let mut survive = vec![1.0f64; nf * nf];
-    let mut blocked = vec![false; nf * nf];
-    for b in buildings {
-        let w = 2.0 * (px.abs() * b.half_x + py.abs() * b.half_y);
-        let l = 2.0 * (dx.abs() * b.half_x + dy.abs() * b.half_y);
-        let h = b.height;
-        let u_h = p.wind_speed * (h / 10.0).powf(0.25);
-        let reach = l / 2.0 + 12.0 * h;
-        for fy in 0..nf {
-            for fx in 0..nf {
-                let (x, y) = ((fx as f64 + 0.5) * fine_m, (fy as f64 + 0.5) * fine_m);
-                let (rx, ry) = (x - b.cx, y - b.cy);
-                if rx.abs() <= b.half_x && ry.abs() <= b.half_y {
-                    if h > z {
-                        blocked[fy * nf + fx] = true;
-                    }
-                    continue;
-                }
-                let s = rx * dx + ry * dy;
-                let t = rx * px + ry * py;
-                let d = s - l / 2.0;
-                if d <= 0.0 || s > reach {
-                    continue;
-                }
-                let sigma = 0.36 * w + 0.12 * d;
-                let c = 1.0 - (1.0 - CT * w * w / (8.0 * sigma * sigma)).max(0.0).sqrt();
-                let spread = (-(t * t + (z - h / 2.0).powi(2)) / (2.0 * sigma * sigma)).exp();
-                let k = 1.5 * (c * u_h).powi(2) * spread;
-                if k > 1e-9 {
-                    let r = 1.0 - (-k / p.k_crit).exp();
-                    survive[fy * nf + fx] *= 1.0 - r;
-                }
-            }
-        }
-    }
-    (survive, blocked)
+/// A building as the wind sees it: cross-wind width `w`, along-wind length
+/// `l`, height `h` and the wind speed at roof height `u_h`.
+struct Seen {
+    w: f64,
+    l: f64,
+    h: f64,
+    u_h: f64,
 }
 
-/// Survival probability (1 - r) and building mask on the fine grid.
-fn simulate(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>, Vec<bool>) {
+/// Survival probability (1 - r) and building mask on the fine grid, for
+/// either wake model: `wake` turns one building into the reach of its wake
+/// (metres from its centre, along and across the wind) and the turbulent
+/// kinetic energy (m^2/s^2) at along-wind `s`, cross-wind `t` from it.
+fn rasterise<K: Fn(f64, f64) -> f64>(
+    p: &CityParams,
+    buildings: &[Building],
+    wind_dir: f64,
+    wake: impl Fn(&Seen) -> (f64, K),
+) -> (Vec<f64>, Vec<bool>) {
     let domain = p.size as f64 * p.cell_size_m;
     let fine_m = domain / p.fine as f64;
     // Unit vector the wind blows towards, in (x = east, y = south).
     let th = wind_dir.to_radians();
     let (dx, dy) = (-th.sin(), th.cos());
     let (px, py) = (-dy, dx);
-    let z = p.flight_alt_m;
-
     let nf = p.fine;
     let mut survive = vec![1.0f64; nf * nf];
     let mut blocked = vec![false; nf * nf];
@@ -232,20 +199,14 @@ fn simulate(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>,
         let w = 2.0 * (px.abs() * b.half_x + py.abs() * b.half_y);
         let l = 2.0 * (dx.abs() * b.half_x + dy.abs() * b.half_y);
         let h = b.height;
-        let u_h = p.wind_speed * (h / 10.0).powf(0.25);
-        let lf = 2.0 * w / (1.0 + 0.8 * w / h);
-        let lr = 1.8 * w / ((l / h).powf(0.3) * (1.0 + 0.24 * w / h));
-        let fz = if z < h { (1.0 - (z / h).powi(2)).sqrt() } else { 0.0 };
-        let (bs, bl) = (h.min(w), h.max(w));
-        let r_scale = bs.powf(2.0 / 3.0) * bl.powf(1.0 / 3.0);
-        let above = if z > h { (-(z - h) / (0.5 * r_scale)).exp() } else { 1.0 };
-        let reach = l / 2.0 + 3.0 * lr + w;
+        let seen = Seen { w, l, h, u_h: p.wind_speed * (h / 10.0).powf(0.25) };
+        let (reach, k_at) = wake(&seen);
         for fy in 0..nf {
             for fx in 0..nf {
                 let (x, y) = ((fx as f64 + 0.5) * fine_m, (fy as f64 + 0.5) * fine_m);
                 let (rx, ry) = (x - b.cx, y - b.cy);
                 if rx.abs() <= b.half_x && ry.abs() <= b.half_y {
-                    if h > z {
+                    if h > p.flight_alt_m {
                         blocked[fy * nf + fx] = true;
                     }
                     continue;
@@ -255,32 +216,76 @@ fn simulate(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>,
                 if s.abs() > reach || t.abs() > reach {
                     continue;
                 }
-                let lateral = (1.0 - (2.0 * t / w).powi(2)).max(0.0).sqrt();
-                let mut k = 0.0; // in units of U_H^2
-                let front = -(s + l / 2.0);
-                if front >= 0.0 && front <= lf * fz * lateral {
-                    k += 0.06;
-                }
-                let d = s - l / 2.0;
-                let cavity = lr * fz * lateral;
-                if d >= 0.0 && d <= cavity && fz > 0.0 {
-                    k += 0.25;
-                } else if d > 0.0 && d <= 3.0 * lr {
-                    let dn = cavity.max(0.5 * lr * fz.max(0.5));
-                    let deficit = (dn / d.max(dn)).powf(1.5);
-                    let edge = (t.abs() - w / 2.0).max(0.0);
-                    let sigma = 0.1 * d + fine_m;
-                    k += 0.25 * deficit * (-(edge * edge) / (2.0 * sigma * sigma)).exp() * above;
-                }
+                let k = k_at(s, t);
                 if k > 0.0 {
-                    let r = 1.0 - (-(k * u_h * u_h) / p.k_crit).exp();
+                    let r = 1.0 - (-k / p.k_crit).exp();
                     survive[fy * nf + fx] *= 1.0 - r;
                 }
             }
         }
     }
-
     (survive, blocked)
+}
+
+/// The Gaussian wake ([`Wake::Gaussian`]).
+fn simulate_gaussian(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>, Vec<bool>) {
+    const CT: f64 = 0.9;
+    let z = p.flight_alt_m;
+    rasterise(p, buildings, wind_dir, |b: &Seen| {
+        let (w, l, h, u_h) = (b.w, b.l, b.h, b.u_h);
+        let k_at = move |s: f64, t: f64| {
+            let d = s - l / 2.0;
+            if d <= 0.0 {
+                return 0.0;
+            }
+            let sigma = 0.36 * w + 0.12 * d;
+            let c = 1.0 - (1.0 - CT * w * w / (8.0 * sigma * sigma)).max(0.0).sqrt();
+            let spread = (-(t * t + (z - h / 2.0).powi(2)) / (2.0 * sigma * sigma)).exp();
+            let k = 1.5 * (c * u_h).powi(2) * spread;
+            if k > 1e-9 {
+                k
+            } else {
+                0.0
+            }
+        };
+        (l / 2.0 + 12.0 * h, k_at)
+    })
+}
+
+/// The Röckle-type zones ([`Wake::Rockle`]).
+fn simulate(p: &CityParams, buildings: &[Building], wind_dir: f64) -> (Vec<f64>, Vec<bool>) {
+    let z = p.flight_alt_m;
+    let fine_m = p.size as f64 * p.cell_size_m / p.fine as f64;
+    rasterise(p, buildings, wind_dir, |b: &Seen| {
+        let (w, l, h, u_h) = (b.w, b.l, b.h, b.u_h);
+        let lf = 2.0 * w / (1.0 + 0.8 * w / h);
+        let lr = 1.8 * w / ((l / h).powf(0.3) * (1.0 + 0.24 * w / h));
+        let fz = if z < h { (1.0 - (z / h).powi(2)).sqrt() } else { 0.0 };
+        let (bs, bl) = (h.min(w), h.max(w));
+        let r_scale = bs.powf(2.0 / 3.0) * bl.powf(1.0 / 3.0);
+        let above = if z > h { (-(z - h) / (0.5 * r_scale)).exp() } else { 1.0 };
+        let k_at = move |s: f64, t: f64| {
+            let lateral = (1.0 - (2.0 * t / w).powi(2)).max(0.0).sqrt();
+            let mut k = 0.0; // in units of U_H^2
+            let front = -(s + l / 2.0);
+            if front >= 0.0 && front <= lf * fz * lateral {
+                k += 0.06;
+            }
+            let d = s - l / 2.0;
+            let cavity = lr * fz * lateral;
+            if d >= 0.0 && d <= cavity && fz > 0.0 {
+                k += 0.25;
+            } else if d > 0.0 && d <= 3.0 * lr {
+                let dn = cavity.max(0.5 * lr * fz.max(0.5));
+                let deficit = (dn / d.max(dn)).powf(1.5);
+                let edge = (t.abs() - w / 2.0).max(0.0);
+                let sigma = 0.1 * d + fine_m;
+                k += 0.25 * deficit * (-(edge * edge) / (2.0 * sigma * sigma)).exp() * above;
+            }
+            k * u_h * u_h
+        };
+        (l / 2.0 + 3.0 * lr + w, k_at)
+    })
 }
 
 /// Block means of the fine risk (coarse cells with a building stay blocked).
