@@ -117,6 +117,29 @@ fn a_size_without_a_model_is_a_clear_error() {
 }
 
 #[test]
+fn focal_without_a_model_for_the_size_is_lagrange_and_stays_optimal() {
+    use crate::util::oracle::optimal_length;
+    let mut focal = by_name("focal").unwrap();
+    let p = RandomParams { size: 64, low_max: 0.03, ..RandomParams::default() };
+    let mut checked = 0;
+    for i in 0..6u64 {
+        let g = random_map(&p, map_seed(900, i));
+        focal.load(&g).expect("no 64 x 64 model is not an error for focal");
+        let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
+        let mut rng = riskplan::rng::Rng::new(i);
+        for _ in 0..5 {
+            let (s, t) = (free[rng.below(free.len() as u64) as usize], free[rng.below(free.len() as u64) as usize]);
+            let opts = SearchOptions { shortcut: false, ..SearchOptions::default() };
+            let res = solve(&g, s, t, focal.as_mut(), Algorithm::Asd, &opts).unwrap();
+            assert_eq!(res.route.as_ref().map(|r| r.length()), optimal_length(&g, s, t, 0.9), "map {i}");
+            assert!(focal.model().is_none());
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 30);
+}
+
+#[test]
 fn the_multiplier_model_matches_its_golden_file() {
     let golden = read_json("models/lagrange-lambda.golden.json");
     let mut m = riskplan::heuristic::lagrange::LambdaModel::load().unwrap();

@@ -184,6 +184,15 @@ pub fn riskmap2_file(dir: &Path, n: usize, kind: Option<&str>) -> PathBuf {
     general
 }
 
+/// Whether a Riskmap2.0 model exists for maps like `g` (square, and
+/// `--model` given or a file for its size in the model directory).
+fn has_riskmap2_model(g: &crate::grid::RiskGrid) -> bool {
+    g.width() == g.height()
+        && (settings().model.is_some()
+            || model_dir().join(format!("riskmap2-{}.onnx", g.width())).exists()
+            || g.kind().is_some_and(|k| model_dir().join(format!("riskmap2-{k}{}.onnx", g.width())).exists()))
+}
+
 /// Loads `riskmap2-city<n>.onnx` (city maps, when present) or `riskmap2-<n>.onnx`
 /// from the model directory, or says which there are.
 fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, HeuristicError> {
@@ -288,7 +297,9 @@ impl Heuristic for Riskmap2 {
 /// The model runs only once a search has expanded `model_after`
 /// labels (by default [`FOCAL_LABELS_PER_CELL`] per map cell); until then
 /// equal f are ordered as in `lagrange`. A query the set-up settles, or a
-/// search that ends sooner, never pays for a model call.
+/// search that ends sooner, never pays for a model call. On maps with no
+/// Riskmap2.0 model (64 x 64 and up) it never runs: `focal` is then
+/// `lagrange` (with a warning in the log, once).
 #[derive(Default)]
 pub struct Focal {
     bound: Lagrange,
@@ -298,6 +309,8 @@ pub struct Focal {
     /// Empty until the model has run for this query.
     off_route: Vec<f64>,
     model_after: Option<u64>,
+    /// [`Heuristic::load`] found no model for this map's size.
+    no_model: bool,
 }
 
 /// `focal`'s default: the model runs once a search has expanded this many
@@ -325,6 +338,18 @@ impl Heuristic for Focal {
     }
 
     fn load(&mut self, grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
+        let missing = !has_riskmap2_model(grid);
+        if missing && !self.no_model {
+            tracing::warn!(
+                "no Riskmap2.0 model for {} x {} maps: focal orders equal f as lagrange does",
+                grid.width(),
+                grid.height()
+            );
+        }
+        self.no_model = missing;
+        if missing {
+            return Ok(());
+        }
         self.learned.load(grid)
     }
 
@@ -338,6 +363,9 @@ impl Heuristic for Focal {
     }
 
     fn retie_after(&self, q: &Query) -> Option<u64> {
+        if self.no_model {
+            return None;
+        }
         Some(self.model_after.unwrap_or(FOCAL_LABELS_PER_CELL * q.grid.len() as u64).max(1))
     }
 
