@@ -117,6 +117,26 @@ fn a_size_without_a_model_is_a_clear_error() {
 }
 
 #[test]
+fn a_model_of_another_size_is_refused_at_load() {
+    let out = riskplan(&[
+        "plan",
+        "--map",
+        "maps/random24/random-24-000.json",
+        "--from",
+        "3,0",
+        "--to",
+        "23,23",
+        "--heuristic",
+        "riskmap2",
+        "--model",
+        "models/riskmap2-16.onnx",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("is a model for 16 x 16 maps (256 cells), this map is 24 x 24"), "{err}");
+}
+
+#[test]
 fn focal_without_a_model_for_the_size_is_lagrange_and_stays_optimal() {
     use crate::util::oracle::optimal_length;
     let mut focal = by_name("focal").unwrap();

@@ -139,6 +139,17 @@ impl Riskmap2Model {
     /// Loads `path` (a model for `size` x `size` maps).
     pub fn load(path: &Path, size: usize) -> Result<Self, HeuristicError> {
         let session = session(path, "riskmap2")?; // loads the runtime first: RunOptions need it
+        let cells = session.inputs().iter().find(|i| i.name() == "risk").and_then(|i| match i.dtype() {
+            ort::value::ValueType::Tensor { shape, .. } if shape.len() == 2 && shape[1] > 0 => Some(shape[1] as usize),
+            _ => None,
+        });
+        if let Some(cells) = cells.filter(|&c| c != size * size) {
+            let side = (cells as f64).sqrt().round() as usize;
+            return Err(failed(format!(
+                "{} is a model for {side} x {side} maps ({cells} cells), this map is {size} x {size}",
+                path.display()
+            )));
+        }
         let only_classes = RunOptions::new()
             .map_err(|e| failed(e.to_string()))?
             .with_outputs(OutputSelector::no_default().with("classes"));
