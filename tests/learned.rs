@@ -98,41 +98,31 @@ fn learned_routes_are_feasible(name: &str, size: usize) {
     assert!(!h.properties().admissible);
 }
 
+/// `riskplan plan --heuristic riskmap2` on `map` from `from` to `to` with
+/// `extra` flags; it must fail with exit code 1: its message.
+fn riskmap2_plan_error(map: &str, from: &str, to: &str, extra: &[&str]) -> String {
+    let mut args = vec!["plan", "--map", map, "--from", from, "--to", to, "--heuristic", "riskmap2"];
+    args.extend_from_slice(extra);
+    let out = riskplan(&args);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    err
+}
+
 #[test]
 fn a_size_without_a_model_is_a_clear_error() {
-    let out = riskplan(&[
-        "plan",
-        "--map",
-        "maps/random64/random-64-000.json",
-        "--from",
-        "0,0",
-        "--to",
-        "63,63",
-        "--heuristic",
-        "riskmap2",
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    let err = riskmap2_plan_error("maps/random64/random-64-000.json", "0,0", "63,63", &[]);
     assert!(err.contains("no model for 64 x 64 maps") && err.contains("there are: 16, 24, 32, city16"), "{err}");
 }
 
 #[test]
 fn a_model_of_another_size_is_refused_at_load() {
-    let out = riskplan(&[
-        "plan",
-        "--map",
+    let err = riskmap2_plan_error(
         "maps/random24/random-24-000.json",
-        "--from",
         "3,0",
-        "--to",
         "23,23",
-        "--heuristic",
-        "riskmap2",
-        "--model",
-        "models/riskmap2-16.onnx",
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+        &["--model", "models/riskmap2-16.onnx"],
+    );
     assert!(err.contains("is a model for 16 x 16 maps (256 cells), this map is 24 x 24"), "{err}");
 }
 
@@ -214,21 +204,12 @@ fn focal_matches_the_oracle(focal: &mut dyn riskplan::heuristic::Heuristic) -> u
 
 #[test]
 fn a_missing_runtime_library_is_a_clear_error() {
-    let out = riskplan(&[
-        "plan",
-        "--map",
+    let err = riskmap2_plan_error(
         "maps/random16/random-16-000.json",
-        "--from",
         "0,0",
-        "--to",
         "5,5",
-        "--heuristic",
-        "riskmap2",
-        "--ort-lib",
-        "/nonexistent/libonnxruntime.so",
-    ]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+        &["--ort-lib", "/nonexistent/libonnxruntime.so"],
+    );
     assert!(err.contains("cannot load /nonexistent/libonnxruntime.so"), "{err}");
 }
 

@@ -25,7 +25,6 @@ use super::lagrange::Lagrange;
 use super::{DistanceTable, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::{HasSelectedOutputs, OutputSelector, RunOptions, Session};
 use ort::value::TensorRef;
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -195,44 +194,37 @@ pub fn riskmap2_file(dir: &Path, n: usize, kind: Option<&str>) -> PathBuf {
     general
 }
 
-/// Whether a Riskmap2.0 model exists for maps like `g` (square, and
-/// `--model` given or a file for its size in the model directory).
-fn has_riskmap2_model(g: &crate::grid::RiskGrid) -> bool {
-    g.width() == g.height()
-        && (settings().model.is_some()
-            || model_dir().join(format!("riskmap2-{}.onnx", g.width())).exists()
-            || g.kind().is_some_and(|k| model_dir().join(format!("riskmap2-{k}{}.onnx", g.width())).exists()))
+/// The Riskmap2.0 file for `n` x `n` maps of generator `kind`: `--model`
+/// when given (checked when loaded), else the model directory's file for
+/// the size and kind if there is one.
+fn find_model(n: usize, kind: Option<&str>) -> Option<PathBuf> {
+    settings().model.or_else(|| Some(riskmap2_file(&model_dir(), n, kind)).filter(|p| p.exists()))
 }
 
-/// Loads `riskmap2-city<n>.onnx` (city maps, when present) or `riskmap2-<n>.onnx`
-/// from the model directory, or says which there are.
-fn load_for_size(n: usize, kind: Option<&str>) -> Result<Riskmap2Model, HeuristicError> {
-    if let Some(path) = settings().model {
-        if !path.is_file() {
-            return Err(failed(format!("--model {}: no such model file", path.display())));
-        }
-        return Riskmap2Model::load(&path, n);
+/// Loads `path` for `n` x `n` maps; `--model` naming no file is an error.
+fn load_model(path: &Path, n: usize) -> Result<Riskmap2Model, HeuristicError> {
+    if settings().model.is_some() && !path.is_file() {
+        return Err(failed(format!("--model {}: no such model file", path.display())));
     }
+    Riskmap2Model::load(path, n)
+}
+
+/// There is no model for `n` x `n` maps: says which there are.
+fn no_model(n: usize) -> HeuristicError {
     let dir = model_dir();
-    let path = riskmap2_file(&dir, n, kind);
-    if !path.exists() {
-        let mut sizes: Vec<String> = glob::glob(&format!("{}/riskmap2-*.onnx", dir.display()))
-            .map(|g| {
-                g.filter_map(Result::ok)
-                    .filter_map(|p| {
-                        p.file_stem().map(|s| s.to_string_lossy().trim_start_matches("riskmap2-").to_string())
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
-        sizes.sort();
-        return Err(failed(format!(
-            "no model for {n} x {n} maps in {} (there are: {})",
-            dir.display(),
-            if sizes.is_empty() { "none".into() } else { sizes.join(", ") }
-        )));
-    }
-    Riskmap2Model::load(&path, n)
+    let mut sizes: Vec<String> = glob::glob(&format!("{}/riskmap2-*.onnx", dir.display()))
+        .map(|g| {
+            g.filter_map(Result::ok)
+                .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().trim_start_matches("riskmap2-").to_string()))
+                .collect()
+        })
+        .unwrap_or_default();
+    sizes.sort();
+    failed(format!(
+        "no model for {n} x {n} maps in {} (there are: {})",
+        dir.display(),
+        if sizes.is_empty() { "none".into() } else { sizes.join(", ") }
+    ))
 }
 
 /// Per cell, the heuristic value of a Riskmap2.0 class (`class(i)`), infinite where blocked.
@@ -244,23 +236,37 @@ pub(crate) fn class_values(g: &crate::grid::RiskGrid, class: impl Fn(usize) -> f
 /// The Riskmap2.0 heuristic (the paper's: not admissible).
 #[derive(Default)]
 pub struct Riskmap2 {
-    models: HashMap<(usize, Option<String>), Riskmap2Model>,
+    /// Per map size and generator kind, its model (`None`: there is none),
+    /// looked up once; a few entries, so a scan that allocates nothing.
+    models: Vec<(usize, Option<String>, Option<Riskmap2Model>)>,
     values: Vec<f64>,
     /// The model file the last query used.
     used: Option<PathBuf>,
 }
 
 impl Riskmap2 {
-    /// The model for maps like `g`, loaded on first use.
-    fn model_for(&mut self, g: &crate::grid::RiskGrid) -> Result<&mut Riskmap2Model, HeuristicError> {
+    /// The model for maps like `g`, loaded on first use; `None` when there
+    /// is no model for its size.
+    fn try_model_for(&mut self, g: &crate::grid::RiskGrid) -> Result<Option<&mut Riskmap2Model>, HeuristicError> {
         if g.width() != g.height() {
             return Err(failed(format!("the model needs a square map, this one is {} x {}", g.width(), g.height())));
         }
         let n = g.width();
-        Ok(match self.models.entry((n, g.kind().map(str::to_string))) {
-            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(e) => e.insert(load_for_size(n, g.kind())?),
-        })
+        let k = match self.models.iter().position(|(size, kind, _)| *size == n && kind.as_deref() == g.kind()) {
+            Some(k) => k,
+            None => {
+                let model = find_model(n, g.kind()).map(|path| load_model(&path, n)).transpose()?;
+                self.models.push((n, g.kind().map(str::to_string), model));
+                self.models.len() - 1
+            }
+        };
+        Ok(self.models[k].2.as_mut())
+    }
+
+    /// The model for maps like `g`, or why there is none.
+    fn model_for(&mut self, g: &crate::grid::RiskGrid) -> Result<&mut Riskmap2Model, HeuristicError> {
+        let n = g.width();
+        self.try_model_for(g)?.ok_or_else(|| no_model(n))
     }
 }
 
@@ -349,7 +355,7 @@ impl Heuristic for Focal {
     }
 
     fn load(&mut self, grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
-        let missing = !has_riskmap2_model(grid);
+        let missing = grid.width() != grid.height() || self.learned.try_model_for(grid)?.is_none();
         if missing && !self.no_model {
             tracing::warn!(
                 "no Riskmap2.0 model for {} x {} maps: focal orders equal f as lagrange does",
@@ -358,10 +364,7 @@ impl Heuristic for Focal {
             );
         }
         self.no_model = missing;
-        if missing {
-            return Ok(());
-        }
-        self.learned.load(grid)
+        Ok(())
     }
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
