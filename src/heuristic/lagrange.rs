@@ -53,10 +53,12 @@ struct LagrangeTable {
 }
 
 impl LagrangeTable {
-    /// Starts the table for a query. A label whose `D_lambda` exceeds
-    /// `upper + lambda * budget` has a bound past `upper` whatever its
-    /// remaining budget, and is dropped: cells beyond that are not settled,
-    /// and their value is reported as the cap, still a lower bound.
+    /// Starts the table for a query. A label at v has made at least
+    /// `to_start(v)` moves, so when `D_lambda(v) + to_start(v)` exceeds
+    /// `upper + lambda * budget` its f passes `upper` whatever its remaining
+    /// budget, and it is dropped: cells beyond that cap (on the key the
+    /// table orders by) are not settled, and their value is reported as the
+    /// cap less `to_start(v)`, still a lower bound and still past `upper`.
     fn start(&mut self, grid: &RiskGrid, goal: usize, start: usize, upper: f64, budget: f64) {
         let n = grid.len();
         self.toward = grid.cell(start);
@@ -87,7 +89,7 @@ impl LagrangeTable {
     fn value(&mut self, grid: &RiskGrid, v: usize) -> f64 {
         let cost = grid.costs();
         while !self.done.has(v) {
-            let Some(Reverse((_, u))) = self.heap.pop() else { return self.cap };
+            let Some(Reverse((_, u))) = self.heap.pop() else { return self.cap - self.to_start(grid, v) };
             let u = u as usize;
             if self.done.has(u) {
                 continue;
@@ -98,10 +100,10 @@ impl LagrangeTable {
             let d = self.dist[u] + step;
             for &w in grid.open_neighbors(u) {
                 let w = w as usize;
-                if d <= self.cap && (!self.seen.has(w) || d < self.dist[w]) {
+                let key = d + self.to_start(grid, w);
+                if key <= self.cap && (!self.seen.has(w) || d < self.dist[w]) {
                     self.seen.set(w);
                     self.dist[w] = d;
-                    let key = d + self.to_start(grid, w);
                     self.heap.push(Reverse((key.to_bits(), w as u32)));
                 }
             }
@@ -356,9 +358,12 @@ mod tests {
                     let cap = upper + lambda * 0.1 + 1.0;
                     for &v in &free {
                         let got = table.value(&g, v);
+                        let (a, b) = (g.cell(v), g.cell(s));
+                        // Every label at v has made at least this many moves.
+                        let moves = f64::from(a.x.abs_diff(b.x) + a.y.abs_diff(b.y));
                         if want[v].is_infinite() {
-                            assert!(got >= cap, "seed {seed} lambda {lambda} cell {v}: unreachable, got {got}");
-                        } else if want[v] <= cap {
+                            assert!(got >= cap - moves, "seed {seed} lambda {lambda} cell {v}: unreachable, got {got}");
+                        } else if want[v] + moves <= cap {
                             assert!(
                                 (got - want[v]).abs() < 1e-9,
                                 "seed {seed} lambda {lambda} cell {v}: {got} vs {}",
@@ -366,6 +371,7 @@ mod tests {
                             );
                         } else {
                             assert!(got <= want[v], "seed {seed} lambda {lambda} cell {v}: {got} above {}", want[v]);
+                            assert!(got >= cap - moves, "seed {seed} lambda {lambda} cell {v}: {got} too low to prune");
                         }
                     }
                 }
