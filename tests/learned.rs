@@ -101,7 +101,12 @@ fn learned_routes_are_feasible(name: &str, size: usize) {
 /// `riskplan plan --heuristic riskmap2` on `map` from `from` to `to` with
 /// `extra` flags; it must fail with exit code 1: its message.
 fn riskmap2_plan_error(map: &str, from: &str, to: &str, extra: &[&str]) -> String {
-    let mut args = vec!["plan", "--map", map, "--from", from, "--to", to, "--heuristic", "riskmap2"];
+    learned_plan_error("riskmap2", map, from, to, extra)
+}
+
+/// Like [`riskmap2_plan_error`] with `--heuristic heuristic`.
+fn learned_plan_error(heuristic: &str, map: &str, from: &str, to: &str, extra: &[&str]) -> String {
+    let mut args = vec!["plan", "--map", map, "--from", from, "--to", to, "--heuristic", heuristic];
     args.extend_from_slice(extra);
     let out = riskplan(&args);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
@@ -124,6 +129,15 @@ fn a_model_of_another_size_is_refused_at_load() {
         &["--model", "models/riskmap2-16.onnx"],
     );
     assert!(err.contains("is a model for 16 x 16 maps (256 cells), this map is 24 x 24"), "{err}");
+    // focal's model failing is focal's error, not riskmap2's.
+    let err = learned_plan_error(
+        "focal",
+        "maps/random24/random-24-000.json",
+        "3,0",
+        "23,23",
+        &["--model", "models/riskmap2-16.onnx"],
+    );
+    assert!(err.contains("heuristic `focal` failed") && err.contains("is a model for 16 x 16 maps"), "{err}");
 }
 
 #[test]

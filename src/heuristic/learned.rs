@@ -345,6 +345,15 @@ impl Focal {
     }
 }
 
+/// A failure of `focal`'s model, named as `focal`'s (the user asked for
+/// `focal`, not `riskmap2`).
+fn as_focal(e: HeuristicError) -> HeuristicError {
+    match e {
+        HeuristicError::Failed { reason, .. } => failed_as("focal", reason),
+        e => e,
+    }
+}
+
 impl Heuristic for Focal {
     fn name(&self) -> &str {
         "focal"
@@ -355,7 +364,7 @@ impl Heuristic for Focal {
     }
 
     fn load(&mut self, grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
-        let missing = grid.width() != grid.height() || self.learned.try_model_for(grid)?.is_none();
+        let missing = grid.width() != grid.height() || self.learned.try_model_for(grid).map_err(as_focal)?.is_none();
         if missing && !self.no_model {
             tracing::warn!(
                 "no Riskmap2.0 model for {} x {} maps: focal orders equal f as lagrange does",
@@ -384,7 +393,7 @@ impl Heuristic for Focal {
     }
 
     fn retie(&mut self, q: &Query) -> Result<(), HeuristicError> {
-        self.learned.prepare(q)?;
+        self.learned.prepare(q).map_err(as_focal)?;
         // Among equal f the Manhattan part of the class says nothing new;
         // whether the model puts the cell on the route does.
         let (g, goal) = (q.grid, q.grid.cell(q.goal));
