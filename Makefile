@@ -7,7 +7,7 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more calibrate-riskmap2 train-city train-city-general train-state train-lambda
+.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -175,16 +175,6 @@ train-riskmap2-more: build train-setup
 	  --epochs 5 --patch 2 --lr 5e-4 --init $(OUT)/train/riskmap2-16.pt \
 	  --data "riskplan dataset riskmap2 --kind random --size 16 --maps 4000 --seed 4" --make "make train-riskmap2-more" $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap2-16 --notes models/notes/riskmap2-16.md
-
-## A trained Riskmap2.0 model's decision threshold (a bias on the on-route score), chosen on 100
-## validation maps of gen-maps seed 8000 + SIZE (city: 8100 + SIZE) that no other set uses; re-exports
-## models/NAME.onnx and its golden file, and records the trials in the card. R2CKPT: the checkpoint.
-R2CKPT ?= $(OUT)/train/$(R2NAME).pt
-R2VAL ?= $(OUT)/data/$(R2NAME)-val.npz
-calibrate-riskmap2: build train-setup
-	$(TRAIN_VENV)/bin/python models/train/calibrate_riskmap2.py --ckpt $(R2CKPT) --out models/$(R2NAME) --val $(R2VAL) \
-	  --kind $(KIND) --val-seed $$((8000 + $(SIZE) + $(if $(filter city,$(KIND)),100,0))) --bin $(BIN) --work $(OUT)/calibrate
-	$(TRAIN_VENV)/bin/python models/train/card.py models/$(R2NAME) --notes models/notes/$(R2NAME).md
 
 ## Riskmap2.0 for 16 x 16 city maps (the first city model; its checkpoint seeds the next).
 train-city:

@@ -85,14 +85,6 @@ def riskmap2(stem, t):
         f" on-route recall {100 * t.get('val_on_route_recall', 0):.1f}%.",
         f"- **Loss curve:** `{name}-loss.png`.",
     ]
-    cal = t.get("calibration")
-    if cal:
-        rows = " / ".join(f"{r['on_bias']:g}: {r['labels_cut_pct']:.1f}% at {r['spl_pct']:.2f}%" for r in cal["trials"])
-        lines += [
-            f"- **Decision threshold:** `{cal['make']}` adds {t['on_bias']:g} to the on-route score before the",
-            f"  argmax, chosen on 100 validation maps no other set uses (`{cal['maps']}`, {cal['tasks']} tasks,",
-            f"  `asd-paper`): {cal['rule']}. Labels cut against Manhattan at SPL, per bias: {rows}.",
-        ]
     return "\n".join(lines)
 
 

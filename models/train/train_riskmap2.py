@@ -69,9 +69,6 @@ class Riskmap2(nn.Module):
         self.register_buffer("cx", cx.reshape(-1), persistent=False)
         self.register_buffer("cy", cy.reshape(-1), persistent=False)
         self.register_buffer("cls", torch.arange(classes), persistent=False)
-        # Added to the "on the route" score before decoding (0 in training):
-        # the decision threshold, calibrated after training (calibrate_riskmap2.py).
-        self.register_buffer("on_bias", torch.zeros(()), persistent=False)
 
     def to_tokens(self, risk):
         b, n, p, t = risk.shape[0], self.n, self.p, self.t
@@ -101,7 +98,7 @@ class Riskmap2(nn.Module):
             # argmax over the three classes a cell can have (every other one
             # scores -30): decoded without the [B, N*N, C] tensor, so ONNX
             # Runtime prunes it when only `classes` is asked for.
-            choice = (h[..., :3] + torch.stack([self.on_bias, self.on_bias * 0, self.on_bias * 0])).argmax(-1)
+            choice = h[..., :3].argmax(-1)
             classes = torch.where(choice == 0, m, torch.where(choice == 1, m + self.penalty,
                                                               torch.full_like(m, self.classes - 1)))
             return logits, classes
