@@ -72,7 +72,7 @@ maps: build
 ## both searches; tables in out/eval/*.txt, JSON next to them; the paper's table beside ours in
 ## out/eval/table1.md and as bars in out/eval/table1.png (riskmap2-oracle: Riskmap2.0 with perfect
 ## labels, what training can reach).
-EVAL_H ?= manhattan,exact,riskmap2,state,focal,lagrange,riskmap2-oracle
+EVAL_H ?= manhattan,exact,riskmap2,riskmap2-argmax,state,focal,lagrange,riskmap2-oracle
 eval-table: build setup
 	@mkdir -p $(OUT)/eval
 	for s in 16 24 32; do \

@@ -1,5 +1,6 @@
 //! Transformer inference through ONNX Runtime (one intra-op thread): one
-//! Riskmap2.0 query (map, start, goal -> a class per cell) at 16, 24 and
+//! Riskmap2.0 query (map, start, goal -> the expected class value per cell,
+//! `riskmap2`, and the most likely class, `riskmap2-argmax`) at 16, 24 and
 //! 32, the city model, and Riskmap-state's two parts: the map encoding
 //! (once per query) and one step for a batch of 4 labels (one expansion).
 //! `cargo bench --bench inference` (needs `make setup` for the runtime).
@@ -17,7 +18,10 @@ fn main() {
         let g = random_map(&RandomParams { size: n, ..RandomParams::default() }, map_seed(5, 0));
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
         let goal = (n * n - 1) as i64;
-        c.bench_function(&format!("{stem} query"), |b| b.iter(|| black_box(m.classes(&risk, 0, goal).unwrap())));
+        c.bench_function(&format!("{stem} query"), |b| b.iter(|| black_box(m.expected(&risk, 0, goal).unwrap())));
+        c.bench_function(&format!("{stem} query (argmax)"), |b| {
+            b.iter(|| black_box(m.classes(&risk, 0, goal).unwrap()))
+        });
     }
     let mut s = StateModel::load(&models.join("riskmap-state")).expect("make setup");
     let g = random_map(&RandomParams { size: 16, ..RandomParams::default() }, map_seed(5, 1));

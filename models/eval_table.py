@@ -55,8 +55,10 @@ def table(d, search):
             if base and h is not base and base["feasible"]["nodes_explored_mean"] > 0:
                 cut = 100 * (1 - f["nodes_explored_mean"] / base["feasible"]["nodes_explored_mean"])
                 vs = f"{-cut:+.1f}%"
-            paper = PAPER.get((s, h["heuristic"])) if search == "asd-paper" else None
-            pcut = PAPER_CUT.get((s, h["heuristic"])) if search == "asd-paper" else None
+            # The paper's Riskmap2.0 row is beside both decodes of our model.
+            key = (s, h["heuristic"].removesuffix("-argmax"))
+            paper = PAPER.get(key) if search == "asd-paper" else None
+            pcut = PAPER_CUT.get(key) if search == "asd-paper" else None
             rows.append(
                 f"| {s} ({f['tasks']} / {b['tasks']}) | {h['heuristic']} | {f['nodes_explored_mean']:.2f} | {vs} | "
                 f"{'-' + format(pcut, '.2f') + '%' if pcut else ''} | {b['nodes_explored_mean']:.2f} | "

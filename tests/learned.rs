@@ -33,6 +33,24 @@ fn rust_inference_matches_the_golden_files() {
                 .unwrap();
             let want: Vec<i64> = golden["classes"][k].as_array().unwrap().iter().map(|v| v.as_i64().unwrap()).collect();
             assert_eq!(classes, want, "{stem} golden input {k}");
+            // The expected class value (riskmap2's decode) against PyTorch's
+            // argmax: every model's head scores a cell's Manhattan distance m,
+            // m + 4 or blocked, so it lies in [m, m + 4], and on the side of
+            // m + 2 that the argmax picked.
+            let expected = model
+                .expected(&risk, golden["start"][k].as_i64().unwrap(), golden["goal"][k].as_i64().unwrap())
+                .unwrap();
+            let goal = golden["goal"][k].as_i64().unwrap() as usize;
+            let blocked = *want.iter().max().unwrap();
+            for (i, (&e, &c)) in expected.iter().zip(&want).enumerate() {
+                let m = ((i % n).abs_diff(goal % n) + (i / n).abs_diff(goal / n)) as f64;
+                assert!(e >= m - 1e-6 && e <= m + 4.0 + 1e-6, "{stem} input {k} cell {i}: {e} outside [{m}, {m} + 4]");
+                if c == m as i64 {
+                    assert!(e <= m + 2.0 + 1e-6, "{stem} input {k} cell {i}: argmax on the route, expected {e}");
+                } else if c != blocked {
+                    assert!(e >= m + 2.0 - 1e-6, "{stem} input {k} cell {i}: argmax off the route, expected {e}");
+                }
+            }
         }
     }
 }

@@ -195,15 +195,17 @@ pub fn format_table(r: &Report) -> String {
         r.optimal_length_mean,
         100.0 * r.binding_share
     );
+    // The heuristic column fits the longest name.
+    let w = r.results.iter().map(|h| h.heuristic.len()).max().unwrap_or(0).max(11);
     let header = format!(
-        "{:<11} {:<10} {:>7} {:>15} {:>11} {:>13} {:>8} {:>8} {:>9}\n",
+        "{:<w$} {:<10} {:>7} {:>15} {:>11} {:>13} {:>8} {:>8} {:>9}\n",
         "heuristic", "search", "solved", "nodes explored", "search ms", "heuristic ms", "SPL", "optimal", "rejected"
     );
     s.push_str(&format!("All tasks (FOCAL bound w = {})\n", r.focal_w));
     s.push_str(&header);
     for h in &r.results {
         s.push_str(&format!(
-            "{:<11} {:<10} {:>7} {:>15.2} {:>11.4} {:>13.4} {:>7.2}% {:>7.1}% {:>9}\n",
+            "{:<w$} {:<10} {:>7} {:>15.2} {:>11.4} {:>13.4} {:>7.2}% {:>7.1}% {:>9}\n",
             h.heuristic,
             h.search,
             h.solved,
@@ -230,13 +232,13 @@ pub fn format_table(r: &Report) -> String {
         let n = r.results.first().map_or(0, |h| pick(h).tasks);
         s.push_str(&format!("\n{title} ({n})\n"));
         s.push_str(&format!(
-            "{:<11} {:<10} {:>15} {:>11} {:>13} {:>8} {:>8}\n",
+            "{:<w$} {:<10} {:>15} {:>11} {:>13} {:>8} {:>8}\n",
             "heuristic", "search", "nodes explored", "search ms", "heuristic ms", "SPL", "optimal"
         ));
         for h in &r.results {
             let b = pick(h);
             s.push_str(&format!(
-                "{:<11} {:<10} {:>15.2} {:>11.4} {:>13.4} {:>7.2}% {:>7.1}%\n",
+                "{:<w$} {:<10} {:>15.2} {:>11.4} {:>13.4} {:>7.2}% {:>7.1}%\n",
                 h.heuristic,
                 h.search,
                 b.nodes_explored_mean,

@@ -6,8 +6,12 @@
 //! installs). One session per model, created on first use and reused;
 //! intra-op threads from [`configure`] (`--ort-threads`), default 1.
 //!
-//! `riskmap2`: the Riskmap2.0 model's class per cell, used as the A*
-//! heuristic as in the paper (not admissible). `focal`: optimal search
+//! `riskmap2`: the Riskmap2.0 model's expected class value per cell (the
+//! mean of its class distribution over the free classes), used as the A*
+//! heuristic (not admissible); `riskmap2-argmax` uses the most likely class
+//! instead, as the paper decodes. Both come from the same model; the
+//! expected value ranks cells by how sure the model is that they are on
+//! the route, where the class alone ties most of them. `focal`: optimal search
 //! with an admissible f (the `lagrange` bound: the exact distance tightened
 //! by the label's remaining budget), the model only ordering the labels of
 //! equal f (a FOCAL list with bound w = 1). The model is chosen by the
@@ -115,6 +119,8 @@ pub struct Riskmap2Model {
     session: Session,
     /// Asks for `classes` only, so the runtime skips the logits.
     only_classes: RunOptions<HasSelectedOutputs>,
+    /// Asks for `logits` only, so the runtime skips the argmax.
+    only_logits: RunOptions<HasSelectedOutputs>,
     size: usize,
     path: PathBuf,
 }
@@ -149,14 +155,23 @@ impl Riskmap2Model {
                 path.display()
             )));
         }
-        let only_classes = RunOptions::new()
-            .map_err(|e| failed(e.to_string()))?
-            .with_outputs(OutputSelector::no_default().with("classes"));
-        Ok(Riskmap2Model { session, only_classes, size, path: path.to_path_buf() })
+        let only = |name: &str| {
+            RunOptions::new()
+                .map(|o| o.with_outputs(OutputSelector::no_default().with(name)))
+                .map_err(|e| failed(e.to_string()))
+        };
+        let (only_classes, only_logits) = (only("classes")?, only("logits")?);
+        Ok(Riskmap2Model { session, only_classes, only_logits, size, path: path.to_path_buf() })
     }
 
-    /// The class of every cell for one (map, start, goal).
-    pub fn classes(&mut self, risk: &[f32], start: i64, goal: i64) -> Result<Vec<i64>, HeuristicError> {
+    /// Runs the model on one (map, start, goal), asking for one output.
+    fn run<T: ort::value::PrimitiveTensorElementType + Copy + std::fmt::Debug>(
+        &mut self,
+        risk: &[f32],
+        start: i64,
+        goal: i64,
+        logits: bool,
+    ) -> Result<(Vec<i64>, Vec<T>), HeuristicError> {
         let n = self.size * self.size;
         let err = |e: ort::Error| failed(e.to_string());
         let (s, g) = ([start], [goal]);
@@ -165,10 +180,63 @@ impl Riskmap2Model {
             "start" => TensorRef::from_array_view(([1usize], &s[..])).map_err(err)?,
             "goal" => TensorRef::from_array_view(([1usize], &g[..])).map_err(err)?,
         ];
-        let out = self.session.run_with_options(inputs, &self.only_classes).map_err(err)?;
-        let (_, classes) = out["classes"].try_extract_tensor::<i64>().map_err(err)?;
-        Ok(classes.to_vec())
+        let (options, name) = if logits { (&self.only_logits, "logits") } else { (&self.only_classes, "classes") };
+        let out = self.session.run_with_options(inputs, options).map_err(err)?;
+        let (shape, values) = out[name].try_extract_tensor::<T>().map_err(err)?;
+        Ok((shape.to_vec(), values.to_vec()))
     }
+
+    /// The most likely class of every cell for one (map, start, goal).
+    pub fn classes(&mut self, risk: &[f32], start: i64, goal: i64) -> Result<Vec<i64>, HeuristicError> {
+        self.run::<i64>(risk, start, goal, false).map(|(_, c)| c)
+    }
+
+    /// The expected class value of every cell for one (map, start, goal)
+    /// ([`expected_values`]).
+    pub fn expected(&mut self, risk: &[f32], start: i64, goal: i64) -> Result<Vec<f64>, HeuristicError> {
+        let (shape, logits) = self.run::<f32>(risk, start, goal, true)?;
+        let classes = shape.last().copied().unwrap_or(0).max(0) as usize;
+        if classes < 2 || logits.len() != self.size * self.size * classes {
+            return Err(failed(format!(
+                "{}: logits of shape {shape:?}, want [1, cells, classes]",
+                self.path.display()
+            )));
+        }
+        Ok(expected_values(&logits, classes))
+    }
+}
+
+/// Per cell (one row of `classes` logits each), the mean class value under
+/// the softmax over every class but the last (blocked: the heuristic is
+/// asked only about free cells). Classes scoring 30 or more below the
+/// row's best weigh under 1e-13 and are skipped.
+pub fn expected_values(logits: &[f32], classes: usize) -> Vec<f64> {
+    logits
+        .chunks_exact(classes)
+        .map(|row| {
+            let free = &row[..classes - 1];
+            let best = free.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let (mut weight, mut sum) = (0.0f64, 0.0f64);
+            for (k, &l) in free.iter().enumerate() {
+                if l > best - 30.0 {
+                    let w = f64::from(l - best).exp();
+                    weight += w;
+                    sum += w * k as f64;
+                }
+            }
+            sum / weight
+        })
+        .collect()
+}
+
+/// How `riskmap2` turns the model's class distribution into a value.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Decode {
+    /// The expected class value (`riskmap2`).
+    #[default]
+    Expected,
+    /// The most likely class, as the paper decodes (`riskmap2-argmax`).
+    Argmax,
 }
 
 /// The models there are, by size.
@@ -236,6 +304,7 @@ pub(crate) fn class_values(g: &crate::grid::RiskGrid, class: impl Fn(usize) -> f
 /// The Riskmap2.0 heuristic (the paper's: not admissible).
 #[derive(Default)]
 pub struct Riskmap2 {
+    decode: Decode,
     /// Per map size and generator kind, its model (`None`: there is none),
     /// looked up once; a few entries, so a scan that allocates nothing.
     models: Vec<(usize, Option<String>, Option<Riskmap2Model>)>,
@@ -245,6 +314,11 @@ pub struct Riskmap2 {
 }
 
 impl Riskmap2 {
+    /// Decoding the model's output with `decode`.
+    pub fn with_decode(decode: Decode) -> Self {
+        Riskmap2 { decode, ..Riskmap2::default() }
+    }
+
     /// The model for maps like `g`, loaded on first use; `None` when there
     /// is no model for its size.
     fn try_model_for(&mut self, g: &crate::grid::RiskGrid) -> Result<Option<&mut Riskmap2Model>, HeuristicError> {
@@ -272,7 +346,10 @@ impl Riskmap2 {
 
 impl Heuristic for Riskmap2 {
     fn name(&self) -> &str {
-        "riskmap2"
+        match self.decode {
+            Decode::Expected => "riskmap2",
+            Decode::Argmax => "riskmap2-argmax",
+        }
     }
 
     fn properties(&self) -> Properties {
@@ -285,14 +362,23 @@ impl Heuristic for Riskmap2 {
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         let g = q.grid;
+        let decode = self.decode;
         let model = self.model_for(g)?;
         let path = model.path.clone();
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
-        let classes = model
-            .classes(&risk, q.start as i64, q.goal as i64)
-            .map_err(|e| failed(format!("model {}: {e}", model.path.display())))?;
+        let (start, goal) = (q.start as i64, q.goal as i64);
+        let in_model = |e: HeuristicError| failed(format!("model {}: {e}", path.display()));
+        match decode {
+            Decode::Expected => {
+                let values = model.expected(&risk, start, goal).map_err(in_model)?;
+                class_values(g, |i| values[i], &mut self.values);
+            }
+            Decode::Argmax => {
+                let classes = model.classes(&risk, start, goal).map_err(in_model)?;
+                class_values(g, |i| classes[i] as f64, &mut self.values);
+            }
+        }
         self.used = Some(path);
-        class_values(g, |i| classes[i] as f64, &mut self.values);
         Ok(())
     }
 
@@ -557,5 +643,22 @@ impl Heuristic for State {
         let (cost, _feasible) = model.costs(&self.labels)?;
         out.extend(cost.iter().map(|&c| f64::from(c)));
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::expected_values;
+
+    #[test]
+    fn the_expected_value_ignores_the_blocked_class_and_weighs_the_rest() {
+        // Two equal free classes: their mean. A huge blocked score changes nothing.
+        let v = expected_values(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 50.0], 4);
+        assert_eq!(v.len(), 2);
+        assert!((v[0] - 1.0).abs() < 1e-12, "{}", v[0]);
+        assert!((v[1] - 1.0).abs() < 1e-12, "{}", v[1]);
+        // The structured head's filler (-30 below) weighs nothing; ln 3 apart: 3 to 1.
+        let v = expected_values(&[-30.0, 3f32.ln(), -30.0, 0.0, -30.0, 1.0], 6);
+        assert!((v[0] - (1.0 * 0.75 + 3.0 * 0.25)).abs() < 1e-6, "{}", v[0]);
     }
 }

@@ -136,8 +136,17 @@ pub trait Heuristic: Send {
 }
 
 /// Names accepted by [`by_name`].
-pub const NAMES: &[&str] =
-    &["exact", "manhattan", "riskmap2", "state", "focal", "lagrange", "lagrange-learned", "riskmap2-oracle"];
+pub const NAMES: &[&str] = &[
+    "exact",
+    "manhattan",
+    "riskmap2",
+    "riskmap2-argmax",
+    "state",
+    "focal",
+    "lagrange",
+    "lagrange-learned",
+    "riskmap2-oracle",
+];
 
 /// Builds a heuristic from its command-line name.
 pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
@@ -145,6 +154,7 @@ pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
         "exact" => Ok(Box::new(ExactDistance::default())),
         "manhattan" => Ok(Box::new(Manhattan::default())),
         "riskmap2" => Ok(Box::new(learned::Riskmap2::default())),
+        "riskmap2-argmax" => Ok(Box::new(learned::Riskmap2::with_decode(learned::Decode::Argmax))),
         "state" => Ok(Box::new(learned::State::default())),
         "focal" => Ok(Box::new(learned::Focal::default())),
         "lagrange" => Ok(Box::new(lagrange::Lagrange::default())),
