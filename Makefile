@@ -149,14 +149,19 @@ train-riskmap2: build train-setup
 	  --val $(OUT)/data/$(R2NAME)-val.npz --out models/$(R2NAME) --work $(OUT)/train $(R2ARGS) $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/$(R2NAME) --notes models/notes/$(R2NAME).md
 
-## Riskmap-state for 16 x 16 and 64 x 64 together: datasets (train 4000 maps x 64 labels per size,
-## val 100 x 20), training with resumable checkpoints, ONNX export (full and cached pair), golden file.
+## Riskmap-state for 16 x 16 and 64 x 64 together: datasets (train STATE_MAPS maps x 64 labels per
+## size, val 100 x 20), training with resumable checkpoints, ONNX export (full and cached pair),
+## golden file. The committed model: 16000 maps, 4 epochs on 1 thread (the first one: 4000, 8 on 2).
+STATE_MAPS ?= 16000
+STATE_ARGS ?= --epochs 4 --threads 1
 train-state: build train-setup
 	@mkdir -p $(OUT)/data
-	$(BIN) dataset state --sizes 16,64 --maps 4000 --labels-per-map 64 --seed 1 --split train --out $(OUT)/data/state-train.npz
+	$(BIN) dataset state --sizes 16,64 --maps $(STATE_MAPS) --labels-per-map 64 --seed 1 --split train --out $(OUT)/data/state$(STATE_MAPS)-train.npz
 	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split val --out $(OUT)/data/state-val.npz
-	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state-train.npz \
-	  --val $(OUT)/data/state-val.npz --out models/riskmap-state --work $(OUT)/train $(TRAIN_ARGS)
+	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state$(STATE_MAPS)-train.npz \
+	  --val $(OUT)/data/state-val.npz --out models/riskmap-state --work $(OUT)/train-state$(STATE_MAPS) $(STATE_ARGS) \
+	  --data "riskplan dataset state --sizes 16,64 --maps $(STATE_MAPS) --labels-per-map 64 --seed 1 --split train" \
+	  --make "make train-state" $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap-state --notes models/notes/riskmap-state.md
 
 ## The Lagrangian multiplier model (lagrange-learned): training maps, labels per multiplier from
@@ -166,14 +171,24 @@ train-lambda: build train-setup
 	$(TRAIN_VENV)/bin/python models/train/train_lambda.py --bin $(BIN) --work $(OUT)/lambda --out models/lagrange-lambda
 
 ## The committed riskmap2-16: the 10-epoch model of train-riskmap2 SIZE=16 fine-tuned 5 epochs on
-## 4000 fresh maps (seed 4). Needs $(OUT)/train/riskmap2-16.pt and the validation set from it.
+## 4000 fresh maps (seed 4, work dir train-more), then 5 more on another 4000 (MORE_ROUND=2: seed 5,
+## from the first round's checkpoint, work dir train-more2). Needs $(OUT)/train/riskmap2-16.pt and
+## the validation set from it.
+MORE_ROUND ?= 2
+more_seed_1 := 4
+more_seed_2 := 5
+more_init_1 := $(OUT)/train/riskmap2-16.pt
+more_init_2 := $(OUT)/train-more/riskmap2-16.pt
+more_work_1 := $(OUT)/train-more
+more_work_2 := $(OUT)/train-more2
 train-riskmap2-more: build train-setup
 	@mkdir -p $(OUT)/data
-	$(BIN) dataset riskmap2 --kind random --size 16 --maps 4000 --tasks-per-map 130 --seed 4 --split train --out $(OUT)/data/riskmap2-16-more-train.npz
-	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/riskmap2-16-more-train.npz \
-	  --val $(OUT)/data/riskmap2-16-val.npz --out models/riskmap2-16 --work $(OUT)/train-more \
-	  --epochs 5 --patch 2 --lr 5e-4 --init $(OUT)/train/riskmap2-16.pt \
-	  --data "riskplan dataset riskmap2 --kind random --size 16 --maps 4000 --seed 4" --make "make train-riskmap2-more" $(TRAIN_ARGS)
+	$(BIN) dataset riskmap2 --kind random --size 16 --maps 4000 --tasks-per-map 130 --seed $(more_seed_$(MORE_ROUND)) --split train --out $(OUT)/data/riskmap2-16-more$(MORE_ROUND)-train.npz
+	$(TRAIN_VENV)/bin/python models/train/train_riskmap2.py --train $(OUT)/data/riskmap2-16-more$(MORE_ROUND)-train.npz \
+	  --val $(OUT)/data/riskmap2-16-val.npz --out models/riskmap2-16 --work $(more_work_$(MORE_ROUND)) \
+	  --epochs 5 --patch 2 --lr 5e-4 --init $(more_init_$(MORE_ROUND)) \
+	  --data "riskplan dataset riskmap2 --kind random --size 16 --maps 4000 --seed $(more_seed_$(MORE_ROUND))" \
+	  --make "make train-riskmap2-more MORE_ROUND=$(MORE_ROUND)" $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap2-16 --notes models/notes/riskmap2-16.md
 
 ## Riskmap2.0 for 16 x 16 city maps (the first city model; its checkpoint seeds the next).

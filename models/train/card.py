@@ -102,8 +102,10 @@ def state(stem, t):
         f" single graph {size_of(stem + '.onnx')} (opset 17).",
         STATE_IO,
         f"- **Golden file:** `{name}.golden.json`, one map, three labels, their `cost` and `feasible_logit`.",
-        "- **Data** (`riskplan dataset state --sizes 16,64 --seed 1`): training 4000 maps per size",
-        "  of the `train` split x 64 labels (256,000 labels per size); validation 100 maps per size",
+        f"- **Data** (`{t.get('data', 'riskplan dataset state --sizes 16,64 --seed 1')}`): training"
+        f" {t.get('train_maps', 8000) // 2:,} maps per size",
+        f"  of the `train` split x 64 labels ({t.get('train_labels', 512000) // 2:,} labels per size); validation"
+        " 100 maps per size",
         "  of the `val` split x 20 labels. One goal per map, safety U(0.9, 1), target the exact",
         "  constrained cost-to-go (-1: no feasible route).",
         "- **Architecture:** the cached variant. The map, cut into 4 x 4 patches, each embedded",
@@ -114,7 +116,7 @@ def state(stem, t):
         "  last an addition) attends to that memory through 2 cross-attention blocks; a",
         "  linear head gives cost = Manhattan distance + 4 softplus(detour) and a feasibility",
         f"  logit. {t['params']:,} parameters. Loss: MSE on feasible labels + BCE on feasibility.",
-        f"- **Training:** `make train-state` (its defaults: {t['epochs']} epochs): AdamW, one-cycle to lr"
+        f"- **Training:** `{t.get('make', 'make train-state')}` ({t['epochs']} epochs): AdamW, one-cycle to lr"
         f" {t['lr']}, {t['maps_per_batch']} maps",
         f"  (all their labels) per step, seed {t['seed']}. {t['seconds']:.0f} s ({t['seconds'] / 60:.0f} min) on"
         f" {t['threads']} CPU threads.",

@@ -210,6 +210,8 @@ def evaluate(enc, step, data, groups, bs=32):
 def main():
     p = base_parser(__doc__, out_default="models/riskmap-state", epochs=8)
     p.add_argument("--maps-per-batch", type=int, default=16)
+    p.add_argument("--data", help="the dataset command, for the model card")
+    p.add_argument("--make", help="the make target that trains this model, for the model card")
     a = p.parse_args()
     torch.manual_seed(a.seed)
     torch.set_num_threads(a.threads)
@@ -263,6 +265,7 @@ def main():
         print(f"epoch {epoch} done, {seconds:.0f} s: {json.dumps(ev)}", flush=True)
         torch.save(dict(enc=enc.state_dict(), step=step.state_dict(), opt=opt.state_dict(), epoch=epoch + 1,
                         stepn=stepn, seconds=seconds, history=history), ckpt)
+    a.train_maps, a.train_labels = len(train["maps"]), len(train["target"])
     export(enc.eval(), step.eval(), val, a, seconds, history, log_path)
 
 
@@ -298,7 +301,8 @@ def export(enc, step, val, a, seconds, history, log_path):
         json.dump(dict(pad=int(val["pad"]), epochs=a.epochs, maps_per_batch=a.maps_per_batch, lr=a.lr,
                        d_model=a.d_model, seed=a.seed, seconds=seconds, threads=a.threads,
                        params=sum(p.numel() for p in list(enc.parameters()) + list(step.parameters())),
-                       history=history), f, indent=1)
+                       train_maps=a.train_maps, train_labels=a.train_labels,
+                       **{k: v for k, v in dict(data=a.data, make=a.make).items() if v}, history=history), f, indent=1)
     for s in (".encoder.onnx", ".step.onnx", ".onnx"):
         print(f"exported {a.out + s} ({os.path.getsize(a.out + s)} bytes)")
 
