@@ -403,9 +403,11 @@ impl Heuristic for Riskmap2 {
 /// search that ends sooner, never pays for a model call. On maps with no
 /// Riskmap2.0 model (64 x 64 and up) it never runs: `focal` is then
 /// `lagrange` (with a warning in the log, once).
-#[derive(Default)]
 pub struct Focal {
     bound: Lagrange,
+    /// The most likely class (`riskmap2-argmax`): among equal f and depth
+    /// the search prefers less risk, and an expected value, which ties
+    /// nothing, would override that (measured: 5-10% more labels).
     learned: Riskmap2,
     /// Per cell, the model's value less the cell's Manhattan distance to the
     /// goal: 0 where it puts the cell on the route, the penalty elsewhere.
@@ -414,6 +416,18 @@ pub struct Focal {
     model_after: Option<u64>,
     /// [`Heuristic::load`] found no model for this map's size.
     no_model: bool,
+}
+
+impl Default for Focal {
+    fn default() -> Self {
+        Focal {
+            bound: Lagrange::default(),
+            learned: Riskmap2::with_decode(Decode::Argmax),
+            off_route: Vec::new(),
+            model_after: None,
+            no_model: false,
+        }
+    }
 }
 
 /// `focal`'s default: the model runs once a search has expanded this many
