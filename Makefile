@@ -172,15 +172,18 @@ train-lambda: build train-setup
 
 ## The committed riskmap2-16: the 10-epoch model of train-riskmap2 SIZE=16 fine-tuned 5 epochs on
 ## 4000 fresh maps (seed 4, work dir train-more), then 5 more on another 4000 (MORE_ROUND=2: seed 5,
-## from the first round's checkpoint, work dir train-more2). Needs $(OUT)/train/riskmap2-16.pt and
-## the validation set from it.
+## from the first round's checkpoint, work dir train-more2), and so on (MORE_ROUND=3: seed 6). Needs
+## $(OUT)/train/riskmap2-16.pt and the validation set from it.
 MORE_ROUND ?= 2
 more_seed_1 := 4
 more_seed_2 := 5
 more_init_1 := $(OUT)/train/riskmap2-16.pt
+more_seed_3 := 6
 more_init_2 := $(OUT)/train-more/riskmap2-16.pt
+more_init_3 := $(OUT)/train-more2/riskmap2-16.pt
 more_work_1 := $(OUT)/train-more
 more_work_2 := $(OUT)/train-more2
+more_work_3 := $(OUT)/train-more3
 train-riskmap2-more: build train-setup
 	@mkdir -p $(OUT)/data
 	$(BIN) dataset riskmap2 --kind random --size 16 --maps 4000 --tasks-per-map 130 --seed $(more_seed_$(MORE_ROUND)) --split train --out $(OUT)/data/riskmap2-16-more$(MORE_ROUND)-train.npz
