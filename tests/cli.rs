@@ -238,6 +238,22 @@ fn gen_maps_gives_the_same_bytes_for_the_same_seed() {
 }
 
 #[test]
+fn gen_maps_building_counts_must_be_whole_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c");
+    let args = ["gen-maps", "--kind", "city", "--size", "16", "--count", "1", "--out", out.to_str().unwrap()];
+    let (code, err) = stderr_of(&[&args[..], &["--buildings", "2.5,4"]].concat());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--buildings") && err.contains("`2.5`") && err.contains("a whole number"), "{err}");
+    let (code, err) = stderr_of(&[&args[..], &["--buildings", "6,3"]].concat());
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("need MIN <= MAX"), "{err}");
+    assert!(!out.exists(), "nothing written on bad input");
+    let (code, err) = stderr_of(&[&args[..], &["--buildings", "3,6"]].concat());
+    assert_eq!(code, 0, "{err}");
+}
+
+#[test]
 fn eval_json_reports_exact_modes_as_optimal() {
     let out = riskplan(&[
         "eval",

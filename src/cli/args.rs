@@ -328,6 +328,17 @@ fn parse_range(s: &str) -> Result<(f64, f64), String> {
     Ok((lo, hi))
 }
 
+/// `MIN,MAX`, whole numbers with 0 <= MIN <= MAX.
+fn parse_count_range(s: &str) -> Result<(u32, u32), String> {
+    let (a, b) = s.split_once(',').ok_or_else(|| format!("`{s}`: expected MIN,MAX"))?;
+    let num = |t: &str| t.trim().parse::<u32>().map_err(|e| format!("`{t}`: {e} (a whole number)"));
+    let (lo, hi) = (num(a)?, num(b)?);
+    if lo > hi {
+        return Err(format!("`{s}`: need MIN <= MAX"));
+    }
+    Ok((lo, hi))
+}
+
 /// Output formats for gen-maps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FormatName {
@@ -399,8 +410,8 @@ pub struct GenMapsArgs {
     #[arg(long, value_enum, default_value = "rockle")]
     pub wake: WakeName,
     /// City: number of buildings per map, drawn from MIN to MAX.
-    #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "5,10")]
-    pub buildings: (f64, f64),
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse_count_range, default_value = "5,10")]
+    pub buildings: (u32, u32),
     /// City: building footprint sides, drawn from MIN to MAX metres.
     #[arg(long, value_name = "MIN,MAX", value_parser = parse_range, default_value = "12,40")]
     pub side: (f64, f64),

@@ -73,7 +73,7 @@ pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
                         WakeName::Rockle => Wake::Rockle,
                         WakeName::Gaussian => Wake::Gaussian,
                     },
-                    buildings: (a.buildings.0 as u32, a.buildings.1 as u32),
+                    buildings: a.buildings,
                     side_m: a.side,
                     height_m: a.height,
                     vary: a.vary,
