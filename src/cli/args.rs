@@ -215,8 +215,9 @@ pub struct PlanArgs {
     #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
     pub to: Cell,
     /// Heuristic: exact (backward BFS distance, default, optimal), manhattan
-    /// (optimal), riskmap2 (the paper's Riskmap2.0 transformer, per cell, not
-    /// admissible), state (Riskmap-state, per label, not admissible) or focal
+    /// (optimal), riskmap2 (the paper's Riskmap2.0 transformer, per cell, its
+    /// expected class value; not admissible), riskmap2-argmax (the same model's
+    /// most likely class, as the paper decodes), state (Riskmap-state, per label, not admissible) or focal
     /// (exact f, the transformer orders the FOCAL list: optimal at w = 1) or
     /// lagrange (exact distance tightened by Lagrangian bounds on the
     /// label's remaining budget: optimal, fewer labels where the constraint binds).
@@ -271,7 +272,9 @@ pub struct EvalArgs {
     /// Seed for task sampling.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Comma-separated heuristics to compare: exact, manhattan, riskmap2, state, focal.
+    /// Comma-separated heuristics to compare: exact, manhattan, riskmap2, riskmap2-argmax, state,
+    /// focal, lagrange, lagrange-learned, riskmap2-oracle (perfect Riskmap2.0 labels: the ceiling of
+    /// training).
     #[arg(long, default_value = "manhattan,exact", value_delimiter = ',')]
     pub heuristic: Vec<String>,
     #[command(flatten)]
