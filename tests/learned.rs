@@ -140,22 +140,18 @@ fn a_size_without_a_model_is_a_clear_error() {
 
 #[test]
 fn a_model_of_another_size_is_refused_at_load() {
-    let err = riskmap2_plan_error(
-        "maps/random24/random-24-000.json",
-        "3,0",
-        "23,23",
-        &["--model", "models/riskmap2-16.onnx"],
-    );
-    assert!(err.contains("is a model for 16 x 16 maps (256 cells), this map is 24 x 24"), "{err}");
     // focal's model failing is focal's error, not riskmap2's.
-    let err = learned_plan_error(
-        "focal",
-        "maps/random24/random-24-000.json",
-        "3,0",
-        "23,23",
-        &["--model", "models/riskmap2-16.onnx"],
-    );
-    assert!(err.contains("heuristic `focal` failed") && err.contains("is a model for 16 x 16 maps"), "{err}");
+    for heuristic in ["riskmap2", "focal"] {
+        let err = learned_plan_error(
+            heuristic,
+            "maps/random24/random-24-000.json",
+            "3,0",
+            "23,23",
+            &["--model", "models/riskmap2-16.onnx"],
+        );
+        assert!(err.contains("is a model for 16 x 16 maps (256 cells), this map is 24 x 24"), "{err}");
+        assert!(err.contains(&format!("heuristic `{heuristic}` failed")), "{err}");
+    }
 }
 
 #[test]

@@ -320,11 +320,19 @@ pub enum WakeName {
     Gaussian,
 }
 
+/// `MIN,MAX` as two `T`s; a bad number's message ends with `what`.
+fn parse_min_max<T: std::str::FromStr>(s: &str, what: &str) -> Result<(T, T), String>
+where
+    T::Err: std::fmt::Display,
+{
+    let (a, b) = parse_pair(s).ok_or_else(|| format!("`{s}`: expected MIN,MAX"))?;
+    let num = |t: &str| t.parse::<T>().map_err(|e| format!("`{t}`: {e}{what}"));
+    Ok((num(a)?, num(b)?))
+}
+
 /// `MIN,MAX` with 0 <= MIN <= MAX.
 fn parse_range(s: &str) -> Result<(f64, f64), String> {
-    let (a, b) = s.split_once(',').ok_or_else(|| format!("`{s}`: expected MIN,MAX"))?;
-    let num = |t: &str| t.trim().parse::<f64>().map_err(|e| format!("`{t}`: {e}"));
-    let (lo, hi) = (num(a)?, num(b)?);
+    let (lo, hi) = parse_min_max::<f64>(s, "")?;
     if !(lo >= 0.0 && lo <= hi && hi.is_finite()) {
         return Err(format!("`{s}`: need 0 <= MIN <= MAX"));
     }
@@ -333,9 +341,7 @@ fn parse_range(s: &str) -> Result<(f64, f64), String> {
 
 /// `MIN,MAX`, whole numbers with 0 <= MIN <= MAX.
 fn parse_count_range(s: &str) -> Result<(u32, u32), String> {
-    let (a, b) = s.split_once(',').ok_or_else(|| format!("`{s}`: expected MIN,MAX"))?;
-    let num = |t: &str| t.trim().parse::<u32>().map_err(|e| format!("`{t}`: {e} (a whole number)"));
-    let (lo, hi) = (num(a)?, num(b)?);
+    let (lo, hi) = parse_min_max::<u32>(s, " (a whole number)")?;
     if lo > hi {
         return Err(format!("`{s}`: need MIN <= MAX"));
     }

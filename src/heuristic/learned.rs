@@ -164,13 +164,14 @@ impl Riskmap2Model {
         Ok(Riskmap2Model { session, only_classes, only_logits, size, path: path.to_path_buf() })
     }
 
-    /// Runs the model on one (map, start, goal), asking for one output.
+    /// Runs the model on one (map, start, goal), asking only for the output
+    /// `decode` reads (`logits` for the expected value, `classes` for the argmax).
     fn run<T: ort::value::PrimitiveTensorElementType + Copy + std::fmt::Debug>(
         &mut self,
         risk: &[f32],
         start: i64,
         goal: i64,
-        logits: bool,
+        decode: Decode,
     ) -> Result<(Vec<i64>, Vec<T>), HeuristicError> {
         let n = self.size * self.size;
         let err = |e: ort::Error| failed(e.to_string());
@@ -180,7 +181,10 @@ impl Riskmap2Model {
             "start" => TensorRef::from_array_view(([1usize], &s[..])).map_err(err)?,
             "goal" => TensorRef::from_array_view(([1usize], &g[..])).map_err(err)?,
         ];
-        let (options, name) = if logits { (&self.only_logits, "logits") } else { (&self.only_classes, "classes") };
+        let (options, name) = match decode {
+            Decode::Expected => (&self.only_logits, "logits"),
+            Decode::Argmax => (&self.only_classes, "classes"),
+        };
         let out = self.session.run_with_options(inputs, options).map_err(err)?;
         let (shape, values) = out[name].try_extract_tensor::<T>().map_err(err)?;
         Ok((shape.to_vec(), values.to_vec()))
@@ -188,13 +192,13 @@ impl Riskmap2Model {
 
     /// The most likely class of every cell for one (map, start, goal).
     pub fn classes(&mut self, risk: &[f32], start: i64, goal: i64) -> Result<Vec<i64>, HeuristicError> {
-        self.run::<i64>(risk, start, goal, false).map(|(_, c)| c)
+        self.run::<i64>(risk, start, goal, Decode::Argmax).map(|(_, c)| c)
     }
 
     /// The expected class value of every cell for one (map, start, goal)
     /// ([`expected_values`]).
     pub fn expected(&mut self, risk: &[f32], start: i64, goal: i64) -> Result<Vec<f64>, HeuristicError> {
-        let (shape, logits) = self.run::<f32>(risk, start, goal, true)?;
+        let (shape, logits) = self.run::<f32>(risk, start, goal, Decode::Expected)?;
         let classes = shape.last().copied().unwrap_or(0).max(0) as usize;
         if classes < 2 || logits.len() != self.size * self.size * classes {
             return Err(failed(format!(
@@ -666,7 +670,7 @@ mod tests {
 
     #[test]
     fn the_expected_value_ignores_the_blocked_class_and_weighs_the_rest() {
-        // Two equal free classes: their mean. A huge blocked score changes nothing.
+        // Three equal free classes (0, 1, 2): their mean. A huge blocked score changes nothing.
         let v = expected_values(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 50.0], 4);
         assert_eq!(v.len(), 2);
         assert!((v[0] - 1.0).abs() < 1e-12, "{}", v[0]);
