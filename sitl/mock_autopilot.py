@@ -54,6 +54,10 @@ PARAM_FILLED = {ARDUPILOT: {(21, "param4"): (0.0, 1.0), (19, "param3"): (0.0, 1.
 PARAM_NOT_STORED = {ARDUPILOT: [(16, "param2")], PX4: []}  # read back as 0
 
 
+# Mission commands PX4's SITL answers with MAV_MISSION_UNSUPPORTED (measured: ../shared/FACTS.md).
+PX4_UNSUPPORTED = (18, 82)  # NAV_LOITER_TURNS, NAV_SPLINE_WAYPOINT
+
+
 def stored_form(flavour, item):
     """The item as the autopilot keeps it and reports it on download."""
     it = dict(item)
@@ -93,7 +97,8 @@ def parse_args():
     p.add_argument("--port", type=int, default=0, help="UDP port (0: a free one)")
     p.add_argument("--sysid", type=int, default=1)
     p.add_argument("--store", help="write the stored lists here as JSON")
-    p.add_argument("--home", default="32.7157,-117.1611,20", help="home lat,lon,alt")
+    p.add_argument("--home", default="32.7129047,-117.1605667,20",
+                   help="home lat,lon,alt, where the vehicle stands (default: the centre of the demo map's start cell 2,15)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--drop-in", type=float, default=0.0, help="probability of dropping each received message")
     p.add_argument("--drop-out", type=float, default=0.0, help="probability of dropping each sent message")
@@ -326,6 +331,11 @@ class Autopilot:
             if args.nack is not None and m.seq == args.nack_at:
                 self.upload = None
                 self.ack(src, mtype, args.nack)
+                return
+            if args.flavour == PX4 and mtype == 0 and m.command in PX4_UNSUPPORTED:
+                # PX4 refuses these at upload ("Invalid item"), as its SITL does.
+                self.upload = None
+                self.ack(src, mtype, mavlink.MAV_MISSION_UNSUPPORTED)
                 return
             up["items"][m.seq] = dict(seq=m.seq, frame=m.frame, command=m.command, current=m.current, autocontinue=m.autocontinue,
                                       param1=m.param1, param2=m.param2, param3=m.param3, param4=m.param4,

@@ -10,6 +10,7 @@ pub mod bounded;
 pub mod check;
 pub mod cli;
 pub mod daemon;
+pub mod delivery;
 pub mod dataset;
 pub mod error;
 pub mod eval;

@@ -485,6 +485,23 @@ pub fn parse_cell(s: &str) -> Result<Cell, String> {
     Ok(Cell::new(a.parse().map_err(|_| err())?, b.parse().map_err(|_| err())?))
 }
 
+/// Where `upload` starts a route: the vehicle's cell, or a cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartArg {
+    /// Wherever the vehicle is (`vehicle`).
+    Vehicle,
+    /// This cell.
+    Cell(Cell),
+}
+
+/// Parses `--from` of `upload`: `vehicle` or `X,Y`.
+pub fn parse_start(s: &str) -> Result<StartArg, String> {
+    if s.trim() == "vehicle" {
+        return Ok(StartArg::Vehicle);
+    }
+    parse_cell(s).map(StartArg::Cell).map_err(|e| format!("{e}, or `vehicle`"))
+}
+
 /// Parses `--risk-model`.
 pub fn parse_risk_model(s: &str) -> Result<RiskModel, String> {
     RiskModel::parse(s)
@@ -598,9 +615,18 @@ pub struct UploadArgs {
     /// area 8 m², failure 1e-3, shelter 0; see maps/README.md).
     #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
     pub risk_model: RiskModel,
-    /// Start cell as column,row.
-    #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
-    pub from: Option<Cell>,
+    /// Start of the route: `vehicle` (the default: the cell the vehicle is
+    /// in, from its GLOBAL_POSITION_INT), or a cell as column,row, which must
+    /// be the vehicle's cell unless --start-elsewhere says it will be moved there.
+    #[arg(long, value_name = "X,Y|vehicle", value_parser = parse_start)]
+    pub from: Option<StartArg>,
+    /// The vehicle will be moved to --from before it flies: do not ask where it
+    /// is, and do not check the stretch from it to the mission (a warning says so).
+    #[arg(long)]
+    pub start_elsewhere: bool,
+    /// How long to wait for the vehicle's position after connecting, ms.
+    #[arg(long, default_value_t = 3000, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub position_timeout_ms: u64,
     /// Goal cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]
     pub to: Option<Cell>,
@@ -624,9 +650,13 @@ pub struct UploadArgs {
     #[arg(long)]
     pub speed: Option<f32>,
     /// Also upload a fence: the map's inclusion polygon and exclusions over its blocked cells
-    /// (or the plan file's geoFence).
+    /// (or the plan file's geoFence). Every leg of the flight must keep inside it.
     #[arg(long)]
     pub fence: bool,
+    /// Upload a plan file's mission without the fence it holds (without this
+    /// or --fence, a plan with a fence is refused: it is never dropped silently).
+    #[arg(long, conflicts_with = "fence")]
+    pub skip_plan_fence: bool,
     /// Most fence vertices.
     #[arg(long, default_value_t = 256)]
     pub fence_max_vertices: usize,
@@ -640,8 +670,9 @@ pub struct UploadArgs {
     /// plan without --map): each is listed in a warning instead of refused.
     #[arg(long)]
     pub allow_unchecked: bool,
-    /// Print one JSON object: status, target_system, items, fence_items, verified, duration_ms,
-    /// and for a planned route `route`: legs, length (grid moves), grid_m, flown_m, waypoints, safety.
+    /// Print one JSON object: status, target_system, items, fence_items, verified, current,
+    /// flight_safety, vehicle, duration_ms, and for a planned route `route`: the same object
+    /// as `plan --json` prints (path, length, safety, legs, waypoints, grid_m, flown_m, flown_safety).
     #[arg(long)]
     pub json: bool,
 }

@@ -7,37 +7,6 @@ use crate::mission::Legs;
 use crate::planner::Planner;
 use crate::render::{render_png, Picture};
 use crate::request::{Names, PlanRequest, SearchSettings};
-use serde::Serialize;
-
-#[derive(Serialize)]
-struct PlanJson<'a> {
-    status: &'a str,
-    path: Vec<[u32; 2]>,
-    length: Option<usize>,
-    safety: Option<f64>,
-    nodes_explored: u64,
-    nodes_generated: u64,
-    search_ms: f64,
-    heuristic_ms: f64,
-    heuristic: &'a str,
-    search: &'a str,
-    /// The FOCAL bound w used.
-    focal_w: f64,
-    /// What the route's length is guaranteed to be.
-    guarantee: String,
-    /// The model file a learned heuristic used (null otherwise).
-    model: Option<String>,
-    /// How the route is flown: `straight` legs or the `grid` route's corners.
-    legs: Option<&'a str>,
-    /// The points flown through, one mission waypoint each (start first).
-    waypoints: Vec<[u32; 2]>,
-    /// The grid route's length in metres (`length` x cell size).
-    grid_m: Option<f64>,
-    /// The length flown through `waypoints`, in metres.
-    flown_m: Option<f64>,
-    /// The safety of the route as flown (every cell its legs touch).
-    flown_safety: Option<f64>,
-}
 
 pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
     let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags)?;
@@ -69,26 +38,21 @@ pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
     let search_ms = res.stats.total_time.as_secs_f64() * 1e3;
     let heuristic_ms = res.stats.heuristic_time.as_secs_f64() * 1e3;
     if a.json {
-        let out = PlanJson {
-            status: if res.route.is_some() { "ok" } else { "infeasible" },
-            path: path.iter().map(|c| [c.x, c.y]).collect(),
-            length: route.map(|r| r.length()),
-            safety: route.map(|r| r.grid_safety()),
-            nodes_explored: res.stats.nodes_explored,
-            nodes_generated: res.stats.nodes_generated,
-            search_ms,
-            heuristic_ms,
-            heuristic: s.heuristic(),
-            search: alg.name(),
-            focal_w: s.focal_w(),
-            guarantee: planner.guarantee(),
-            model: planner.model().map(|p| p.display().to_string()),
-            legs: route.map(|r| r.legs().name()),
-            waypoints: route.map(|r| r.points().iter().map(|c| [c.x, c.y]).collect()).unwrap_or_default(),
-            grid_m: route.map(|r| r.length() as f64 * cell_m),
-            flown_m: route.map(|r| r.flown_length() * cell_m),
-            flown_safety: route.map(|r| r.safety()),
-        };
+        let mut out = serde_json::json!({
+            "status": if res.route.is_some() { "ok" } else { "infeasible" },
+            "nodes_explored": res.stats.nodes_explored,
+            "nodes_generated": res.stats.nodes_generated,
+            "search_ms": search_ms,
+            "heuristic_ms": heuristic_ms,
+            "heuristic": s.heuristic(),
+            "search": alg.name(),
+            "focal_w": s.focal_w(),
+            "guarantee": planner.guarantee(),
+            "model": planner.model().map(|p| p.display().to_string()),
+        });
+        if let serde_json::Value::Object(m) = &mut out {
+            m.extend(crate::delivery::route_json(route, cell_m));
+        }
         say!("{}", serde_json::to_string(&out)?);
     } else {
         match route {

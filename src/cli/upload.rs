@@ -1,16 +1,14 @@
 //! `riskplan upload`, `download` and `clear`: everything is validated
 //! before the link is opened, so bad input never reaches the autopilot.
 
-use super::args::{ClearArgs, DownloadArgs, LinkArgs, TypeName, UploadArgs};
+use super::args::{ClearArgs, DownloadArgs, LinkArgs, StartArg, TypeName, UploadArgs};
 use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};
+use crate::delivery;
 use crate::grid::{load_map, LoadOptions, RiskMap};
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
-use crate::link::{ops, Autopilot, Link, LinkConfig, Lists, SigningKey, TransferConfig, UploadError};
-use crate::mission::{
-    fence_items, gate, read_plan_file, route_to_mission, write_plan_file, FenceCapacity, FenceOptions, Flavour,
-    GateError, GateInput, MissionItem, MissionOptions, MissionType, PlanFile,
-};
+use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
+use crate::mission::{read_plan_file, write_plan_file, FlightParams, MissionItem, MissionType, PlanFile, VehicleFix};
 use crate::planner::{CheckedRoute, Planner};
 use crate::request::{MissionSettings, Names, PlanRequest, RawMission, SearchSettings, Threshold};
 use serde_json::json;
@@ -40,12 +38,22 @@ fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_current_thread().enable_all().build().expect("a tokio runtime")
 }
 
-/// What to upload, decided before the link is opened. The mission depends
-/// on the autopilot's flavour (ArduPilot's home item), so it is built once
-/// the autopilot is known.
+/// What to upload, decided before the link is opened. The route is planned
+/// once the vehicle's position is known (it starts there by default).
 enum Source {
-    Route { map: Box<RiskMap>, route: CheckedRoute, altitude_m: f32 },
+    Route { map: Box<RiskMap>, from: Start, to: crate::grid::Cell, altitude_m: f32, settings: SearchSettings },
     Plan(PlanFile, Option<Box<RiskMap>>),
+}
+
+/// Where a planned route starts.
+#[derive(Debug, Clone, Copy)]
+enum Start {
+    /// The vehicle's cell (`--from vehicle`, the default).
+    Vehicle,
+    /// This cell, which must be the vehicle's.
+    Cell(crate::grid::Cell),
+    /// This cell; the vehicle will be moved there first (`--start-elsewhere`).
+    Elsewhere(crate::grid::Cell),
 }
 
 /// Everything `upload` was asked, validated before the link is opened.
@@ -53,28 +61,6 @@ struct UploadRequest {
     source: Source,
     threshold: Threshold,
     mission: MissionSettings,
-    set_current: Option<u16>,
-}
-
-/// The mission gate over what will actually be uploaded: every list, checked
-/// against the map, before the first byte goes out.
-fn check_lists(req: &UploadRequest, built: &Built, flavour: Flavour) -> Result<(), GateError> {
-    let map = match &req.source {
-        Source::Plan(_, map) => map.as_deref(),
-        Source::Route { map, .. } => Some(&**map),
-    };
-    let input = GateInput {
-        mission: &built.mission,
-        fence: built.fence.as_deref(),
-        rally: built.rally.as_deref(),
-        flavour,
-        set_current: req.set_current,
-    };
-    let report = gate(&input, map, req.threshold.get(), req.mission.limits())?;
-    for w in &report.warnings {
-        eprintln!("warning: {w}");
-    }
-    Ok(())
 }
 
 /// Loads a map to fly on: with `--origin` and `--cell-size` applied, and
@@ -85,10 +71,7 @@ fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate:
     Ok(map)
 }
 
-/// What to upload, or the exit code when there is nothing to upload.
-type Prepared = Result<UploadRequest, u8>;
-
-fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
+fn prepare(a: &UploadArgs) -> Result<UploadRequest, Failure> {
     let raw = RawMission { altitude_m: a.alt, speed_mps: a.speed, end: a.end.name().into(), max_alt_m: a.max_alt };
     let mission = MissionSettings::new(&raw, a.allow_unchecked, Names::Flags)?;
     let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags)?;
@@ -99,119 +82,137 @@ fn prepare(a: &UploadArgs) -> Result<Prepared, Failure> {
         check_items(&plan.fence)?;
         check_items(&plan.rally)?;
         let map = a.map.as_deref().map(|m| flyable_map(m, a).map(Box::new)).transpose()?;
-        return Ok(Ok(UploadRequest {
-            source: Source::Plan(plan, map),
-            threshold,
-            mission,
-            set_current: a.set_current,
-        }));
+        return Ok(UploadRequest { source: Source::Plan(plan, map), threshold, mission });
     }
-    let (Some(map_path), Some(from), Some(to)) = (&a.map, a.from, a.to) else {
-        return Err(InputError("give either --plan FILE, or --map FILE --from X,Y --to X,Y".into()).into());
+    let (Some(map_path), Some(to)) = (&a.map, a.to) else {
+        return Err(InputError("give either --plan FILE, or --map FILE --to X,Y (and --from X,Y or vehicle)".into()).into());
     };
     let map = flyable_map(map_path, a)?;
     let altitude_m = mission.altitude_over(&map)?;
-    let req = PlanRequest::new(&map, from, to)?;
-    let planned = Planner::new(settings)?.plan(&map.grid, &req, false)?;
-    let Some(route) = planned.route else {
-        eprintln!("no feasible route from {from} to {to} at threshold {}; nothing uploaded", threshold.get());
-        return Ok(Err(EXIT_INFEASIBLE));
+    let from = match (a.from, a.start_elsewhere) {
+        (Some(StartArg::Cell(c)), true) => Start::Elsewhere(c),
+        (Some(StartArg::Cell(c)), false) => Start::Cell(c),
+        (_, true) => {
+            return Err(InputError("--start-elsewhere needs --from X,Y: the cell the vehicle will be moved to".into()).into())
+        }
+        (_, false) => Start::Vehicle,
     };
-    Ok(Ok(UploadRequest {
-        source: Source::Route { map: Box::new(map), route, altitude_m },
-        threshold,
-        mission,
-        set_current: a.set_current,
-    }))
-}
-
-/// The lists to send to this autopilot, built and checked: the mission
-/// (its home item depends on the flavour), the fence sized to the
-/// autopilot's storage, and the rally points of a plan file.
-struct Built {
-    mission: Vec<MissionItem>,
-    fence: Option<Vec<MissionItem>>,
-    rally: Option<Vec<MissionItem>>,
-}
-
-fn build(a: &UploadArgs, req: &UploadRequest, flavour: Flavour) -> Result<Built, Failure> {
-    let capacity = FenceCapacity::of(flavour);
-    match &req.source {
-        Source::Plan(plan, _) => {
-            let mission = plan.mission_for(flavour);
-            let fence = (a.fence && !plan.fence.is_empty()).then(|| plan.fence.clone());
-            if let Some(f) = &fence {
-                check_fence_fits(f, capacity, a.fence_max_vertices)?;
-            }
-            let rally = (!plan.rally.is_empty()).then(|| plan.rally.clone());
-            Ok(Built { mission, fence, rally })
+    // The endpoints are checked now, before the link is opened.
+    match from {
+        Start::Cell(c) | Start::Elsewhere(c) => {
+            PlanRequest::new(&map, c, to)?;
         }
-        Source::Route { map, route, altitude_m } => {
-            let options = MissionOptions {
-                altitude_m: *altitude_m,
-                end: req.mission.end(),
-                speed_mps: req.mission.speed_mps(),
-                flavour,
-                home: None,
-            };
-            let mission = route_to_mission(route.points(), &map.georef, &options)?;
-            let fence = if a.fence {
-                let opts = FenceOptions { max_vertices: a.fence_max_vertices, capacity, protect: route.flown_cells() };
-                let f = fence_items(map, &opts)?;
-                if let Some(note) = f.merge_note() {
-                    eprintln!("note: {note}");
-                }
-                Some(f.items)
-            } else {
-                None
-            };
-            Ok(Built { mission, fence, rally: None })
+        Start::Vehicle => {
+            map.grid.check_endpoint("goal", to, &map.source)?;
+        }
+    }
+    Ok(UploadRequest { source: Source::Route { map: Box::new(map), from, to, altitude_m, settings }, threshold, mission })
+}
+
+/// Plans the route from where it starts: the vehicle's cell, or the cell given.
+fn plan_route(
+    map: &RiskMap,
+    from: Start,
+    to: crate::grid::Cell,
+    settings: &SearchSettings,
+    fix: Option<&VehicleFix>,
+) -> Result<Result<CheckedRoute, u8>, Failure> {
+    let vehicle_cell = fix.map(|f| map.cell_at(f.position));
+    let start = match (from, vehicle_cell) {
+        (Start::Elsewhere(c), _) => c,
+        (Start::Vehicle, Some(Ok(c))) => c,
+        (Start::Vehicle | Start::Cell(_), Some(Err(why))) => {
+            return Err(InputError(format!("the vehicle is not on a free cell of the map: {why}; nothing uploaded")).into())
+        }
+        (Start::Cell(c), Some(Ok(v))) if c != v => {
+            let f = fix.expect("a fix gave the vehicle's cell");
+            let d = map.georef.distance_m(map.georef.cell_center(c), f.position);
+            return Err(InputError(format!(
+                "--from {c} is not the vehicle's cell ({v}): the vehicle is {d:.0} m from its centre; plan from where it is (leave --from out, or --from vehicle), or pass --start-elsewhere if it will be moved to {c} before it flies; nothing uploaded"
+            ))
+            .into());
+        }
+        (Start::Cell(c), _) => c,
+        (Start::Vehicle, None) => unreachable!("the vehicle's position is asked for unless --start-elsewhere"),
+    };
+    let req = PlanRequest::new(map, start, to)?;
+    let planned = Planner::new(settings.clone())?.plan(&map.grid, &req, false)?;
+    match planned.route {
+        Some(r) => Ok(Ok(r)),
+        None => {
+            eprintln!("no feasible route from {start} to {to} at threshold {}; nothing uploaded", settings.threshold().get());
+            Ok(Err(EXIT_INFEASIBLE))
         }
     }
 }
 
-/// A fence from a file is sent as it is: refuse it when the autopilot cannot hold it.
-fn check_fence_fits(fence: &[MissionItem], capacity: FenceCapacity, max_vertices: usize) -> Result<(), InputError> {
-    let used = capacity.used_by(fence);
-    if used > capacity.limit() || fence.len() > max_vertices {
-        return Err(InputError(format!(
-            "the plan's fence has {} items ({used} {}), more than the autopilot holds ({} {}) or --fence-max-vertices {max_vertices}; nothing uploaded",
-            fence.len(),
-            capacity.unit(),
-            capacity.limit(),
-            capacity.unit()
-        )));
-    }
-    Ok(())
+/// How long `upload` waits for the vehicle's position after connecting.
+fn position_wait(a: &UploadArgs) -> Duration {
+    Duration::from_millis(a.position_timeout_ms)
 }
 
 pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
     let (link_cfg, tcfg) = link_config(&a.link)?;
-    let req = match prepare(&a)? {
-        Ok(x) => x,
-        Err(code) => return Ok(code),
-    };
+    let req = prepare(&a)?;
+    let elsewhere = matches!(&req.source, Source::Route { from: Start::Elsewhere(_), .. }) || a.start_elsewhere;
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
-        let checked = build(&a, &req, ap.flavour)
-            .and_then(|built| check_lists(&req, &built, ap.flavour).map(|()| built).map_err(Into::into));
-        let built = match checked {
-            Ok(b) => b,
-            Err(e) => {
-                if a.json {
-                    say!("{}", json!({"status": "refused", "error": format!("{e:#}"), "vehicle_changed": false}));
+        let refused = |e: Failure| {
+            if a.json {
+                let out = json!({"status": "refused", "error": format!("{e:#}"), "vehicle_changed": false});
+                let _ = super::say(format_args!("{out}"));
+            }
+            e
+        };
+        let fix = if elsewhere {
+            eprintln!("warning: --start-elsewhere: the stretch from where the vehicle is to the mission's start is not checked");
+            None
+        } else {
+            match ops::vehicle_fix(&link, &ap, position_wait(&a)).await {
+                Some(f) => Some(f),
+                None => {
+                    return Err(refused(
+                        NoPosition { system: ap.endpoint.system, waited_ms: a.position_timeout_ms }.into(),
+                    ))
                 }
-                return Err(e);
             }
         };
+        let route = match &req.source {
+            Source::Route { map, from, to, settings, .. } => {
+                match plan_route(map, *from, *to, settings, fix.as_ref()).map_err(refused)? {
+                    Ok(r) => Some(r),
+                    Err(code) => return Ok(code),
+                }
+            }
+            Source::Plan(..) => None,
+        };
+        let source = match (&req.source, &route) {
+            (Source::Route { map, altitude_m, .. }, Some(route)) => {
+                delivery::Source::Route { map, route, altitude_m: *altitude_m }
+            }
+            (Source::Plan(plan, map), _) => delivery::Source::Plan { plan, map: map.as_deref() },
+            _ => unreachable!("a route source has its route"),
+        };
+        let order = delivery::Order {
+            source,
+            mission: &req.mission,
+            threshold: req.threshold,
+            fence: a.fence.then_some(a.fence_max_vertices),
+            skip_plan_fence: a.skip_plan_fence,
+            set_current: a.set_current,
+        };
+        let lists = delivery::prepare(&order, ap.flavour, fix.as_ref(), FlightParams::defaults(ap.flavour))
+            .map_err(|e| refused(e.into()))?;
+        for w in lists.warnings() {
+            eprintln!("warning: {w}");
+        }
         let (trigger, cancel) = Cancel::new();
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {
                 trigger.cancel();
             }
         });
-        let lists = Lists { mission: &built.mission, fence: built.fence.as_deref(), rally: built.rally.as_deref() };
-        let report = match ops::upload(&link, &ap, lists, !a.no_verify, tcfg, &cancel).await {
+        let done = match delivery::send(&link, &ap, &lists, !a.no_verify, tcfg, &cancel).await {
             Ok(r) => r,
             Err(e) => {
                 if a.json {
@@ -226,23 +227,12 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
                 return Err(e.into());
             }
         };
-        if let Some(seq) = a.set_current {
-            if let Err(e) = ops::set_current(&link, &ap, seq, tcfg).await {
-                return Err(UploadError { cause: e, state: report.state }.into());
-            }
-        }
+        let report = &done.report;
         if a.json {
             let items: Vec<_> = report.items.iter().map(MissionItem::summary_json).collect();
-            let route = match &req.source {
-                Source::Route { map, route, .. } => json!({
-                    "legs": route.legs().name(),
-                    "length": route.length(),
-                    "grid_m": route.length() as f64 * map.georef.cell_size_m,
-                    "flown_m": route.flown_length() * map.georef.cell_size_m,
-                    "waypoints": route.points().len(),
-                    "safety": route.safety(),
-                }),
-                Source::Plan(..) => serde_json::Value::Null,
+            let route = match (&req.source, &route) {
+                (Source::Route { map, .. }, Some(r)) => delivery::route_json(Some(r), map.georef.cell_size_m).into(),
+                _ => serde_json::Value::Null,
             };
             let out = json!({
                 "route": route,
@@ -253,6 +243,9 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
                 "fence_items": report.fence_items,
                 "rally_items": report.rally_items,
                 "verified": report.verified,
+                "current": done.current,
+                "flight_safety": lists.safety(),
+                "vehicle": fix.map(|f| json!({"lat": f.position.lat, "lon": f.position.lon, "in_air": f.in_air})),
                 "vehicle_state": report.state.to_json(),
                 "duration_ms": report.duration.as_secs_f64() * 1e3,
             });
@@ -276,6 +269,20 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
         }
         Ok(EXIT_OK)
     })
+}
+
+/// No position came from the vehicle, so the stretch from it cannot be checked.
+#[derive(Debug, thiserror::Error)]
+#[error("no position (GLOBAL_POSITION_INT with a fix) came from system {system} within {waited_ms} ms, so the flight from where the vehicle is cannot be checked; nothing uploaded (wait for a GPS fix, or pass --from X,Y --start-elsewhere if the vehicle will be moved there before it flies)")]
+struct NoPosition {
+    system: u8,
+    waited_ms: u64,
+}
+
+impl crate::error::Kind for NoPosition {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Link
+    }
 }
 
 fn mission_type(t: TypeName) -> MissionType {

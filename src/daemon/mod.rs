@@ -16,7 +16,7 @@ mod worker;
 
 pub use config::{Config, ConfigError};
 
-use crate::grid::{load_map, LatLon, RiskMap};
+use crate::grid::{load_map, RiskMap};
 use crate::link::conn::Recorder;
 use crate::link::ops::Cancel;
 use crate::link::tlog::TlogWriter;
@@ -179,7 +179,8 @@ pub(crate) struct State {
     pub(crate) map_stamp: Option<(SystemTime, u64)>,
     pub(crate) inbox: Inbox,
     pub(crate) events: Events,
-    pub(crate) position: Option<LatLon>,
+    /// The vehicle's last fix and when it came (on this connection only).
+    pub(crate) position: Option<(crate::mission::VehicleFix, tokio::time::Instant)>,
     pub(crate) boot_ms: Option<u32>,
     pub(crate) active: Option<ActiveMission>,
     pub(crate) attempts: std::collections::HashMap<String, u32>,
@@ -330,6 +331,8 @@ async fn supervise(
         let mut rx = link.subscribe();
         let mut tick = tokio::time::interval(poll);
         let mut streams = Streams::new(tokio::time::Instant::now(), STREAM_GRACE);
+        // A position from before this connection (a reboot, a moved vehicle) is never used.
+        st.position = None;
         let session = Session { link: &link, ap, tcfg, cancel: &cancel };
         loop {
             tokio::select! {
@@ -349,8 +352,8 @@ async fn supervise(
                                 worker::reverify_active(&mut st, &session).await;
                             }
                             st.boot_ms = Some(p.time_boot_ms);
-                            if let Some(pos) = crate::link::codec::position_fix(p) {
-                                st.position = Some(pos);
+                            if let Some(fix) = crate::link::codec::vehicle_fix(p) {
+                                st.position = Some((fix, tokio::time::Instant::now()));
                             }
                         }
                         MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {

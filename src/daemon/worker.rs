@@ -6,15 +6,12 @@
 use super::inbox::{Claimed, Target};
 use super::State;
 use crate::grid::{Cell, RiskMap};
-use crate::link::codec::position_fix;
 use crate::link::driver::DriveError;
 use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError};
-use crate::mission::{
-    fence_items, gate, route_to_mission, trace_mission, FenceCapacity, FenceOptions, Flavour, GateInput, MissionItem,
-    MissionOptions, MissionType,
-};
+use crate::delivery::{self, Order, Source};
+use crate::mission::{trace_mission, FlightParams, Flavour, MissionItem, MissionType, VehicleFix};
 use crate::planner::CheckedRoute;
 use crate::request::PlanRequest;
 use crate::search::SearchStats;
@@ -29,7 +26,6 @@ use tracing::{error, info, warn};
 pub(crate) struct ActiveMission {
     pub(crate) id: String,
     pub(crate) goal: Cell,
-    pub(crate) start: Cell,
     pub(crate) items: Vec<MissionItem>,
 }
 
@@ -63,13 +59,10 @@ struct Planned {
 pub(crate) fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String> {
     let cell = match t {
         Target::Cell(c) => c,
-        Target::LatLon(p) => {
-            let (gx, gy) = map.georef.latlon_to_grid(p);
-            if gx < 0.0 || gy < 0.0 || gx >= map.grid.width() as f64 || gy >= map.grid.height() as f64 {
-                return Err(format!("the {what} ({}, {}) is outside the map", p.lat, p.lon));
-            }
-            Cell::new(gx as u32, gy as u32)
-        }
+        Target::LatLon(p) => map
+            .georef
+            .cell_of(p, map.grid.width(), map.grid.height())
+            .ok_or_else(|| format!("the {what} ({}, {}) is outside the map", p.lat, p.lon))?,
     };
     map.grid.check_endpoint(what, cell, &map.source).map_err(|e| e.to_string())?;
     Ok(cell)
@@ -103,10 +96,6 @@ enum DeliverError {
     Cancelled,
 }
 
-fn classify(e: OpsError) -> DeliverError {
-    classify_upload(UploadError { cause: e, state: Default::default() })
-}
-
 /// Link trouble is retried after a reconnect; anything else fails the goal,
 /// saying what the vehicle now holds when that is not its previous mission.
 fn classify_upload(e: UploadError) -> DeliverError {
@@ -122,60 +111,39 @@ fn classify_upload(e: UploadError) -> DeliverError {
 
 async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Result<Value, DeliverError> {
     let (c, m) = (&st.cfg.planner, &st.cfg.mission);
-    let opts = MissionOptions {
-        altitude_m: m.altitude_over(&st.map).map_err(|e| DeliverError::Refused(e.to_string()))?,
-        end: m.end(),
-        speed_mps: m.speed_mps(),
-        flavour: s.ap.flavour,
-        home: None,
-    };
-    let items =
-        route_to_mission(p.route.points(), &st.map.georef, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
-    let fence = if c.fence {
-        let opts = FenceOptions {
-            max_vertices: c.fence_max_vertices,
-            capacity: FenceCapacity::of(s.ap.flavour),
-            protect: p.route.flown_cells(),
-        };
-        let f = fence_items(&st.map, &opts).map_err(|e| DeliverError::Refused(e.to_string()))?;
-        if let Some(note) = f.merge_note() {
-            info!(goal = id, "{note}");
-        }
-        Some(f.items)
-    } else {
-        None
-    };
+    let altitude_m = m.altitude_over(&st.map).map_err(|e| DeliverError::Refused(e.to_string()))?;
+    let fix = fresh_fix(st);
     let first = u16::from(s.ap.flavour == Flavour::ArduPilot);
-    let input = GateInput {
-        mission: &items,
-        fence: fence.as_deref(),
-        rally: None,
-        flavour: s.ap.flavour,
-        set_current: Some(first),
+    let in_air = fix.is_some_and(|f| f.in_air);
+    let order = Order {
+        source: Source::Route { map: &st.map, route: &p.route, altitude_m },
+        mission: m,
+        threshold: st.cfg.search.threshold(),
+        fence: c.fence.then_some(c.fence_max_vertices),
+        skip_plan_fence: false,
+        // On the ground the mission restarts at its first item; in the air at the first that moves it on.
+        set_current: (!in_air).then_some(first),
     };
-    let report = gate(&input, Some(&st.map), st.cfg.search.threshold().get(), m.limits())
-        .map_err(|e| DeliverError::Refused(format!("the mission gate refused the mission: {e}")))?;
-    for w in &report.warnings {
+    let lists = delivery::prepare(&order, s.ap.flavour, fix.as_ref(), FlightParams::defaults(s.ap.flavour))
+        .map_err(|e| DeliverError::Refused(e.to_string()))?;
+    for w in lists.warnings() {
         warn!(goal = id, "{w}");
     }
-    st.events.write("uploading", json!({"id": id, "items": items.len()}));
-    let lists = Lists { mission: &items, fence: fence.as_deref(), rally: None };
-    let report = ops::upload(s.link, &s.ap, lists, true, s.tcfg, s.cancel).await.map_err(classify_upload)?;
-    ops::set_current(s.link, &s.ap, first, s.tcfg).await.map_err(classify)?;
-    st.active = Some(ActiveMission { id: id.into(), goal: p.goal, start: p.start, items: items.clone() });
+    st.events.write("uploading", json!({"id": id, "items": lists.mission().len()}));
+    let done = delivery::send(s.link, &s.ap, &lists, true, s.tcfg, s.cancel).await.map_err(classify_upload)?;
+    let items = lists.mission().to_vec();
+    st.active = Some(ActiveMission { id: id.into(), goal: p.goal, items: items.clone() });
     let waypoints: Vec<Value> = items.iter().map(MissionItem::summary_json).collect();
+    let report = &done.report;
     Ok(json!({
         "id": id,
         "status": "done",
         "start": [p.start.x, p.start.y],
         "goal": [p.goal.x, p.goal.y],
-        "route": p.route.cells().iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
-        "length": p.route.length(),
-        "safety": p.route.safety(),
-        "legs": p.route.legs().name(),
-        "grid_m": p.route.length() as f64 * st.map.georef.cell_size_m,
-        "flown_m": p.route.flown_length() * st.map.georef.cell_size_m,
+        "route": delivery::route_json(Some(&p.route), st.map.georef.cell_size_m),
         "waypoints": waypoints,
+        "flight_safety": lists.safety(),
+        "vehicle": fix.map(|f| json!({"lat": f.position.lat, "lon": f.position.lon, "in_air": f.in_air})),
         "statistics": {
             "heuristic": st.cfg.search.heuristic(),
             "search": st.cfg.search.algorithm().name(),
@@ -190,9 +158,17 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
             "verified": report.verified,
             "fence_items": report.fence_items,
             "duration_ms": report.duration.as_secs_f64() * 1e3,
-            "current": first,
+            "current": done.current,
         },
     }))
+}
+
+/// How old a position may be and still be used, s.
+const FRESH_S: u64 = 3;
+
+/// The vehicle's position if it came on this connection within the last few seconds.
+fn fresh_fix(st: &State) -> Option<VehicleFix> {
+    st.position.filter(|(_, t)| t.elapsed() < Duration::from_secs(FRESH_S)).map(|(f, _)| f)
 }
 
 fn fail(st: &mut State, c: &Claimed, id: &str, reason: String) -> Outcome {
@@ -213,36 +189,28 @@ fn result_written(st: &mut State, c: &Claimed, id: &str, written: std::io::Resul
     Outcome::Finished
 }
 
-/// Gives the telemetry a moment (after a (re)connect) to report where the vehicle is.
+/// Makes sure a fresh position is at hand: waits (up to 10 s) for one from
+/// the autopilot when the last is older than a few seconds or from before a
+/// reconnect.
 async fn await_position(st: &mut State, s: &Session<'_>) {
-    if st.position.is_some() {
+    if fresh_fix(st).is_some() {
         return;
     }
-    let mut rx = s.link.subscribe();
-    // ArduPilot streams nothing on a link whose rates are 0: ask at once.
-    let (id, us) = super::streams::POSITION;
-    let _ = s.link.request_interval(&s.ap, id, us).await;
-    let _ = tokio::time::timeout(Duration::from_secs(10), async {
-        while let Ok(m) = rx.recv().await {
-            if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
-                if m.system == s.ap.endpoint.system {
-                    if let Some(pos) = position_fix(p) {
-                        st.position = Some(pos);
-                        break;
-                    }
-                }
-            }
-        }
-    })
-    .await;
+    if let Some(fix) = ops::vehicle_fix(s.link, &s.ap, Duration::from_secs(10)).await {
+        st.position = Some((fix, tokio::time::Instant::now()));
+    }
 }
 
+/// The start cell: the one given, or where the vehicle will be once it
+/// has braked (in the air) or is (on the ground).
 async fn start_cell(st: &State, start: Option<Target>) -> Result<Cell, String> {
     match start {
         Some(t) => resolve(&st.map, t, "start"),
-        None => match st.position {
-            Some(p) => resolve(&st.map, Target::LatLon(p), "start"),
-            None => Err("no start was given and no vehicle position (GLOBAL_POSITION_INT) has arrived".into()),
+        None => match fresh_fix(st) {
+            Some(f) => resolve(&st.map, Target::LatLon(f.stop_point(&st.map.georef)), "start"),
+            None => Err(format!(
+                "no start was given and no fresh vehicle position (GLOBAL_POSITION_INT within {FRESH_S} s, on this connection) has arrived"
+            )),
         },
     }
 }
@@ -267,9 +235,8 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         return result_written(st, claimed, &id, written);
     }
     st.events.write("goal", json!({"id": id}));
-    if goal.start.is_none() {
-        await_position(st, s).await;
-    }
+    // Where the vehicle is matters even with a start given: the flight begins there.
+    await_position(st, s).await;
     let start = match start_cell(st, goal.start).await {
         Ok(c) => c,
         Err(r) => return fail(st, claimed, &id, r),
@@ -399,9 +366,20 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
     if !st.cfg.planner.replan_on_map_change {
         return;
     }
-    let start = match st.position.map(|p| resolve(&st.map, Target::LatLon(p), "start")) {
+    await_position(st, s).await;
+    let start = match fresh_fix(st).map(|f| resolve(&st.map, Target::LatLon(f.stop_point(&st.map.georef)), "start")) {
         Some(Ok(c)) => c,
-        _ => active.start,
+        Some(Err(r)) => {
+            warn!(goal = %active.id, reason = %r, "cannot replan from where the vehicle is");
+            st.events.write("replan_failed", json!({"id": active.id, "reason": r}));
+            return;
+        }
+        None => {
+            let r = "no fresh vehicle position to replan from";
+            warn!(goal = %active.id, "{r}");
+            st.events.write("replan_failed", json!({"id": active.id, "reason": r}));
+            return;
+        }
     };
     let id = format!("{}-replan", active.id);
     let result = match plan(st, start, active.goal).await {

@@ -104,6 +104,20 @@ impl GeoRef {
     pub fn cell_center(&self, cell: Cell) -> LatLon {
         self.grid_to_latlon(cell.x as f64 + 0.5, cell.y as f64 + 0.5)
     }
+
+    /// Distance between two positions over the map's plane, metres.
+    pub fn distance_m(&self, a: LatLon, b: LatLon) -> f64 {
+        let (ae, an) = self.latlon_to_enu(a);
+        let (be, bn) = self.latlon_to_enu(b);
+        (ae - be).hypot(an - bn)
+    }
+
+    /// The cell a position lies in, if it lies on a `width` x `height` grid.
+    pub fn cell_of(&self, p: LatLon, width: usize, height: usize) -> Option<Cell> {
+        let (gx, gy) = self.latlon_to_grid(p);
+        let on = gx >= 0.0 && gy >= 0.0 && gx < width as f64 && gy < height as f64;
+        on.then(|| Cell::new(gx as u32, gy as u32))
+    }
 }
 
 #[cfg(test)]

@@ -32,7 +32,17 @@ pub fn leg_cells(a: Cell, b: Cell, margin: f64) -> Vec<(i64, i64)> {
 /// (x, y) is the square [x, x + 1] x [y, y + 1]) with `margin` cells on each
 /// side, column by column in travel order, rows in travel order within.
 pub fn segment_cells(a: (f64, f64), b: (f64, f64), margin: f64) -> Vec<(i64, i64)> {
-    let m = margin.clamp(0.0, MAX_MARGIN);
+    band_cells(a, b, margin.clamp(0.0, MAX_MARGIN))
+}
+
+/// Cells touched by the segment from `a` to `b` widened by `radius` cells
+/// on every side, with no upper bound on the radius: the cells a vehicle
+/// may cross when it can be up to `radius` off the segment (a loiter
+/// circle, an acceptance radius it turns inside). A cell counts when the
+/// segment meets its square grown by `radius`, which holds every point
+/// within `radius` of the segment (and a little more at the corners).
+pub fn band_cells(a: (f64, f64), b: (f64, f64), radius: f64) -> Vec<(i64, i64)> {
+    let m = if radius.is_finite() { radius.max(0.0) } else { 0.0 };
     let (xmin, xmax) = (a.0.min(b.0), a.0.max(b.0));
     let first_col = (xmin - 1.0 - m - SLACK).ceil() as i64;
     let last_col = (xmax + m + SLACK).floor() as i64;

@@ -315,7 +315,22 @@ pub struct RiskMap {
     pub georeferenced: bool,
 }
 
+
 impl RiskMap {
+    /// The free cell a position lies in, or why it is not one (off the map,
+    /// blocked, geofenced), in words that name the map.
+    pub fn cell_at(&self, p: LatLon) -> Result<Cell, String> {
+        let c = self
+            .georef
+            .cell_of(p, self.grid.width(), self.grid.height())
+            .ok_or_else(|| format!("({}, {}) is outside the map {}", p.lat, p.lon, self.source))?;
+        let i = self.grid.index(c);
+        if self.grid.is_blocked(i) || self.fenced[i] {
+            return Err(format!("({}, {}) is in cell {c}, which is blocked or geofenced on {}", p.lat, p.lon, self.source));
+        }
+        Ok(c)
+    }
+
     /// Refuses a map that has no georeference of its own, before anything is flown on it.
     pub fn require_georeference(&self) -> Result<(), GridError> {
         if self.georeferenced {

@@ -54,6 +54,19 @@ pub fn position_fix(p: &GLOBAL_POSITION_INT_DATA) -> Option<crate::grid::LatLon>
     (p.lat != 0 || p.lon != 0).then(|| crate::grid::LatLon { lat: p.lat as f64 / 1e7, lon: p.lon as f64 / 1e7 })
 }
 
+/// Where the vehicle is, from one GLOBAL_POSITION_INT: its position (none
+/// without a fix), ground velocity, whether it flies (more than a metre
+/// above home) and home's altitude above mean sea level.
+pub fn vehicle_fix(p: &GLOBAL_POSITION_INT_DATA) -> Option<crate::mission::VehicleFix> {
+    let position = position_fix(p)?;
+    Some(crate::mission::VehicleFix {
+        position,
+        velocity_ne: (p.vx as f64 / 100.0, p.vy as f64 / 100.0),
+        in_air: p.relative_alt > 1000,
+        home_amsl_m: Some((p.alt as f64 - p.relative_alt as f64) / 1000.0),
+    })
+}
+
 /// Checks that every item can be encoded (command and frame known).
 pub fn check_items(items: &[MissionItem]) -> Result<(), CodecError> {
     for it in items {

@@ -261,6 +261,40 @@ pub async fn set_current(link: &Link, ap: &Autopilot, seq: u16, cfg: TransferCon
     run(link, ap, Operation::SetCurrent(seq), MissionType::Mission, cfg, &Cancel::never()).await.map(|_| ())
 }
 
+/// GLOBAL_POSITION_INT at 5 Hz: (message id, interval µs), asked for
+/// because ArduPilot streams nothing on a link whose rates are 0.
+pub const POSITION_STREAM: (u32, u32) = (33, 200_000);
+
+/// Where the vehicle is now: the first GLOBAL_POSITION_INT with a fix from
+/// the autopilot that arrives within `wait` of this call (so never one from
+/// before it, nor from before a reconnect), after asking for the stream.
+pub async fn vehicle_fix(link: &Link, ap: &Autopilot, wait: Duration) -> Option<crate::mission::VehicleFix> {
+    use mavlink::dialects::ardupilotmega::MavMessage;
+    let mut rx = link.subscribe();
+    let (id, us) = POSITION_STREAM;
+    let _ = link.request_interval(ap, id, us).await;
+    tokio::time::timeout(wait, async {
+        loop {
+            match rx.recv().await {
+                Ok(m) => {
+                    if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
+                        if m.system == ap.endpoint.system {
+                            if let Some(fix) = super::codec::vehicle_fix(p) {
+                                return Some(fix);
+                            }
+                        }
+                    }
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
+                Err(_) => return None,
+            }
+        }
+    })
+    .await
+    .ok()
+    .flatten()
+}
+
 /// Compares what was sent with what came back, allowing exactly what the
 /// autopilot's flavour legitimately changes ([`super::readback`]).
 pub fn compare(sent: &[MissionItem], got: &[MissionItem], t: MissionType, flavour: Flavour) -> Result<(), OpsError> {

@@ -1,18 +1,27 @@
 //! The mission gate: every list (mission, fence, rally) passes here before
-//! a link is opened, whatever produced it (a planned route, a `.plan` or
-//! `.waypoints` file, a download uploaded again).
+//! anything is sent, whatever produced it (a planned route, a `.plan` or
+//! `.waypoints` file, a download uploaded again), and only the gate makes
+//! the [`CheckedLists`] that delivery sends.
 //!
-//! It allows only commands riskplan understands; it traces every item with
-//! a position, in every frame it can place, over the map (cells crossed,
-//! blocked cells, geofence, safety product); it refuses non-finite or
-//! out-of-range coordinates, altitudes outside `[min, max]` above home,
-//! speeds that are not finite and positive, lists longer than the
-//! protocol's 65,535 items, an empty mission, and rally points or fence
-//! vertices off the map or in blocked cells. An item it cannot check is
-//! refused with its seq, its command and why, unless the operator passes
-//! `--allow-unchecked`, which turns those refusals into warnings.
+//! It judges what the vehicle will fly ([`super::footprint`]), not only the
+//! items: from where the vehicle is, with each item's acceptance radius and
+//! loiter circle as the autopilot's flavour reads them, through DO_JUMP
+//! repeats, over the map (cells crossed, blocked cells, geofence, safety
+//! product) and against the fence it sends (every leg's band inside every
+//! inclusion zone, out of every exclusion zone). It allows only commands
+//! riskplan understands; it refuses non-finite or out-of-range
+//! coordinates, altitudes (of every frame, turned into metres above home)
+//! outside `[min, max]`, terrain frames (the maps carry no terrain), speeds
+//! that are not finite and positive, lists longer than the protocol's
+//! 65,535 items, an empty mission, rally points off the map or in blocked
+//! cells, fence vertices and circles more than a cell off the map. An item
+//! it cannot check is refused with its seq, its command and why, unless the
+//! operator passes `--allow-unchecked`, which turns those refusals into
+//! warnings.
 
-use super::trace::trace_mission;
+use super::footprint::{flown_path, FlightParams, VehicleFix};
+use super::trace::trace_path;
+use super::zones::{breaks, zones};
 use super::{
     Flavour, MissionItem, CMD_DO_CHANGE_SPEED, CMD_FENCE_POLYGON_EXCLUSION, CMD_FENCE_POLYGON_INCLUSION, CMD_NAV_LAND,
     CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, CMD_RALLY_POINT, FRAME_GLOBAL, FRAME_GLOBAL_INT,
@@ -20,14 +29,9 @@ use super::{
 };
 use crate::grid::{LatLon, RiskMap};
 
-/// MAV_CMD_NAV_LOITER_UNLIM.
-pub const CMD_NAV_LOITER_UNLIM: u16 = 17;
-/// MAV_CMD_NAV_LOITER_TURNS.
-pub const CMD_NAV_LOITER_TURNS: u16 = 18;
-/// MAV_CMD_NAV_LOITER_TIME.
-pub const CMD_NAV_LOITER_TIME: u16 = 19;
-/// MAV_CMD_NAV_SPLINE_WAYPOINT.
-pub const CMD_NAV_SPLINE_WAYPOINT: u16 = 82;
+pub use super::footprint::{
+    CMD_DO_JUMP, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_UNLIM, CMD_NAV_SPLINE_WAYPOINT,
+};
 /// MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION.
 pub const CMD_FENCE_CIRCLE_INCLUSION: u16 = 5003;
 /// MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION.
@@ -62,6 +66,12 @@ pub const GLOBAL_FRAMES: [u8; 6] = [
 /// The protocol's largest list (MISSION_COUNT is a u16).
 pub const MAX_ITEMS: usize = 65_535;
 
+/// The largest fence circle riskplan sends, m.
+pub const MAX_FENCE_RADIUS_M: f32 = 100_000.0;
+
+/// The highest ceiling (`--max-alt`) riskplan accepts, m above home.
+pub const MAX_CEILING_M: f32 = 10_000.0;
+
 /// What the gate allows.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GateLimits {
@@ -93,8 +103,29 @@ pub struct GateInput<'a> {
     pub rally: Option<&'a [MissionItem]>,
     /// The autopilot family (ArduPilot's seq 0 is home, not flown to).
     pub flavour: Flavour,
-    /// The item to make current after the upload (`--set-current`).
+    /// The item to make current after the upload (`--set-current`), where the flight starts.
     pub set_current: Option<u16>,
+    /// Where the vehicle is, fresh from its autopilot (`None`: the stretch
+    /// from the vehicle to the mission is not checked, and frames 0 and 5
+    /// cannot be placed in height).
+    pub vehicle: Option<&'a VehicleFix>,
+    /// The autopilot's footprint parameters.
+    pub params: FlightParams,
+}
+
+impl<'a> GateInput<'a> {
+    /// Just a mission for `flavour`, with the flavour's default parameters and no vehicle.
+    pub fn mission(mission: &'a [MissionItem], flavour: Flavour) -> Self {
+        GateInput {
+            mission,
+            fence: None,
+            rally: None,
+            flavour,
+            set_current: None,
+            vehicle: None,
+            params: FlightParams::defaults(flavour),
+        }
+    }
 }
 
 /// Why the gate refused.
@@ -105,14 +136,58 @@ pub struct GateError {
     pub problems: Vec<String>,
 }
 
-/// What passed, with the warnings to show.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct GateReport {
-    /// What could not be checked but was allowed, or is worth saying.
-    pub warnings: Vec<String>,
+/// Lists that passed the gate, as they will be sent: only [`gate`] makes
+/// one, and delivery sends nothing else.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckedLists {
+    mission: Vec<MissionItem>,
+    fence: Option<Vec<MissionItem>>,
+    rally: Option<Vec<MissionItem>>,
+    set_current: Option<u16>,
+    flavour: Flavour,
+    safety: Option<f64>,
+    warnings: Vec<String>,
 }
 
-fn command_name(c: u16) -> &'static str {
+impl CheckedLists {
+    /// The mission.
+    pub fn mission(&self) -> &[MissionItem] {
+        &self.mission
+    }
+
+    /// The fence, if one is sent.
+    pub fn fence(&self) -> Option<&[MissionItem]> {
+        self.fence.as_deref()
+    }
+
+    /// The rally points, if sent.
+    pub fn rally(&self) -> Option<&[MissionItem]> {
+        self.rally.as_deref()
+    }
+
+    /// The item to make current, the one the flight was checked from.
+    pub fn set_current(&self) -> Option<u16> {
+        self.set_current
+    }
+
+    /// The autopilot family the lists were checked for.
+    pub fn flavour(&self) -> Flavour {
+        self.flavour
+    }
+
+    /// The safety product of the flight as traced (from the vehicle when known).
+    pub fn safety(&self) -> Option<f64> {
+        self.safety
+    }
+
+    /// What could not be checked but was allowed, or is worth saying.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+}
+
+/// The command's MAVLink name, for messages.
+pub fn command_name(c: u16) -> &'static str {
     match c {
         CMD_NAV_WAYPOINT => "NAV_WAYPOINT",
         CMD_NAV_LOITER_UNLIM => "NAV_LOITER_UNLIM",
@@ -123,6 +198,7 @@ fn command_name(c: u16) -> &'static str {
         CMD_NAV_TAKEOFF => "NAV_TAKEOFF",
         CMD_NAV_SPLINE_WAYPOINT => "NAV_SPLINE_WAYPOINT",
         CMD_DO_CHANGE_SPEED => "DO_CHANGE_SPEED",
+        CMD_DO_JUMP => "DO_JUMP",
         CMD_FENCE_POLYGON_INCLUSION => "NAV_FENCE_POLYGON_VERTEX_INCLUSION",
         CMD_FENCE_POLYGON_EXCLUSION => "NAV_FENCE_POLYGON_VERTEX_EXCLUSION",
         CMD_FENCE_CIRCLE_INCLUSION => "NAV_FENCE_CIRCLE_INCLUSION",
@@ -146,17 +222,44 @@ fn position(it: &MissionItem) -> Result<LatLon, String> {
     Ok(LatLon { lat: it.lat(), lon: it.lon() })
 }
 
-/// Checks the lists against `map` (when there is one) and `limits`.
+/// An item's altitude in metres above home, by its frame.
+fn above_home(it: &MissionItem, home_amsl_m: Option<f64>) -> Result<f64, String> {
+    if !it.z.is_finite() {
+        return Err("its altitude is not a number".into());
+    }
+    match it.frame {
+        FRAME_GLOBAL_RELATIVE_ALT | FRAME_GLOBAL_RELATIVE_ALT_INT => Ok(it.z as f64),
+        FRAME_GLOBAL | FRAME_GLOBAL_INT => match home_amsl_m {
+            Some(h) => Ok(it.z as f64 - h),
+            None => Err(format!(
+                "its altitude {} m is above mean sea level (frame {}), and without the vehicle's home altitude riskplan cannot hold it to the ceiling; use frame 3 or 6 (above home) or upload with the vehicle's position",
+                it.z, it.frame
+            )),
+        },
+        FRAME_GLOBAL_TERRAIN_ALT | FRAME_GLOBAL_TERRAIN_ALT_INT => Err(format!(
+            "its altitude is above terrain (frame {}), and riskplan's maps carry no terrain heights to check it against; use frame 3 or 6 (above home)",
+            it.frame
+        )),
+        f => Err(format!("frame {f} is not a global frame riskplan can place")),
+    }
+}
+
+/// Checks the lists against `map` (when there is one) and `limits`; what
+/// passes comes back as the [`CheckedLists`] delivery may send.
 pub fn gate(
     input: &GateInput,
     map: Option<&RiskMap>,
     threshold: f64,
     limits: &GateLimits,
-) -> Result<GateReport, GateError> {
+) -> Result<CheckedLists, GateError> {
     let mut f = Findings { problems: Vec::new(), warnings: Vec::new(), allow_unchecked: limits.allow_unchecked };
     if !(threshold > 0.0 && threshold <= 1.0) {
         f.refuse(format!("the safety threshold {threshold} is not in (0, 1]"));
     }
+    if !(limits.max_alt_m.is_finite() && limits.max_alt_m <= MAX_CEILING_M) {
+        f.refuse(format!("the ceiling {} m is above the {MAX_CEILING_M} m riskplan accepts", limits.max_alt_m));
+    }
+    let home_amsl = input.vehicle.and_then(|v| v.home_amsl_m);
     let home = usize::from(input.flavour == Flavour::ArduPilot);
     if input.mission.len() <= home {
         f.refuse("the mission is empty (use `riskplan clear` to clear the vehicle's mission)".into());
@@ -177,6 +280,14 @@ pub fn gate(
             }
         }
     }
+    if let Some(h) = input.mission.first().filter(|_| home == 1) {
+        // ArduPilot rewrites its home on upload, but the item still goes out.
+        if let Err(why) = position(h) {
+            f.refuse(format!("mission item 0 (home): {why}"));
+        } else if !(h.z.is_finite() && h.z.abs() <= MAX_CEILING_M) {
+            f.refuse(format!("mission item 0 (home): its altitude {} m is not a real altitude", h.z));
+        }
+    }
     for it in input.mission.iter().skip(home) {
         let (seq, cmd) = (it.seq, it.command);
         let name = command_name(cmd);
@@ -185,20 +296,14 @@ pub fn gate(
                 f.refuse(format!("mission item {seq} ({name}): {why}"));
                 continue;
             }
-            let relative = matches!(it.frame, FRAME_GLOBAL_RELATIVE_ALT | FRAME_GLOBAL_RELATIVE_ALT_INT);
-            let lowest = if cmd == CMD_NAV_LAND { 0.0 } else { limits.min_alt_m };
-            if !it.z.is_finite() {
-                f.refuse(format!("mission item {seq} ({name}): its altitude is not a number"));
-            } else if relative && !(lowest..=limits.max_alt_m).contains(&it.z) {
-                f.refuse(format!(
-                    "mission item {seq} ({name}): its altitude {} m above home is outside [{lowest}, {}] m",
-                    it.z, limits.max_alt_m
-                ));
-            } else if !relative {
-                f.warn(format!(
-                    "mission item {seq} ({name}): its altitude is in frame {}, not above home; its height is not checked",
-                    it.frame
-                ));
+            let lowest = if cmd == CMD_NAV_LAND { 0.0 } else { limits.min_alt_m as f64 };
+            match above_home(it, home_amsl) {
+                Err(why) => f.refuse(format!("mission item {seq} ({name}): {why}")),
+                Ok(z) if !(lowest..=limits.max_alt_m as f64).contains(&z) => f.refuse(format!(
+                    "mission item {seq} ({name}): its altitude {z} m above home is outside [{lowest}, {}] m",
+                    limits.max_alt_m
+                )),
+                Ok(_) => {}
             }
         } else if cmd == CMD_DO_CHANGE_SPEED {
             let speed = it.params[1];
@@ -212,12 +317,13 @@ pub fn gate(
             if it.frame != FRAME_MISSION && !GLOBAL_FRAMES.contains(&it.frame) {
                 f.refuse(format!("mission item {seq} (NAV_RETURN_TO_LAUNCH): frame {} is not one it uses", it.frame));
             }
-        } else {
+        } else if cmd != CMD_DO_JUMP {
+            // DO_JUMP is followed by the footprint, which refuses a bad one.
             f.unchecked(format!("mission item {seq} ({name}, command {cmd}): riskplan cannot check it"));
         }
     }
     if let Some(fence) = input.fence {
-        check_fence(fence, &mut f);
+        check_fence(fence, map, &mut f);
     }
     for it in input.rally.unwrap_or_default() {
         let seq = it.seq;
@@ -227,10 +333,15 @@ pub fn gate(
         }
         match position(it) {
             Err(why) => f.refuse(format!("rally point {seq}: {why}")),
-            Ok(_) if !it.z.is_finite() || it.z > limits.max_alt_m => {
-                f.refuse(format!("rally point {seq}: its altitude {} m is not in range", it.z))
-            }
             Ok(p) => {
+                match above_home(it, home_amsl) {
+                    Err(why) => f.refuse(format!("rally point {seq}: {why}")),
+                    Ok(z) if !(limits.min_alt_m as f64..=limits.max_alt_m as f64).contains(&z) => f.refuse(format!(
+                        "rally point {seq}: its altitude {z} m above home is outside [{}, {}] m",
+                        limits.min_alt_m, limits.max_alt_m
+                    )),
+                    Ok(_) => {}
+                }
                 if let Some(map) = map {
                     if let Some(why) = blocked_at(map, p) {
                         f.refuse(format!("rally point {seq}: {why}"));
@@ -239,18 +350,60 @@ pub fn gate(
             }
         }
     }
+    let mut safety = None;
     match map {
         Some(map) => {
-            let t = trace_mission(input.mission, input.flavour, map, threshold.clamp(f64::MIN_POSITIVE, 1.0));
-            t.violations.into_iter().for_each(|v| f.refuse(format!("{v} ({})", map.source)));
-            t.warnings.into_iter().for_each(|w| f.warn(w));
+            let start = input.set_current;
+            match flown_path(input.mission, input.flavour, &input.params, input.vehicle, start, &map.georef) {
+                Err(problems) => problems.into_iter().for_each(|p| f.refuse(p)),
+                Ok(path) => {
+                    let t = trace_path(&path, map, threshold.clamp(f64::MIN_POSITIVE, 1.0));
+                    t.violations.into_iter().for_each(|v| f.refuse(format!("{v} ({})", map.source)));
+                    t.warnings.into_iter().for_each(|w| f.warn(w));
+                    safety = Some(t.safety);
+                    if let Some(fence) = input.fence {
+                        check_flight_in_fence(&path, fence, map, &mut f);
+                    }
+                }
+            }
         }
         None => f.unchecked("no map was given, so the mission's legs are not checked against one".into()),
     }
     if f.problems.is_empty() {
-        Ok(GateReport { warnings: f.warnings })
+        Ok(CheckedLists {
+            mission: input.mission.to_vec(),
+            fence: input.fence.map(<[_]>::to_vec),
+            rally: input.rally.map(<[_]>::to_vec),
+            set_current: input.set_current,
+            flavour: input.flavour,
+            safety,
+            warnings: f.warnings,
+        })
     } else {
         Err(GateError { problems: f.problems })
+    }
+}
+
+/// Every leg of the flight, with its band, inside every inclusion zone and
+/// out of every exclusion zone of the fence that goes up with it.
+fn check_flight_in_fence(path: &super::footprint::FlownPath, fence: &[MissionItem], map: &RiskMap, f: &mut Findings) {
+    let zones = zones(fence, &map.georef);
+    let margin = super::legs::margin_cells(map.georef.cell_size_m);
+    let grid = |p: LatLon| map.georef.latlon_to_grid(p);
+    let mut reported = std::collections::HashSet::new();
+    for leg in path.all_legs() {
+        let r = leg.radius_m / map.georef.cell_size_m;
+        let r = if leg.on_top_of_margin { r + margin } else { r.max(margin) };
+        for z in &zones {
+            if breaks(z, grid(leg.from), grid(leg.to), r) && reported.insert(z.seq) {
+                let what = if z.inclusion {
+                    "the flight leaves the inclusion zone"
+                } else {
+                    "the flight enters the exclusion zone"
+                };
+                f.refuse(format!("fence item {}: {what} that starts there", z.seq));
+            }
+        }
     }
 }
 
@@ -294,12 +447,22 @@ fn blocked_at(map: &RiskMap, p: LatLon) -> Option<String> {
 
 /// Polygons are runs of vertices whose param1 is the run's length (at
 /// least 3); circles carry a positive radius in param1; every vertex a valid position.
-fn check_fence(fence: &[MissionItem], f: &mut Findings) {
+fn check_fence(fence: &[MissionItem], map: Option<&RiskMap>, f: &mut Findings) {
+    let off_map = |v: &MissionItem| {
+        let map = map?;
+        let (x, y) = map.georef.latlon_to_grid(LatLon { lat: v.lat(), lon: v.lon() });
+        let (w, h) = (map.grid.width() as f64, map.grid.height() as f64);
+        (!(x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0)).then(|| {
+            format!("({}, {}) is more than a cell off the map {} (grid position {x:.0}, {y:.0})", v.lat(), v.lon(), map.source)
+        })
+    };
     let mut k = 0;
     while k < fence.len() {
         let it = &fence[k];
         let name = command_name(it.command);
         if let Err(why) = position(it) {
+            f.refuse(format!("fence item {} ({name}): {why}", it.seq));
+        } else if let Some(why) = off_map(it) {
             f.refuse(format!("fence item {} ({name}): {why}", it.seq));
         }
         match it.command {
@@ -320,14 +483,19 @@ fn check_fence(fence: &[MissionItem], f: &mut Findings) {
                 for v in &fence[k + 1..k + run] {
                     if let Err(why) = position(v) {
                         f.refuse(format!("fence item {} ({name}): {why}", v.seq));
+                    } else if let Some(why) = off_map(v) {
+                        f.refuse(format!("fence item {} ({name}): {why}", v.seq));
                     }
                 }
                 k += run;
             }
             CMD_FENCE_CIRCLE_INCLUSION | CMD_FENCE_CIRCLE_EXCLUSION => {
                 let r = it.params[0];
-                if !(r.is_finite() && r > 0.0) {
-                    f.refuse(format!("fence item {} ({name}): radius {r} m is not positive", it.seq));
+                if !(r.is_finite() && r > 0.0 && r <= MAX_FENCE_RADIUS_M) {
+                    f.refuse(format!(
+                        "fence item {} ({name}): radius {r} m is not in (0, {MAX_FENCE_RADIUS_M}] m",
+                        it.seq
+                    ));
                 }
                 k += 1;
             }
@@ -366,8 +534,8 @@ mod tests {
         m
     }
 
-    fn check(map: &RiskMap, m: &[MissionItem]) -> Result<GateReport, GateError> {
-        let input = GateInput { mission: m, fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
+    fn check(map: &RiskMap, m: &[MissionItem]) -> Result<CheckedLists, GateError> {
+        let input = GateInput::mission(m, Flavour::Px4);
         gate(&input, Some(map), 0.9, &GateLimits::default())
     }
 
@@ -385,7 +553,7 @@ mod tests {
             let opts =
                 MissionOptions { altitude_m: 30.0, end: EndAction::Land, speed_mps: Some(5.0), flavour, home: None };
             let m = route_to_mission(&route, &map.georef, &opts).unwrap();
-            let input = GateInput { mission: &m, fence: None, rally: None, flavour, set_current: None };
+            let input = GateInput::mission(&m, flavour);
             assert!(gate(&input, Some(&map), 0.9, &GateLimits::default()).is_ok(), "{flavour:?}");
         }
         assert!(check(&map, &mission(&map, None)).is_ok());
@@ -394,14 +562,20 @@ mod tests {
     #[test]
     fn every_positional_command_in_every_global_frame_is_traced() {
         let map = map();
-        for cmd in
-            [CMD_NAV_WAYPOINT, CMD_NAV_SPLINE_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_TURNS]
-        {
-            for frame in [3, 6, 10, 11] {
+        for cmd in [CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TIME] {
+            for frame in [3, 6] {
                 let m = mission(&map, Some(at(&map, cmd, frame, 2.5, 2.5, 30.0)));
                 refused(&map, &m, "blocked cell 2,2");
             }
+            for frame in [10, 11] {
+                let m = mission(&map, Some(at(&map, cmd, frame, 2.5, 2.5, 30.0)));
+                refused(&map, &m, "above terrain");
+            }
         }
+        let m = mission(&map, Some(at(&map, CMD_NAV_SPLINE_WAYPOINT, 6, 3.5, 0.5, 30.0)));
+        refused(&map, &m, "spline waypoints are refused");
+        let m = mission(&map, Some(at(&map, CMD_NAV_LOITER_TURNS, 6, 3.5, 0.5, 30.0)));
+        refused(&map, &m, "PX4 refuses NAV_LOITER_TURNS");
     }
 
     #[test]
@@ -423,17 +597,17 @@ mod tests {
         refused(&map, &mission(&map, Some(unknown)), "mission item 2 (a command riskplan does not know, command 183)");
         let input_ok = mission(&map, Some(unknown));
         let input =
-            GateInput { mission: &input_ok, fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
+            GateInput::mission(&input_ok, Flavour::Px4);
         let loud = GateLimits { allow_unchecked: true, ..GateLimits::default() };
         let r = gate(&input, Some(&map), 0.9, &loud).unwrap();
-        assert!(r.warnings.iter().any(|w| w.contains("--allow-unchecked")), "{:?}", r.warnings);
-        let input = GateInput { mission: &[], fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
+        assert!(r.warnings().iter().any(|w| w.contains("--allow-unchecked")), "{:?}", r.warnings());
+        let input = GateInput::mission(&[], Flavour::Px4);
         assert!(gate(&input, Some(&map), 0.9, &GateLimits::default())
             .unwrap_err()
             .to_string()
             .contains("the mission is empty"));
         let good = mission(&map, None);
-        let input = GateInput { mission: &good, fence: None, rally: None, flavour: Flavour::Px4, set_current: None };
+        let input = GateInput::mission(&good, Flavour::Px4);
         assert!(gate(&input, Some(&map), 0.0, &GateLimits::default()).unwrap_err().to_string().contains("threshold 0"));
         assert!(gate(&input, None, 0.9, &GateLimits::default()).unwrap_err().to_string().contains("no map was given"));
     }
@@ -448,18 +622,16 @@ mod tests {
             v.params[0] = n;
             v
         };
-        let fence = vec![vertex(0.0, 0.0, 3.0), vertex(5.0, 0.0, 3.0), vertex(5.0, 5.0, 3.0)];
+        let fence = vec![vertex(0.0, 0.0, 4.0), vertex(5.0, 0.0, 4.0), vertex(5.0, 5.0, 4.0), vertex(0.0, 5.0, 4.0)];
         let mut rally = at(&map, CMD_RALLY_POINT, 6, 0.5, 1.5, 40.0);
         rally.mission_type = MissionType::Rally;
         let input = GateInput {
-            mission: &good,
             fence: Some(&fence),
             rally: Some(std::slice::from_ref(&rally)),
-            flavour: Flavour::Px4,
-            set_current: None,
+            ..GateInput::mission(&good, Flavour::Px4)
         };
         assert!(gate(&input, Some(&map), 0.9, &GateLimits::default()).is_ok());
-        let short = vec![vertex(0.0, 0.0, 4.0), vertex(5.0, 0.0, 4.0), vertex(5.0, 5.0, 4.0)];
+        let short = vec![vertex(0.0, 0.0, 5.0), vertex(5.0, 0.0, 5.0), vertex(5.0, 5.0, 5.0)];
         let input = GateInput { fence: Some(&short), ..input };
         assert!(gate(&input, Some(&map), 0.9, &GateLimits::default())
             .unwrap_err()

@@ -7,17 +7,20 @@
 //! needs no MAVLink library and the link only converts at its edge.
 
 pub mod fence;
+pub mod footprint;
 pub mod gate;
 pub mod legs;
 pub mod plan_file;
 pub mod trace;
 pub mod waypoints;
+pub mod zones;
 
 pub use fence::{fence_items, Fence, FenceCapacity, FenceOptions};
-pub use gate::{gate, GateError, GateInput, GateLimits};
+pub use footprint::{FlightParams, VehicleFix};
+pub use gate::{gate, CheckedLists, GateError, GateInput, GateLimits};
 pub use legs::Legs;
 pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
-pub use trace::{trace_mission, MissionTrace};
+pub use trace::{trace_mission, trace_path, MissionTrace};
 pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};
 
 /// MAV_CMD_NAV_WAYPOINT.

@@ -1,18 +1,20 @@
 //! Which grid cells a mission flies over, for checking a mission (from a
 //! plan file, or read back from an autopilot or a recording) against a map.
 //!
-//! Each leg between two positioned items is walked as a straight segment
-//! in grid coordinates ([`crate::grid::line::segment_cells`]): every cell
-//! the segment touches, widened by the cross-track margin the planner keeps
-//! ([`crate::mission::legs::margin_cells`]), is listed, both side cells
-//! when it passes through a corner, so the check is conservative. The
-//! safety is the product of `(1 - r)` over every cell each leg touches
-//! besides the one it starts from, as for planned routes.
+//! The flight comes from [`super::footprint`]: legs in flight order, each
+//! with how far off its line the vehicle may be (an acceptance radius, a
+//! loiter circle), and the fan from where the vehicle is. Each leg is
+//! walked as a band in grid coordinates ([`crate::grid::line::band_cells`]):
+//! every cell within the leg's radius (at least the cross-track margin the
+//! planner keeps, [`crate::mission::legs::margin_cells`]) is listed, so the
+//! check is conservative. The safety is the product of `(1 - r)` over every
+//! cell each leg touches besides the one it starts from, as for planned
+//! routes; the fan's cells count once together.
 
-use super::gate::{GLOBAL_FRAMES, POSITIONAL};
+use super::footprint::{flown_path, FlightParams, FlownPath, Leg};
 use super::legs::margin_cells;
 use super::{Flavour, MissionItem};
-use crate::grid::line::segment_cells;
+use crate::grid::line::band_cells;
 use crate::grid::{Cell, LatLon, RiskMap};
 
 /// A cell's column and row, possibly off the map.
@@ -23,9 +25,11 @@ type GridXY = (i64, i64);
 pub struct MissionTrace {
     /// Cells flown over, in order, without consecutive repeats.
     pub cells: Vec<Cell>,
+    /// The cells of the first and the last point flown to, when on the map.
+    pub ends: Option<(Cell, Cell)>,
     /// Product of (1 - r) over the cells entered after the first.
     pub safety: f64,
-    /// The length of its legs, metres (over the map's plane).
+    /// The length of its legs, metres (over the map's plane; the fan from the vehicle not included).
     pub length_m: f64,
     /// Everything wrong, in words (empty when the mission is fine).
     pub violations: Vec<String>,
@@ -33,52 +37,74 @@ pub struct MissionTrace {
     pub warnings: Vec<String>,
 }
 
-/// An item the vehicle flies to: every positional mission command (waypoints,
-/// splines, loiters, take-off, land) in every global frame.
-fn positioned(it: &MissionItem) -> bool {
-    POSITIONAL.contains(&it.command) && GLOBAL_FRAMES.contains(&it.frame) && (it.x != 0 || it.y != 0)
+/// Traces `mission` (as sent to an autopilot of `flavour`, with its
+/// default parameters) over `map`, from its first item, without a vehicle
+/// position: how a recording or a changed map is audited.
+pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, threshold: f64) -> MissionTrace {
+    match flown_path(mission, flavour, &FlightParams::defaults(flavour), None, None, &map.georef) {
+        Ok(path) => trace_path(&path, map, threshold),
+        Err(problems) => MissionTrace {
+            cells: Vec::new(),
+            ends: None,
+            safety: 0.0,
+            length_m: 0.0,
+            violations: problems,
+            warnings: Vec::new(),
+        },
+    }
 }
 
-/// Traces `mission` (as sent to an autopilot of `flavour`) over `map`.
-pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, threshold: f64) -> MissionTrace {
+/// Lays a flown path over `map`.
+pub fn trace_path(path: &FlownPath, map: &RiskMap, threshold: f64) -> MissionTrace {
     let g = &map.grid;
-    let skip = usize::from(flavour == Flavour::ArduPilot);
-    let points: Vec<(u16, (f64, f64))> = mission
-        .iter()
-        .skip(skip)
-        .filter(|it| positioned(it))
-        .map(|it| (it.seq, map.georef.latlon_to_grid(LatLon { lat: it.lat(), lon: it.lon() })))
-        .collect();
+    let grid = |p: LatLon| map.georef.latlon_to_grid(p);
     let mut violations = Vec::new();
     // A point far off the map is refused as it is: a leg to it is not walked
     // cell by cell (a leg to 0°, 0° would cross millions of cells).
     let (w, h) = (g.width() as f64, g.height() as f64);
     let near = |(x, y): (f64, f64)| x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0;
-    for (seq, p) in points.iter().filter(|(_, p)| !near(*p)) {
-        violations.push(format!(
-            "mission item {seq} lies outside the map, at grid position ({:.0}, {:.0}) of a {} x {} map",
-            p.0,
-            p.1,
-            g.width(),
-            g.height()
-        ));
+    let mut far = std::collections::BTreeSet::new();
+    for p in &path.points {
+        let at = grid(p.at);
+        if !near(at) && far.insert(p.seq) {
+            violations.push(format!(
+                "mission item {} lies outside the map, at grid position ({:.0}, {:.0}) of a {} x {} map",
+                p.seq,
+                at.0,
+                at.1,
+                g.width(),
+                g.height()
+            ));
+        }
     }
-    // Each leg's cells, with the cell it starts from (not entered by it).
-    let floor = |p: (f64, f64)| (p.0.floor() as i64, p.1.floor() as i64);
     let margin = margin_cells(map.georef.cell_size_m);
-    let mut legs: Vec<(GridXY, Vec<GridXY>)> = points
-        .windows(2)
-        .filter(|p| near(p[0].1) && near(p[1].1))
-        .map(|p| (floor(p[0].1), segment_cells(p[0].1, p[1].1, margin)))
-        .collect();
-    if let [(_, p)] = points[..] {
-        legs.push((floor(p), vec![floor(p)]));
+    let cell_m = map.georef.cell_size_m;
+    let floor = |p: (f64, f64)| (p.0.floor() as i64, p.1.floor() as i64);
+    let band = |l: &Leg| {
+        let r = l.radius_m / cell_m;
+        let r = if l.on_top_of_margin { r + margin } else { r.max(margin) };
+        band_cells(grid(l.from), grid(l.to), r)
+    };
+    let walkable = |l: &Leg| near(grid(l.from)) && near(grid(l.to));
+    if path.all_legs().any(|l| !walkable(l)) && far.is_empty() {
+        violations.push("the flight from where the vehicle is starts outside the map".into());
+    }
+    // Groups of cells whose risks count once: the fan as one, then each leg.
+    let mut groups: Vec<(GridXY, Vec<GridXY>)> = Vec::new();
+    if let Some(first) = path.transition.first().filter(|_| path.transition.iter().all(walkable)) {
+        let mut cells: Vec<GridXY> = path.transition.iter().flat_map(band).collect();
+        let mut seen = std::collections::HashSet::new();
+        cells.retain(|c| seen.insert(*c));
+        groups.push((floor(grid(first.from)), cells));
+    }
+    for l in path.legs.iter().filter(|l| walkable(l)) {
+        groups.push((floor(grid(l.from)), band(l)));
     }
     let mut cells: Vec<Cell> = Vec::new();
     let mut off_map = Vec::new();
     let mut reported = std::collections::HashSet::new();
     let (mut safety, mut log_sum) = (1.0f64, 0.0f64);
-    for (from, leg) in &legs {
+    for (from, leg) in &groups {
         for &(x, y) in leg {
             if x < 0 || y < 0 || x >= g.width() as i64 || y >= g.height() as i64 {
                 off_map.push((x, y));
@@ -110,21 +136,34 @@ pub fn trace_mission(mission: &[MissionItem], flavour: Flavour, map: &RiskMap, t
     if log_sum > -threshold.ln() {
         violations.push(format!("the mission's safety {safety:.6} is below the threshold {threshold}"));
     }
-    let mut warnings = Vec::new();
-    if mission.iter().any(|it| it.command == super::CMD_NAV_RETURN_TO_LAUNCH) {
-        warnings.push(
-            "RETURN_TO_LAUNCH flies straight home at the autopilot's RTL altitude; that flight is not checked against the map"
-                .into(),
-        );
+    let on_map = |p: LatLon| {
+        let (x, y) = floor(grid(p));
+        (x >= 0 && y >= 0 && x < g.width() as i64 && y < g.height() as i64).then(|| Cell::new(x as u32, y as u32))
+    };
+    let ends = match (path.points.first(), path.points.last()) {
+        (Some(a), Some(b)) => on_map(a.at).zip(on_map(b.at)),
+        _ => None,
+    };
+    let mut warnings = path.warnings.clone();
+    if path.points.is_empty() {
+        warnings.push("the mission flies to no position".into());
     }
-    let length_m = points.windows(2).map(|p| (p[1].1 .0 - p[0].1 .0).hypot(p[1].1 .1 - p[0].1 .1)).sum::<f64>()
-        * map.georef.cell_size_m;
-    MissionTrace { cells, safety, length_m, violations, warnings }
+    let length_m = path
+        .points
+        .windows(2)
+        .map(|p| {
+            let (a, b) = (grid(p[0].at), grid(p[1].at));
+            (b.0 - a.0).hypot(b.1 - a.1)
+        })
+        .sum::<f64>()
+        * cell_m;
+    MissionTrace { cells, ends, safety, length_m, violations, warnings }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::line::segment_cells;
     use crate::grid::{GeoRef, RiskGrid};
     use crate::mission::{route_to_mission, EndAction, MissionOptions};
 

@@ -274,7 +274,7 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
                 m.violations = t.violations;
                 m.recorded_length = t.cells.len().checked_sub(1);
                 m.recorded_m = Some(t.length_m);
-                if let Some((moves, flown)) = planner.as_mut().and_then(|p| replan(p, map, &t.cells)) {
+                if let Some((moves, flown)) = planner.as_mut().and_then(|p| replan(p, map, t.ends)) {
                     m.replanned_length = Some(moves);
                     m.replanned_m = Some(flown * map.georef.cell_size_m);
                 }
@@ -290,8 +290,9 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
 /// The optimal length between the mission's first and last cells, by the
 /// same planner every other entry point uses (exact settings): grid moves
 /// and the length flown in straight legs, in cells.
-fn replan(planner: &mut Planner, map: &RiskMap, cells: &[Cell]) -> Option<(usize, f64)> {
-    let req = PlanRequest::new(map, *cells.first()?, *cells.last()?).ok()?;
+fn replan(planner: &mut Planner, map: &RiskMap, ends: Option<(Cell, Cell)>) -> Option<(usize, f64)> {
+    let (from, to) = ends?;
+    let req = PlanRequest::new(map, from, to).ok()?;
     planner.plan(&map.grid, &req, false).ok()?.route.map(|r| (r.length(), r.flown_length()))
 }
 
