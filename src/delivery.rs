@@ -13,7 +13,7 @@ use crate::link::ops::{self, Cancel};
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError, UploadReport};
 use crate::mission::footprint::{flies_to, flown_path};
 use crate::mission::{
-    fence_items, gate, route_to_mission, trace_path, CheckedLists, FenceCapacity, FenceOptions, FlightParams, Flavour,
+    fence_items, gate, route_to_mission, trace_path, CheckedLists, FenceCapacity, FenceOptions, Flavour, FlightParams,
     GateError, GateInput, MissionError, MissionItem, MissionOptions, PlanFile, VehicleFix, CMD_NAV_TAKEOFF,
 };
 use crate::planner::CheckedRoute;
@@ -101,6 +101,16 @@ pub fn start_item(mission: &[MissionItem], flavour: Flavour, named: Option<u16>,
     mission.iter().skip(first).find(|it| flies_to(it.command) && it.command != CMD_NAV_TAKEOFF).map(|it| it.seq)
 }
 
+/// Lists ready to send, with what is worth telling the operator about how
+/// they were built (a fence merged to fit).
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// What the gate passed.
+    pub lists: CheckedLists,
+    /// Notes about how the lists were built.
+    pub notes: Vec<String>,
+}
+
 /// Builds the lists for an autopilot of `flavour` and gates them, from
 /// where `vehicle` is (when known).
 pub fn prepare(
@@ -108,7 +118,8 @@ pub fn prepare(
     flavour: Flavour,
     vehicle: Option<&VehicleFix>,
     params: FlightParams,
-) -> Result<CheckedLists, DeliveryError> {
+) -> Result<Prepared, DeliveryError> {
+    let mut notes = Vec::new();
     let capacity = FenceCapacity::of(flavour);
     let in_air = vehicle.is_some_and(|v| v.in_air);
     let (mission, fence, rally) = match order.source {
@@ -151,9 +162,7 @@ pub fn prepare(
                     protect.sort_by_key(|c| (c.y, c.x));
                     protect.dedup();
                     let f = fence_items(map, &FenceOptions { max_vertices, capacity, protect })?;
-                    if let Some(note) = f.merge_note() {
-                        tracing::info!("{note}");
-                    }
+                    notes.extend(f.merge_note());
                     Some(f.items)
                 }
                 None => None,
@@ -171,7 +180,8 @@ pub fn prepare(
         vehicle,
         params,
     };
-    Ok(gate(&input, order.map(), order.threshold.get(), order.mission.limits())?)
+    let lists = gate(&input, order.map(), order.threshold.get(), order.mission.limits())?;
+    Ok(Prepared { lists, notes })
 }
 
 /// A fence from a file is sent as it is: refuse it when the autopilot cannot hold it.

@@ -272,10 +272,11 @@ impl MissionSettings {
     /// Validates `raw`; `allow_unchecked` is the operator's explicit flag.
     pub fn new(raw: &RawMission, allow_unchecked: bool, names: Names) -> Result<Self, RequestError> {
         let defaults = GateLimits::default();
-        if !(raw.max_alt_m.is_finite() && raw.max_alt_m >= defaults.min_alt_m) {
+        let highest = crate::mission::gate::MAX_CEILING_M;
+        if !(raw.max_alt_m.is_finite() && raw.max_alt_m >= defaults.min_alt_m && raw.max_alt_m <= highest) {
             return names.bad(
                 "max_alt_m",
-                format!("{} m is not a ceiling of at least {} m", raw.max_alt_m, defaults.min_alt_m),
+                format!("{} m is not a ceiling in [{}, {highest}] m", raw.max_alt_m, defaults.min_alt_m),
             );
         }
         let limits = GateLimits { max_alt_m: raw.max_alt_m, allow_unchecked, ..defaults };

@@ -13,13 +13,14 @@ BLOCKED=c(14,2)
 def item(cmd, lat, lon, alt, frame=3, params=(0,0,0,0)):
     return {"type":"SimpleItem","command":cmd,"frame":frame,"autoContinue":True,"params":list(params)+[lat,lon,alt]}
 
-def plan(items, fence=None, rally=None, filetype="Plan"):
+def plan(items, fence=None, rally=None, filetype="Plan", circles=None):
     v={"fileType":filetype,"version":1,"groundStation":"corpus","mission":{"version":2,"firmwareType":12,"vehicleType":2,"cruiseSpeed":5,"hoverSpeed":5,"plannedHomePosition":HOME,"items":items},
-       "geoFence":{"version":2,"polygons":fence or [],"circles":[]},"rallyPoints":{"version":2,"points":rally or []}}
+       "geoFence":{"version":2,"polygons":fence or [],"circles":circles or []},"rallyPoints":{"version":2,"points":rally or []}}
     return json.dumps(v)
 
 def good_items(extra=None, at=None):
-    its=[item(22,*c(2,15),30.0)]+[item(16,*c(x,y),30.0) for x,y in ROUTE]+[item(21,*c(11,7),0.0)]
+    # param2 2 m: PX4 turns within it of each waypoint (0 would be NAV_ACC_RAD, 10 m, half a cell here).
+    its=[item(22,*c(2,15),30.0)]+[item(16,*c(x,y),30.0,params=(0,2,0,0)) for x,y in ROUTE]+[item(21,*c(11,7),0.0)]
     if extra is not None:
         its.insert(at if at is not None else 2, extra)
     return its
@@ -148,7 +149,7 @@ def plancase(name, text, words, extra=(), ext="plan", withmap=True, exit=2):
     case("plan file: "+name, args, exit, words, files={"p."+ext:text})
 bl=BLOCKED
 plancase("waypoint in a no-fly cell", plan(good_items(item(16,*bl,30.0))), ["blocked"])
-plancase("spline waypoint in a no-fly cell", plan(good_items(item(82,*bl,30.0))), ["blocked"])
+plancase("spline waypoint", plan(good_items(item(82,*bl,30.0))), ["mission item 2 (NAV_SPLINE_WAYPOINT)","spline waypoints are refused"])
 plancase("loiter unlimited in a no-fly cell", plan(good_items(item(17,*bl,30.0))), ["blocked"])
 plancase("terrain-frame (10) waypoint in a no-fly cell", plan(good_items(item(16,*bl,30.0,frame=10))), ["blocked"])
 plancase("land in a no-fly cell", plan(good_items(item(21,*bl,0.0))), ["blocked"])
@@ -178,6 +179,21 @@ plancase("WPL: bad header", "QGC WPL 999\n", ["p.waypoints","QGC WPL 110"], ext=
 plancase("WPL: too few columns", "QGC WPL 110\n0\t1\t0\t16\t0\t0\n", ["p.waypoints","line"], ext="waypoints")
 plancase("WPL: not a number", "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\tabc\t-117.1\t20\t1\n", ["p.waypoints","line"], ext="waypoints")
 plancase("unknown extension", "x", ["p.kml",".plan"], ext="kml")
+# ---- what the vehicle flies: from where it is, each item's footprint, the fence (issue 20) ----
+case("upload: --from not the vehicle's cell", U("--map",D,"--from","0,13","--to","11,7"), 2, ["--from 0,13 is not the vehicle's cell","m from its centre","--start-elsewhere"])
+case("upload: --start-elsewhere without --from", U("--map",D,"--to","11,7","--start-elsewhere"), 2, ["--start-elsewhere needs --from"])
+case("upload: max-alt 1e30", U(*R,"--max-alt","1e30","--alt","1e30"), 2, ["--max-alt","10000"])
+plancase("take-off away from the vehicle", plan([item(22,*c(0,13),30.0),item(16,*c(0,7),30.0),item(21,*c(0,7),0.0)]), ["mission item 0 (NAV_TAKEOFF) is","from where the vehicle is"])
+plancase("loiter turns on PX4", plan(good_items(item(18,*c(0,13),30.0,params=(1,0,50,0)))), ["PX4 refuses NAV_LOITER_TURNS"])
+plancase("acceptance radius 100 m beside buildings", plan(good_items(item(16,*c(0,13),30.0,params=(0,100,0,0)))), ["blocked"])
+plancase("frame 0 at 100000 m", plan(good_items(item(16,*c(0,13),100000.0,frame=0))), ["mission item 2","above home"])
+plancase("frame 10 (terrain)", plan(good_items(item(16,*c(0,13),5000.0,frame=10))), ["mission item 2","above terrain"])
+plancase("jump forever", plan(good_items(item(177,0,0,0,frame=2,params=(1,-1,0,0)))), ["DO_JUMP","repeat count -1"])
+plancase("rally point at -50 m", plan(good_items(), rally=[c(0,13)+[-50.0]]), ["rally point 0","-50"])
+plancase("inclusion polygon at 10N 10E", plan(good_items(), fence=[{"inclusion":True,"version":1,"polygon":[[10,10],[10,10.01],[10.01,10]]}]), ["fence item 0","more than a cell off the map"], extra=["--fence"])
+plancase("exclusion over the whole mission", plan(good_items(), fence=[{"inclusion":False,"version":1,"polygon":[c(-1,-1),c(17,-1),c(17,17),c(-1,17)]}]), ["fence item 0","exclusion zone"], extra=["--fence"])
+plancase("exclusion circle of 1e30 m", plan(good_items(), fence=[], circles=[{"circle":{"center":c(14,2),"radius":1e30},"inclusion":False,"version":1}]), ["fence item 0","radius"], extra=["--fence"])
+plancase("a fence left off silently", plan(good_items(), fence=[{"inclusion":True,"version":1,"polygon":[c(-1,-1),c(17,-1),c(17,17),c(-1,17)]}]), ["fence of 4 items","--skip-plan-fence"])
 plancase("valid plan along the route (must upload)", plan(good_items()), [], exit=0)
 # ---- configs ----
 def cfgcase(name, text, words, extra_files=None):

@@ -4,7 +4,7 @@
 //! triggers a replan; MAVLink goals; signing; replay of the recording.
 
 use crate::util::sitl::Sitl;
-use crate::util::{riskplan, root};
+use crate::util::{home_on, riskplan, root};
 use riskplan::grid::{load_map, Cell, LoadOptions};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -134,7 +134,7 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     let done = d.result("done", "g1").unwrap();
     assert_eq!(done["status"], "done");
     assert_eq!(done["start"], serde_json::json!([2, 15]), "planned from GLOBAL_POSITION_INT");
-    assert_eq!(done["length"], 21);
+    assert_eq!(done["route"]["length"], 21);
     assert_eq!(done["upload"]["verified"], true);
     assert_eq!(stored_xs(&ap), waypoint_xs(&done));
     assert!(ap.stored()["fence"].as_array().unwrap().len() > 4, "the fence went up too");
@@ -154,10 +154,10 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     let rep: Value = serde_json::from_slice(&first.stdout).unwrap();
     let m = &rep["missions"][0];
     // The recorded mission flies the planned legs: the same length, no violation.
-    let (recorded, flown) = (m["recorded_m"].as_f64().unwrap(), done["flown_m"].as_f64().unwrap());
+    let (recorded, flown) = (m["recorded_m"].as_f64().unwrap(), done["route"]["flown_m"].as_f64().unwrap());
     assert!((recorded - flown).abs() < 0.05, "recorded {recorded} m, planned {flown} m");
-    assert!(flown < done["grid_m"].as_f64().unwrap(), "straight legs by default: shorter than the grid route");
-    assert_eq!(done["legs"], "straight");
+    assert!(flown < done["route"]["grid_m"].as_f64().unwrap(), "straight legs by default: shorter than the grid route");
+    assert_eq!(done["route"]["legs"], "straight");
     assert_eq!(m["replanned_length"], 21);
     assert_eq!(m["violations"], serde_json::json!([]));
     assert!(rep["track_points"].as_u64().unwrap() > 0);
@@ -179,13 +179,9 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
 #[test]
 fn bad_goals_fail_with_their_reason_and_nothing_is_uploaded() {
     let dir = tempfile::tempdir().unwrap();
-    let ap = Sitl::mock(&[]);
-    Daemon::config(
-        dir.path(),
-        &ap.link,
-        &root().join("tests/fixtures/small.json"),
-        "||threshold = 0.99\nfence = false",
-    );
+    let small = root().join("tests/fixtures/small.json");
+    let ap = Sitl::mock(&["--home", &home_on(&small, "0,0", &Default::default())]);
+    Daemon::config(dir.path(), &ap.link, &small, "||threshold = 0.99\nfence = false");
     std::fs::write(
         dir.path().join("daemon.toml"),
         std::fs::read_to_string(dir.path().join("daemon.toml"))
@@ -298,7 +294,7 @@ fn a_map_change_that_breaks_the_active_mission_triggers_a_replan() {
     d.drop_goal("m.json", r#"{"id": "m", "goal": {"cell": [11, 7]}}"#);
     wait_for("done/m.json", 20, || d.result("done", "m").is_some());
     let done = d.result("done", "m").unwrap();
-    assert!(done["route"].as_array().unwrap().contains(&serde_json::json!([5, 7])));
+    assert!(done["route"]["path"].as_array().unwrap().contains(&serde_json::json!([5, 7])));
     // A new obstacle at (5, 7), on the route: written atomically.
     let mut v: Value = serde_json::from_str(&std::fs::read_to_string(&map).unwrap()).unwrap();
     v["risk"][7][5] = serde_json::json!(1);
@@ -307,7 +303,7 @@ fn a_map_change_that_breaks_the_active_mission_triggers_a_replan() {
     wait_for("the replan", 20, || d.count("replanned") == 1);
     let new_map = load_map(&map, &LoadOptions::default()).unwrap();
     let replanned = d.events().into_iter().find(|e| e["event"] == "replanned").unwrap();
-    assert!(!replanned["route"].as_array().unwrap().contains(&serde_json::json!([5, 7])));
+    assert!(!replanned["route"]["path"].as_array().unwrap().contains(&serde_json::json!([5, 7])));
     assert_eq!(stored_xs(&ap), waypoint_xs(&replanned), "the new mission is on the autopilot");
     let items: Vec<riskplan::mission::MissionItem> = serde_json::from_value(ap.stored()["mission"].clone())
         .map(|v: Vec<Value>| {
@@ -322,6 +318,7 @@ fn a_map_change_that_breaks_the_active_mission_triggers_a_replan() {
                         riskplan::mission::MissionType::Mission,
                     );
                     it.seq = i["seq"].as_u64().unwrap() as u16;
+                    it.params = ["param1", "param2", "param3", "param4"].map(|k| i[k].as_f64().unwrap_or(0.0) as f32);
                     it
                 })
                 .collect()

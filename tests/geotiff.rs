@@ -7,7 +7,7 @@
 
 use crate::daemon::{wait_for, Daemon};
 use crate::util::sitl::{python, Sitl};
-use crate::util::{riskplan, root};
+use crate::util::{home_on, riskplan, root};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
@@ -136,9 +136,9 @@ fn a_geotiff_plans_the_same_routes_as_its_import_and_uploads() {
         assert_eq!(a["length"], b["length"]);
     }
     // A GeoTIFF map uploads (PX4 mock), checked and verified like any map.
-    let ap = Sitl::mock(&[]);
     let tif = dir.path().join("utm.tif");
     let (from, to) = corners(&dir.path().join("utm.json"));
+    let ap = Sitl::mock(&["--home", &home_on(&dir.path().join("utm.json"), &from, &Default::default())]);
     let (code, out, err) =
         run(&["upload", "--link", &ap.link, "--map", tif.to_str().unwrap(), "--from", &from, "--to", &to, "--json"]);
     assert_eq!(code, 0, "{out}{err}");
@@ -158,7 +158,7 @@ fn the_daemon_flies_goals_on_a_geotiff_map() {
         run(&["import", tif.to_str().unwrap(), "--out", json.to_str().unwrap(), "--risk-model", DENSITY]);
     assert_eq!(code, 0, "{out}{err}");
     let (from, to) = corners(&json);
-    let ap = Sitl::mock(&[]);
+    let ap = Sitl::mock(&["--home", &home_on(&json, &from, &Default::default())]);
     let extra = format!("||risk_model = \"{DENSITY}\"");
     let cfg = Daemon::config(dir.path(), &ap.link, &tif, &extra);
     let (code, out, err) = run(&["daemon", "--config", cfg.to_str().unwrap(), "--check"]);

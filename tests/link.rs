@@ -3,7 +3,7 @@
 //! faults, and against MAVSDK's MissionRawServer.
 
 use crate::util::sitl::Sitl;
-use crate::util::{autopilot_heartbeat, riskplan, root};
+use crate::util::{autopilot_heartbeat, home_on, riskplan, root};
 use riskplan::link::readback::expected_readback;
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
 use riskplan::mission::{
@@ -211,7 +211,8 @@ fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_the_previous_mission_he
 #[test]
 fn mavsdk_mission_raw_server_accepts_and_returns_our_mission_and_fence() {
     let ap = Sitl::start("mavsdk_autopilot.py", &[]);
-    let (code, v, err) = upload_demo(&ap.link, &["--fence"]);
+    // MAVSDK's mission server sends no position: the vehicle is said to be moved to the start.
+    let (code, v, err) = upload_demo(&ap.link, &["--fence", "--start-elsewhere"]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(v["verified"], true, "MAVSDK returned the same mission and fence on download");
     assert!(v["fence_items"].as_u64().unwrap() > 4);
@@ -260,10 +261,10 @@ fn signing_mock_accepts_signed_uploads_and_ignores_unsigned_ones() {
 #[test]
 fn duplicates_reordering_and_delay_do_not_break_the_transfer() {
     let ap = Sitl::mock(&["--dup", "0.3", "--reorder", "0.2", "--delay-ms", "5", "--seed", "3"]);
-    let (code, v, err) = upload_demo(&ap.link, &["--fence", "--set-current", "2"]);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence", "--set-current", "1"]);
     assert_eq!(code, 0, "{err}");
     assert_stored_matches(&v["items"], &ap.stored()["mission"], Flavour::Px4);
-    assert_eq!(ap.stored()["current"], 2, "--set-current reached the autopilot");
+    assert_eq!(ap.stored()["current"], 1, "--set-current reached the autopilot");
 }
 
 #[test]
@@ -283,6 +284,8 @@ fn a_plan_file_that_breaks_the_map_is_refused_before_upload() {
                 let mut it =
                     MissionItem::at(cmd, FRAME_GLOBAL_RELATIVE_ALT_INT, p.lat, p.lon, 30.0, MissionType::Mission);
                 it.seq = k as u16;
+                // PX4 turns within param2 of a waypoint (0: NAV_ACC_RAD, 10 m, half a cell here).
+                it.params[1] = 2.0;
                 it
             })
             .collect();
@@ -301,8 +304,12 @@ fn a_plan_file_that_breaks_the_map_is_refused_before_upload() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("crosses blocked cell 2,12") && err.contains("nothing uploaded"), "{err}");
     assert_eq!(ap.stored()["uploads"], before, "nothing reached the autopilot");
-    // The same legs as splines, loiters or in the terrain frame are traced the same way.
-    for (command, frame) in [(82u16, 6u8), (17, 6), (CMD_NAV_WAYPOINT, 10)] {
+    // The same legs as loiters are traced the same way; splines and the terrain frame are refused.
+    for (command, frame, words) in [
+        (82u16, 6u8, "spline waypoints are refused"),
+        (17, 6, "crosses blocked cell 2,12"),
+        (CMD_NAV_WAYPOINT, 10, "above terrain"),
+    ] {
         let mut plan = mk(&bad);
         for it in plan.mission.iter_mut().skip(1) {
             (it.command, it.frame) = (command, frame);
@@ -311,7 +318,7 @@ fn a_plan_file_that_breaks_the_map_is_refused_before_upload() {
         let o = riskplan(&["upload", "--link", &ap.link, "--plan", bad_path.to_str().unwrap(), "--map", &demo()]);
         assert_eq!(o.status.code(), Some(2), "command {command} frame {frame}");
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(err.contains("crosses blocked cell 2,12"), "command {command} frame {frame}: {err}");
+        assert!(err.contains(words), "command {command} frame {frame}: {err}");
         assert_eq!(ap.stored()["uploads"], before, "nothing reached the autopilot");
     }
     // Without a map a plan cannot be checked: refused unless the operator says so.
@@ -355,7 +362,7 @@ fn replay_reads_a_tlog_written_by_pymavlinks_own_logger() {
     let tlog = dir.path().join("pymavlink.tlog");
     let mut ap = Sitl::start("pymavlink_logger.py", &["--tlog", tlog.to_str().unwrap()]);
     assert!(ap.link.starts_with("tcpout:"), "{}", ap.link);
-    let (code, v, err) = upload_demo(&ap.link, &["--no-verify"]);
+    let (code, v, err) = upload_demo(&ap.link, &["--no-verify", "--start-elsewhere"]);
     assert_eq!(code, 0, "{err}");
     ap.wait_exit(); // the logger exits after one upload, closing its file
     let out = riskplan(&["replay", tlog.to_str().unwrap(), "--map", &demo(), "--json"]);
@@ -382,7 +389,7 @@ fn a_map_without_georeference_is_never_flown() {
     assert_eq!(ap.stored()["uploads"], 0, "nothing reached the autopilot");
     let args =
         ["upload", "--link", &ap.link, "--map", npy, "--from", "0,0", "--to", "3,0", "--origin", "32.7157,-117.1611"];
-    let o = riskplan(&[&args[..], &["--cell-size", "10", "--json"]].concat());
+    let o = riskplan(&[&args[..], &["--cell-size", "10", "--json", "--start-elsewhere"]].concat());
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     let lat = v["items"][0]["x"].as_f64().unwrap() / 1e7;
@@ -394,7 +401,8 @@ fn a_fence_too_big_for_the_autopilot_is_merged_to_fit_or_refused_before_sending(
     let map = root().join("maps/random16/random-16-001.json");
     let map = map.to_str().unwrap();
     for flavour in ["ardupilot", "px4"] {
-        let ap = Sitl::mock(&["--flavour", flavour]);
+        let home = home_on(std::path::Path::new(map), "3,0", &Default::default());
+        let ap = Sitl::mock(&["--flavour", flavour, "--home", &home]);
         let args = ["upload", "--link", &ap.link, "--map", map, "--from", "3,0", "--to", "12,15", "--fence", "--json"];
         let o = riskplan(&args);
         assert!(o.status.success(), "{flavour}: {}", String::from_utf8_lossy(&o.stderr));

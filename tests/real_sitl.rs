@@ -216,7 +216,21 @@ fn a_fence_too_large_for_the_autopilot_is_merged_to_fit() {
     let s = RealSitl::ardupilot("", 1);
     // 54 blocked-cell rectangles on this map: 220 vertices, four times what ArduPilot stores.
     let map = "maps/random16/random-16-001.json";
-    let args = ["upload", "--link", &s.link, "--map", map, "--from", "3,0", "--to", "12,15", "--fence", "--json"];
+    // The vehicle stands on the demo map's start, not on this map: it is said to be moved there.
+    let args = [
+        "upload",
+        "--link",
+        &s.link,
+        "--map",
+        map,
+        "--from",
+        "3,0",
+        "--start-elsewhere",
+        "--to",
+        "12,15",
+        "--fence",
+        "--json",
+    ];
     let out = riskplan(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();

@@ -625,7 +625,7 @@ pub struct UploadArgs {
     #[arg(long)]
     pub start_elsewhere: bool,
     /// How long to wait for the vehicle's position after connecting, ms.
-    #[arg(long, default_value_t = 3000, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = 10000, value_name = "MS", value_parser = clap::value_parser!(u64).range(1..))]
     pub position_timeout_ms: u64,
     /// Goal cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = super::args::parse_cell)]

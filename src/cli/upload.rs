@@ -85,7 +85,9 @@ fn prepare(a: &UploadArgs) -> Result<UploadRequest, Failure> {
         return Ok(UploadRequest { source: Source::Plan(plan, map), threshold, mission });
     }
     let (Some(map_path), Some(to)) = (&a.map, a.to) else {
-        return Err(InputError("give either --plan FILE, or --map FILE --to X,Y (and --from X,Y or vehicle)".into()).into());
+        return Err(
+            InputError("give either --plan FILE, or --map FILE --to X,Y (and --from X,Y or vehicle)".into()).into()
+        );
     };
     let map = flyable_map(map_path, a)?;
     let altitude_m = mission.altitude_over(&map)?;
@@ -93,7 +95,9 @@ fn prepare(a: &UploadArgs) -> Result<UploadRequest, Failure> {
         (Some(StartArg::Cell(c)), true) => Start::Elsewhere(c),
         (Some(StartArg::Cell(c)), false) => Start::Cell(c),
         (_, true) => {
-            return Err(InputError("--start-elsewhere needs --from X,Y: the cell the vehicle will be moved to".into()).into())
+            return Err(
+                InputError("--start-elsewhere needs --from X,Y: the cell the vehicle will be moved to".into()).into()
+            )
         }
         (_, false) => Start::Vehicle,
     };
@@ -106,7 +110,11 @@ fn prepare(a: &UploadArgs) -> Result<UploadRequest, Failure> {
             map.grid.check_endpoint("goal", to, &map.source)?;
         }
     }
-    Ok(UploadRequest { source: Source::Route { map: Box::new(map), from, to, altitude_m, settings }, threshold, mission })
+    Ok(UploadRequest {
+        source: Source::Route { map: Box::new(map), from, to, altitude_m, settings },
+        threshold,
+        mission,
+    })
 }
 
 /// Plans the route from where it starts: the vehicle's cell, or the cell given.
@@ -122,7 +130,9 @@ fn plan_route(
         (Start::Elsewhere(c), _) => c,
         (Start::Vehicle, Some(Ok(c))) => c,
         (Start::Vehicle | Start::Cell(_), Some(Err(why))) => {
-            return Err(InputError(format!("the vehicle is not on a free cell of the map: {why}; nothing uploaded")).into())
+            return Err(
+                InputError(format!("the vehicle is not on a free cell of the map: {why}; nothing uploaded")).into()
+            )
         }
         (Start::Cell(c), Some(Ok(v))) if c != v => {
             let f = fix.expect("a fix gave the vehicle's cell");
@@ -140,7 +150,10 @@ fn plan_route(
     match planned.route {
         Some(r) => Ok(Ok(r)),
         None => {
-            eprintln!("no feasible route from {start} to {to} at threshold {}; nothing uploaded", settings.threshold().get());
+            eprintln!(
+                "no feasible route from {start} to {to} at threshold {}; nothing uploaded",
+                settings.threshold().get()
+            );
             Ok(Err(EXIT_INFEASIBLE))
         }
     }
@@ -201,8 +214,12 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
             skip_plan_fence: a.skip_plan_fence,
             set_current: a.set_current,
         };
-        let lists = delivery::prepare(&order, ap.flavour, fix.as_ref(), FlightParams::defaults(ap.flavour))
+        let prepared = delivery::prepare(&order, ap.flavour, fix.as_ref(), FlightParams::defaults(ap.flavour))
             .map_err(|e| refused(e.into()))?;
+        for n in &prepared.notes {
+            eprintln!("note: {n}");
+        }
+        let lists = prepared.lists;
         for w in lists.warnings() {
             eprintln!("warning: {w}");
         }

@@ -5,13 +5,13 @@
 
 use super::inbox::{Claimed, Target};
 use super::State;
+use crate::delivery::{self, Order, Source};
 use crate::grid::{Cell, RiskMap};
 use crate::link::driver::DriveError;
 use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError};
-use crate::delivery::{self, Order, Source};
-use crate::mission::{trace_mission, FlightParams, Flavour, MissionItem, MissionType, VehicleFix};
+use crate::mission::{trace_mission, Flavour, FlightParams, MissionItem, MissionType, VehicleFix};
 use crate::planner::CheckedRoute;
 use crate::request::PlanRequest;
 use crate::search::SearchStats;
@@ -124,8 +124,12 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         // On the ground the mission restarts at its first item; in the air at the first that moves it on.
         set_current: (!in_air).then_some(first),
     };
-    let lists = delivery::prepare(&order, s.ap.flavour, fix.as_ref(), FlightParams::defaults(s.ap.flavour))
+    let prepared = delivery::prepare(&order, s.ap.flavour, fix.as_ref(), FlightParams::defaults(s.ap.flavour))
         .map_err(|e| DeliverError::Refused(e.to_string()))?;
+    for n in &prepared.notes {
+        info!(goal = id, "{n}");
+    }
+    let lists = prepared.lists;
     for w in lists.warnings() {
         warn!(goal = id, "{w}");
     }

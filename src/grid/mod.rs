@@ -315,7 +315,6 @@ pub struct RiskMap {
     pub georeferenced: bool,
 }
 
-
 impl RiskMap {
     /// The free cell a position lies in, or why it is not one (off the map,
     /// blocked, geofenced), in words that name the map.
@@ -326,7 +325,10 @@ impl RiskMap {
             .ok_or_else(|| format!("({}, {}) is outside the map {}", p.lat, p.lon, self.source))?;
         let i = self.grid.index(c);
         if self.grid.is_blocked(i) || self.fenced[i] {
-            return Err(format!("({}, {}) is in cell {c}, which is blocked or geofenced on {}", p.lat, p.lon, self.source));
+            return Err(format!(
+                "({}, {}) is in cell {c}, which is blocked or geofenced on {}",
+                p.lat, p.lon, self.source
+            ));
         }
         Ok(c)
     }

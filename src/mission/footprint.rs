@@ -8,7 +8,8 @@
 //!   within the acceptance radius, and then flies from there: the leg
 //!   that leaves the waypoint lies within that radius of its straight
 //!   line. PX4 honours param2 (0: `NAV_ACC_RAD`, 10 m); ArduPilot drops
-//!   param2 at upload and uses `WPNAV_RADIUS` (2 m).
+//!   param2 at upload and, with `WPNAV_RADIUS` at its 2 m default, was
+//!   measured to round corners by under 1 m: 1 m is used.
 //! - `NAV_LOITER_TURNS`, `_UNLIM`, `_TIME`: a circle of the item's radius
 //!   (param3; 0: ArduPilot `WP_LOITER_RAD` 60 m, PX4 `NAV_LOITER_RAD` 80 m)
 //!   round the item, entered from the leg that arrives and left from any
@@ -60,8 +61,10 @@ const BRAKE_DECEL_MPS2: f64 = 0.75;
 /// own at 0 (the defaults of each flavour unless read from the vehicle).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightParams {
-    /// The acceptance radius of a waypoint, m: PX4's `NAV_ACC_RAD` (used
-    /// when param2 is 0), ArduPilot's `WPNAV_RADIUS` (used always).
+    /// How far off the next leg's line the vehicle may be after a waypoint,
+    /// m: PX4's `NAV_ACC_RAD` (used when param2 is 0); for ArduPilot, which
+    /// ignores param2, the corner rounding measured with `WPNAV_RADIUS` at
+    /// its default 2 m (under 1 m).
     pub acceptance_m: f64,
     /// The loiter radius when a loiter item's radius is 0, m: ArduPilot's
     /// `WP_LOITER_RAD`, PX4's `NAV_LOITER_RAD`.
@@ -73,7 +76,7 @@ impl FlightParams {
     pub fn defaults(flavour: Flavour) -> FlightParams {
         match flavour {
             Flavour::Px4 => FlightParams { acceptance_m: 10.0, loiter_m: 80.0 },
-            Flavour::ArduPilot => FlightParams { acceptance_m: 2.0, loiter_m: 60.0 },
+            Flavour::ArduPilot => FlightParams { acceptance_m: 1.0, loiter_m: 60.0 },
         }
     }
 }
@@ -163,6 +166,9 @@ pub struct FlownPath {
     pub points: Vec<Point>,
     /// What the model could not say, in words.
     pub warnings: Vec<String>,
+    /// What must be refused about the flight from where the vehicle is (a
+    /// take-off away from it, one behind it in the air), in words.
+    pub refusals: Vec<String>,
 }
 
 impl FlownPath {
@@ -230,7 +236,9 @@ fn flight_order(mission: &[MissionItem], start: usize, first: usize) -> Result<V
     let mut i = start;
     while i < mission.len() {
         if order.len() >= MAX_FLOWN_ITEMS {
-            return Err(format!("its jumps make it fly more than {MAX_FLOWN_ITEMS} items; riskplan does not trace so many"));
+            return Err(format!(
+                "its jumps make it fly more than {MAX_FLOWN_ITEMS} items; riskplan does not trace so many"
+            ));
         }
         order.push(i);
         let it = &mission[i];
@@ -323,7 +331,9 @@ pub fn flown_path(
                 turn_m,
                 circle_m,
             }),
-            Err(why) => problems.push(format!("mission item {} ({}): {why}", it.seq, super::gate::command_name(it.command))),
+            Err(why) => {
+                problems.push(format!("mission item {} ({}): {why}", it.seq, super::gate::command_name(it.command)))
+            }
         }
     }
     if !problems.is_empty() {
@@ -369,9 +379,8 @@ pub fn flown_path(
                 .into(),
         );
     }
-    if !problems.is_empty() {
-        return Err(problems);
-    }
+    // What is wrong about where the vehicle is goes with the path, so that its trace is reported too.
+    out.refusals = problems;
     let leg = |a: &Point, b: &Point| {
         let (radius_m, on_top) = if a.circle_m > 0.0 || b.circle_m > 0.0 {
             (a.circle_m.max(b.circle_m).max(a.turn_m), true)
@@ -420,16 +429,20 @@ mod tests {
         let p = flown_path(&m, Flavour::Px4, &ap, None, None, &g).unwrap_err();
         assert!(p[0].contains("PX4 refuses NAV_LOITER_TURNS"), "{p:?}");
         // ArduPilot: seq 0 is home and skipped, so the loiter is seq 1.
-        let path = flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g)
-            .unwrap();
+        let path =
+            flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g).unwrap();
         assert_eq!(path.legs.len(), 1);
         assert_eq!(path.legs[0].radius_m, 50.0);
         let mut zero = l;
         zero.params[2] = 0.0;
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), item(CMD_NAV_WAYPOINT, 0.5, 0.5), zero]);
-        let path = flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g)
-            .unwrap();
-        assert_eq!(path.legs.last().unwrap().radius_m, 60.0, "WP_LOITER_RAD when param3 is 0, and the circle flown last");
+        let path =
+            flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g).unwrap();
+        assert_eq!(
+            path.legs.last().unwrap().radius_m,
+            60.0,
+            "WP_LOITER_RAD when param3 is 0, and the circle flown last"
+        );
     }
 
     #[test]
@@ -440,9 +453,9 @@ mod tests {
         let m = mission(vec![item(CMD_NAV_TAKEOFF, 0.5, 0.5), a, item(CMD_NAV_WAYPOINT, 3.5, 5.5)]);
         let px4 = flown_path(&m, Flavour::Px4, &FlightParams::defaults(Flavour::Px4), None, None, &g).unwrap();
         assert_eq!(px4.legs.iter().map(|l| l.radius_m).collect::<Vec<_>>(), vec![0.0, 100.0]);
-        let ap = flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g)
-            .unwrap();
-        assert_eq!(ap.legs.iter().map(|l| l.radius_m).collect::<Vec<_>>(), vec![2.0], "param2 dropped: WPNAV_RADIUS");
+        let ap =
+            flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g).unwrap();
+        assert_eq!(ap.legs.iter().map(|l| l.radius_m).collect::<Vec<_>>(), vec![1.0], "param2 dropped: WPNAV_RADIUS");
         a.params[1] = 0.0;
         let m = mission(vec![item(CMD_NAV_TAKEOFF, 0.5, 0.5), a, item(CMD_NAV_WAYPOINT, 3.5, 5.5)]);
         let px4 = flown_path(&m, Flavour::Px4, &FlightParams::defaults(Flavour::Px4), None, None, &g).unwrap();
@@ -480,12 +493,12 @@ mod tests {
         assert!(path.transition.iter().skip(1).all(|l| l.to == path.transition[1].to));
         assert!(path.legs.iter().all(|l| l.from == l.to), "one point after the take-off: the fan is the whole flight");
         let away = VehicleFix::parked(g.grid_to_latlon(3.5, 3.5));
-        let e = flown_path(&m, Flavour::Px4, &p, Some(&away), None, &g).unwrap_err();
+        let e = flown_path(&m, Flavour::Px4, &p, Some(&away), None, &g).unwrap().refusals;
         assert!(e[0].contains("NAV_TAKEOFF) is 85 m from where the vehicle is"), "{e:?}");
         // In the air, flying east at 5 m/s: it may go on 24 m before it turns.
         let flying = VehicleFix { velocity_ne: (0.0, 5.0), in_air: true, ..away };
         assert!((flying.braking_m() - 24.166).abs() < 0.01);
-        let e = flown_path(&m, Flavour::Px4, &p, Some(&flying), None, &g).unwrap_err();
+        let e = flown_path(&m, Flavour::Px4, &p, Some(&flying), None, &g).unwrap().refusals;
         assert!(e[0].contains("in the air"), "{e:?}");
         let path = flown_path(&m, Flavour::Px4, &p, Some(&flying), Some(1), &g).unwrap();
         let stop = g.latlon_to_grid(flying.stop_point(&g));

@@ -357,6 +357,7 @@ pub fn gate(
             match flown_path(input.mission, input.flavour, &input.params, input.vehicle, start, &map.georef) {
                 Err(problems) => problems.into_iter().for_each(|p| f.refuse(p)),
                 Ok(path) => {
+                    path.refusals.iter().for_each(|r| f.refuse(r.clone()));
                     let t = trace_path(&path, map, threshold.clamp(f64::MIN_POSITIVE, 1.0));
                     t.violations.into_iter().for_each(|v| f.refuse(format!("{v} ({})", map.source)));
                     t.warnings.into_iter().for_each(|w| f.warn(w));
@@ -453,7 +454,12 @@ fn check_fence(fence: &[MissionItem], map: Option<&RiskMap>, f: &mut Findings) {
         let (x, y) = map.georef.latlon_to_grid(LatLon { lat: v.lat(), lon: v.lon() });
         let (w, h) = (map.grid.width() as f64, map.grid.height() as f64);
         (!(x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0)).then(|| {
-            format!("({}, {}) is more than a cell off the map {} (grid position {x:.0}, {y:.0})", v.lat(), v.lon(), map.source)
+            format!(
+                "({}, {}) is more than a cell off the map {} (grid position {x:.0}, {y:.0})",
+                v.lat(),
+                v.lon(),
+                map.source
+            )
         })
     };
     let mut k = 0;
@@ -596,8 +602,7 @@ mod tests {
         let unknown = at(&map, 183, 2, 0.0, 0.0, 0.0); // DO_SET_SERVO
         refused(&map, &mission(&map, Some(unknown)), "mission item 2 (a command riskplan does not know, command 183)");
         let input_ok = mission(&map, Some(unknown));
-        let input =
-            GateInput::mission(&input_ok, Flavour::Px4);
+        let input = GateInput::mission(&input_ok, Flavour::Px4);
         let loud = GateLimits { allow_unchecked: true, ..GateLimits::default() };
         let r = gate(&input, Some(&map), 0.9, &loud).unwrap();
         assert!(r.warnings().iter().any(|w| w.contains("--allow-unchecked")), "{:?}", r.warnings());
@@ -645,5 +650,123 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("rally point 0"));
+    }
+
+    fn fence_vertex(map: &RiskMap, cmd: u16, x: f64, y: f64, n: f32) -> MissionItem {
+        let mut v = at(map, cmd, 0, x, y, 0.0);
+        v.mission_type = MissionType::Fence;
+        v.params[0] = n;
+        v
+    }
+
+    fn with_fence(map: &RiskMap, m: &[MissionItem], fence: &[MissionItem]) -> Result<CheckedLists, GateError> {
+        let input = GateInput { fence: Some(fence), ..GateInput::mission(m, Flavour::Px4) };
+        gate(&input, Some(map), 0.9, &GateLimits::default())
+    }
+
+    #[test]
+    fn fences_far_off_the_map_or_over_the_mission_are_refused() {
+        let map = map();
+        let m = mission(&map, None);
+        let square = |cmd, x0: f64, y0: f64, x1: f64, y1: f64| {
+            [(x0, y0), (x1, y0), (x1, y1), (x0, y1)].map(|(x, y)| fence_vertex(&map, cmd, x, y, 4.0)).to_vec()
+        };
+        assert!(with_fence(&map, &m, &square(CMD_FENCE_POLYGON_EXCLUSION, 2.0, 2.0, 3.0, 3.0)).is_ok());
+        let e = with_fence(&map, &m, &square(CMD_FENCE_POLYGON_EXCLUSION, 0.0, 0.0, 5.0, 5.0)).unwrap_err();
+        assert!(e.to_string().contains("fence item 0: the flight enters the exclusion zone"), "{e}");
+        let mut far = square(CMD_FENCE_POLYGON_INCLUSION, 0.0, 0.0, 5.0, 5.0);
+        crate::mission::renumber(&mut far);
+        let p = LatLon { lat: 10.0, lon: 10.0 };
+        (far[2].x, far[2].y) = (crate::mission::degrees_to_e7(p.lat), crate::mission::degrees_to_e7(p.lon));
+        let e = with_fence(&map, &m, &far).unwrap_err().to_string();
+        assert!(e.contains("fence item 2") && e.contains("more than a cell off the map"), "{e}");
+        let small = square(CMD_FENCE_POLYGON_INCLUSION, 0.0, 1.0, 5.0, 5.0);
+        let e = with_fence(&map, &m, &small).unwrap_err().to_string();
+        assert!(e.contains("leaves the inclusion zone"), "row 0 is outside it: {e}");
+        let mut circle = fence_vertex(&map, CMD_FENCE_CIRCLE_EXCLUSION, 2.5, 2.5, 1e30);
+        let e = with_fence(&map, &m, std::slice::from_ref(&circle)).unwrap_err().to_string();
+        assert!(e.contains("radius 1000000000000000000000000000000 m is not in (0, 100000]"), "{e}");
+        circle.params[0] = 10.0;
+        assert!(with_fence(&map, &m, std::slice::from_ref(&circle)).is_ok(), "10 m round the blocked cell's centre");
+        circle.params[0] = 45.0;
+        assert!(with_fence(&map, &m, std::slice::from_ref(&circle))
+            .unwrap_err()
+            .to_string()
+            .contains("exclusion zone"));
+    }
+
+    #[test]
+    fn altitudes_of_every_frame_are_held_above_home() {
+        let map = map();
+        let limits = GateLimits::default();
+        let home_at_500 =
+            VehicleFix { home_amsl_m: Some(500.0), ..VehicleFix::parked(map.georef.grid_to_latlon(0.5, 0.5)) };
+        let check_with = |m: &[MissionItem], v: Option<&VehicleFix>| {
+            let input = GateInput { vehicle: v, ..GateInput::mission(m, Flavour::Px4) };
+            gate(&input, Some(&map), 0.9, &limits)
+        };
+        for (z, ok) in [(530.0, true), (100_000.0, false), (-500.0, false), (499.5, false)] {
+            let m = mission(&map, Some(at(&map, CMD_NAV_WAYPOINT, 0, 3.5, 0.5, z)));
+            assert_eq!(check_with(&m, Some(&home_at_500)).is_ok(), ok, "frame 0 at {z} m");
+            let e = check_with(&m, None).unwrap_err().to_string();
+            assert!(e.contains("above mean sea level"), "{e}");
+        }
+        let m = mission(&map, Some(at(&map, CMD_NAV_WAYPOINT, 10, 3.5, 0.5, 5000.0)));
+        assert!(check_with(&m, Some(&home_at_500)).unwrap_err().to_string().contains("above terrain"));
+        let input = GateInput::mission(&m, Flavour::Px4);
+        let sky = GateLimits { max_alt_m: 1e30, ..limits };
+        let good = mission(&map, None);
+        let input = GateInput { mission: &good, ..input };
+        assert!(gate(&input, Some(&map), 0.9, &sky).unwrap_err().to_string().contains("ceiling"));
+        let mut rally = at(&map, CMD_RALLY_POINT, 6, 0.5, 1.5, -50.0);
+        rally.mission_type = MissionType::Rally;
+        let input = GateInput { rally: Some(std::slice::from_ref(&rally)), ..input };
+        assert!(gate(&input, Some(&map), 0.9, &limits)
+            .unwrap_err()
+            .to_string()
+            .contains("rally point 0: its altitude -50"));
+        // ArduPilot's home item: a real position and altitude.
+        let mut ap = vec![at(&map, CMD_NAV_WAYPOINT, 0, 0.5, 0.5, f32::INFINITY)];
+        ap.extend(mission(&map, None));
+        crate::mission::renumber(&mut ap);
+        ap[0].x = 950_000_000;
+        let e = gate(&GateInput::mission(&ap, Flavour::ArduPilot), Some(&map), 0.9, &limits).unwrap_err().to_string();
+        assert!(e.contains("mission item 0 (home)"), "{e}");
+    }
+
+    #[test]
+    fn the_stretch_from_the_vehicle_is_traced_and_counted() {
+        let mut risk = vec![0.0; 25];
+        for y in 0..4 {
+            risk[y * 5 + 2] = 1.0; // a wall in column 2, open at row 4
+        }
+        let grid = RiskGrid::new(5, 5, risk, "wall").unwrap();
+        let map =
+            RiskMap::new(grid, GeoRef { origin: LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: 20.0 }, 30.0, "wall");
+        let mut m = vec![
+            at(&map, CMD_NAV_WAYPOINT, 0, 3.5, 0.5, 0.0),
+            at(&map, CMD_NAV_TAKEOFF, 6, 3.5, 0.5, 30.0),
+            at(&map, CMD_NAV_WAYPOINT, 6, 4.5, 0.5, 30.0),
+        ];
+        crate::mission::renumber(&mut m);
+        let check_from = |x: f64, y: f64| {
+            let v = VehicleFix::parked(map.georef.grid_to_latlon(x, y));
+            let input = GateInput { vehicle: Some(&v), ..GateInput::mission(&m, Flavour::ArduPilot) };
+            gate(&input, Some(&map), 0.9, &GateLimits::default())
+        };
+        let e = check_from(0.5, 0.5).unwrap_err().to_string();
+        assert!(e.contains("crosses blocked cell 2,0"), "parked behind the wall: {e}");
+        assert!(e.contains("mission item 1 (NAV_TAKEOFF) is 60 m from where the vehicle is"), "{e}");
+        assert!(check_from(3.4, 0.6).is_ok(), "parked at the start");
+        // In the air heading west at 5 m/s beside the wall: it brakes into the wall.
+        let flying = VehicleFix {
+            velocity_ne: (0.0, -5.0),
+            in_air: true,
+            ..VehicleFix::parked(map.georef.grid_to_latlon(3.9, 0.5))
+        };
+        let input =
+            GateInput { vehicle: Some(&flying), set_current: Some(2), ..GateInput::mission(&m, Flavour::ArduPilot) };
+        let e = gate(&input, Some(&map), 0.9, &GateLimits::default()).unwrap_err().to_string();
+        assert!(e.contains("crosses blocked cell 2,0"), "{e}");
     }
 }

@@ -6,10 +6,8 @@
 //!
 //! Geometry in grid coordinates (cells); pure.
 
-use super::{
-    MissionItem, CMD_FENCE_POLYGON_EXCLUSION, CMD_FENCE_POLYGON_INCLUSION,
-};
 use super::gate::{CMD_FENCE_CIRCLE_EXCLUSION, CMD_FENCE_CIRCLE_INCLUSION};
+use super::{MissionItem, CMD_FENCE_POLYGON_EXCLUSION, CMD_FENCE_POLYGON_INCLUSION};
 use crate::grid::{GeoRef, LatLon};
 
 type P = (f64, f64);
@@ -125,8 +123,9 @@ fn to_boundary(a: P, b: P, poly: &[P]) -> f64 {
 /// cell's edge).
 pub fn breaks(zone: &Zone, a: P, b: P, r: f64) -> bool {
     match (&zone.shape, zone.inclusion) {
-        (Shape::Circle(c, radius), true) => (c.0 - a.0).hypot(c.1 - a.1) + r > *radius
-            || (c.0 - b.0).hypot(c.1 - b.1) + r > *radius,
+        (Shape::Circle(c, radius), true) => {
+            (c.0 - a.0).hypot(c.1 - a.1) + r > *radius || (c.0 - b.0).hypot(c.1 - b.1) + r > *radius
+        }
         (Shape::Circle(c, radius), false) => point_segment(*c, a, b) < radius + r,
         (Shape::Polygon(poly), true) => {
             !inside(a, poly) || !inside(b, poly) || crosses(a, b, poly) || to_boundary(a, b, poly) < r

@@ -25,6 +25,15 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// A mock autopilot's `--home` standing the vehicle at the centre of
+/// `cell` ("x,y") of the map at `map` (read with `options`), 20 m above sea level.
+pub fn home_on(map: &std::path::Path, cell: &str, options: &riskplan::grid::LoadOptions) -> String {
+    let m = riskplan::grid::load_map(map, options).unwrap();
+    let (x, y) = cell.split_once(',').unwrap();
+    let p = m.georef.cell_center(riskplan::grid::Cell::new(x.trim().parse().unwrap(), y.trim().parse().unwrap()));
+    format!("{},{},20", p.lat, p.lon)
+}
+
 /// An autopilot heartbeat from `system`, as bytes on the wire.
 pub fn autopilot_heartbeat(system: u8) -> Vec<u8> {
     use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
