@@ -167,7 +167,6 @@ fn position_wait(a: &UploadArgs) -> Duration {
 pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
     let (link_cfg, tcfg) = link_config(&a.link)?;
     let req = prepare(&a)?;
-    let elsewhere = matches!(&req.source, Source::Route { from: Start::Elsewhere(_), .. }) || a.start_elsewhere;
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
         let refused = |e: Failure| {
@@ -177,7 +176,7 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
             }
             e
         };
-        let fix = if elsewhere {
+        let fix = if a.start_elsewhere {
             eprintln!("warning: --start-elsewhere: the stretch from where the vehicle is to the mission's start is not checked");
             None
         } else {

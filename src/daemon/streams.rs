@@ -17,8 +17,8 @@ pub const MISSION_CURRENT: u32 = 42;
 /// MAVLink message id of HOME_POSITION.
 pub const HOME_POSITION: u32 = 242;
 
-/// GLOBAL_POSITION_INT at 5 Hz: (message id, interval µs).
-pub const POSITION: (u32, u32) = (GLOBAL_POSITION_INT, 200_000);
+/// GLOBAL_POSITION_INT at 5 Hz: (message id, interval µs), as `upload` asks for it too.
+pub const POSITION: (u32, u32) = crate::link::ops::POSITION_STREAM;
 
 /// The messages wanted, with the interval asked for (µs).
 pub const WANTED: [(u32, u32); 3] = [POSITION, (HOME_POSITION, 1_000_000), (MISSION_CURRENT, 1_000_000)];

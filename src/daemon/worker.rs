@@ -373,14 +373,9 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
     await_position(st, s).await;
     let start = match fresh_fix(st).map(|f| resolve(&st.map, Target::LatLon(f.stop_point(&st.map.georef)), "start")) {
         Some(Ok(c)) => c,
-        Some(Err(r)) => {
+        other => {
+            let r = other.and_then(Result::err).unwrap_or_else(|| "no fresh vehicle position to replan from".into());
             warn!(goal = %active.id, reason = %r, "cannot replan from where the vehicle is");
-            st.events.write("replan_failed", json!({"id": active.id, "reason": r}));
-            return;
-        }
-        None => {
-            let r = "no fresh vehicle position to replan from";
-            warn!(goal = %active.id, "{r}");
             st.events.write("replan_failed", json!({"id": active.id, "reason": r}));
             return;
         }

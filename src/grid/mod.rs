@@ -333,6 +333,12 @@ impl RiskMap {
         Ok(c)
     }
 
+    /// Whether grid coordinates lie on the map or at most a cell off it.
+    pub fn within_a_cell(&self, (x, y): (f64, f64)) -> bool {
+        let (w, h) = (self.grid.width() as f64, self.grid.height() as f64);
+        x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0
+    }
+
     /// Refuses a map that has no georeference of its own, before anything is flown on it.
     pub fn require_georeference(&self) -> Result<(), GridError> {
         if self.georeferenced {

@@ -261,8 +261,8 @@ pub async fn set_current(link: &Link, ap: &Autopilot, seq: u16, cfg: TransferCon
     run(link, ap, Operation::SetCurrent(seq), MissionType::Mission, cfg, &Cancel::never()).await.map(|_| ())
 }
 
-/// GLOBAL_POSITION_INT at 5 Hz: (message id, interval µs), asked for
-/// because ArduPilot streams nothing on a link whose rates are 0.
+/// GLOBAL_POSITION_INT (message 33) at 5 Hz: (message id, interval µs),
+/// asked for because ArduPilot streams nothing on a link whose rates are 0.
 pub const POSITION_STREAM: (u32, u32) = (33, 200_000);
 
 /// Where the vehicle is now: the first GLOBAL_POSITION_INT with a fix from

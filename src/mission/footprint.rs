@@ -223,12 +223,6 @@ fn radii(it: &MissionItem, flavour: Flavour, p: &FlightParams) -> Result<(f64, f
     }
 }
 
-fn distance_m(georef: &GeoRef, a: LatLon, b: LatLon) -> f64 {
-    let (ae, an) = georef.latlon_to_enu(a);
-    let (be, bn) = georef.latlon_to_enu(b);
-    (ae - be).hypot(an - bn)
-}
-
 /// The items in the order they are flown from `start`, following DO_JUMP.
 fn flight_order(mission: &[MissionItem], start: usize, first: usize) -> Result<Vec<usize>, String> {
     let mut order = Vec::new();
@@ -275,11 +269,11 @@ fn flight_order(mission: &[MissionItem], start: usize, first: usize) -> Result<V
     Ok(order)
 }
 
-/// Legs from every start the vehicle may have (`sources`, a segment walked
-/// in steps of `step_m`) to `target`: the fan that holds each straight
-/// flight from a point of the segment to the target.
+/// Legs from every start the vehicle may have (the segment `from`-`to`,
+/// walked in steps of `step_m`) to `target`: the fan that holds each
+/// straight flight from a point of the segment to the target.
 fn fan(georef: &GeoRef, from: LatLon, to: LatLon, target: LatLon, step_m: f64) -> Vec<Leg> {
-    let len = distance_m(georef, from, to);
+    let len = georef.distance_m(from, to);
     let n = (len / step_m).ceil().max(1.0) as usize;
     let (fe, fnorth) = georef.latlon_to_enu(from);
     let (te, tn) = georef.latlon_to_enu(to);
@@ -359,7 +353,7 @@ pub fn flown_path(
                 problems.push(format!(
                     "mission item {} (NAV_TAKEOFF) is {:.0} m from where the vehicle is, outside its cell; autopilots take off where they stand",
                     t.seq,
-                    distance_m(georef, t.at, v.position)
+                    georef.distance_m(t.at, v.position)
                 ));
             }
         }
@@ -419,25 +413,26 @@ mod tests {
         items
     }
 
+    /// The flight of `m` with the flavour's defaults, from its first item, without a vehicle.
+    fn plain(m: &[MissionItem], flavour: Flavour) -> Result<FlownPath, Vec<String>> {
+        flown_path(m, flavour, &FlightParams::defaults(flavour), None, None, &georef())
+    }
+
     #[test]
     fn loiter_radii_follow_each_flavour() {
-        let g = georef();
         let mut l = item(CMD_NAV_LOITER_TURNS, 5.5, 0.5);
         l.params[2] = 50.0;
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), l, item(CMD_NAV_WAYPOINT, 9.5, 0.5)]);
-        let ap = FlightParams::defaults(Flavour::Px4);
-        let p = flown_path(&m, Flavour::Px4, &ap, None, None, &g).unwrap_err();
+        let p = plain(&m, Flavour::Px4).unwrap_err();
         assert!(p[0].contains("PX4 refuses NAV_LOITER_TURNS"), "{p:?}");
         // ArduPilot: seq 0 is home and skipped, so the loiter is seq 1.
-        let path =
-            flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g).unwrap();
+        let path = plain(&m, Flavour::ArduPilot).unwrap();
         assert_eq!(path.legs.len(), 1);
         assert_eq!(path.legs[0].radius_m, 50.0);
         let mut zero = l;
         zero.params[2] = 0.0;
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), item(CMD_NAV_WAYPOINT, 0.5, 0.5), zero]);
-        let path =
-            flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g).unwrap();
+        let path = plain(&m, Flavour::ArduPilot).unwrap();
         assert_eq!(
             path.legs.last().unwrap().radius_m,
             60.0,
@@ -447,40 +442,36 @@ mod tests {
 
     #[test]
     fn acceptance_radius_is_read_as_each_autopilot_reads_it() {
-        let g = georef();
         let mut a = item(CMD_NAV_WAYPOINT, 3.5, 0.5);
         a.params[1] = 100.0;
         let m = mission(vec![item(CMD_NAV_TAKEOFF, 0.5, 0.5), a, item(CMD_NAV_WAYPOINT, 3.5, 5.5)]);
-        let px4 = flown_path(&m, Flavour::Px4, &FlightParams::defaults(Flavour::Px4), None, None, &g).unwrap();
+        let px4 = plain(&m, Flavour::Px4).unwrap();
         assert_eq!(px4.legs.iter().map(|l| l.radius_m).collect::<Vec<_>>(), vec![0.0, 100.0]);
-        let ap =
-            flown_path(&m, Flavour::ArduPilot, &FlightParams::defaults(Flavour::ArduPilot), None, None, &g).unwrap();
+        let ap = plain(&m, Flavour::ArduPilot).unwrap();
         assert_eq!(ap.legs.iter().map(|l| l.radius_m).collect::<Vec<_>>(), vec![1.0], "param2 dropped: WPNAV_RADIUS");
         a.params[1] = 0.0;
         let m = mission(vec![item(CMD_NAV_TAKEOFF, 0.5, 0.5), a, item(CMD_NAV_WAYPOINT, 3.5, 5.5)]);
-        let px4 = flown_path(&m, Flavour::Px4, &FlightParams::defaults(Flavour::Px4), None, None, &g).unwrap();
+        let px4 = plain(&m, Flavour::Px4).unwrap();
         assert_eq!(px4.legs[1].radius_m, 10.0, "NAV_ACC_RAD when param2 is 0");
     }
 
     #[test]
     fn splines_are_refused_and_jumps_followed() {
-        let g = georef();
-        let p = FlightParams::defaults(Flavour::Px4);
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), item(CMD_NAV_SPLINE_WAYPOINT, 3.5, 0.5)]);
-        assert!(flown_path(&m, Flavour::Px4, &p, None, None, &g).unwrap_err()[0].contains("spline"));
+        assert!(plain(&m, Flavour::Px4).unwrap_err()[0].contains("spline"));
         let mut jump = item(CMD_DO_JUMP, 0.0, 0.0);
         (jump.x, jump.y, jump.params) = (0, 0, [0.0, 2.0, 0.0, 0.0]);
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), item(CMD_NAV_WAYPOINT, 3.5, 0.5), jump]);
-        let path = flown_path(&m, Flavour::Px4, &p, None, None, &g).unwrap();
+        let path = plain(&m, Flavour::Px4).unwrap();
         assert_eq!(path.points.iter().map(|p| p.seq).collect::<Vec<_>>(), vec![0, 1, 0, 1, 0, 1]);
         let mut forever = jump;
         forever.params[1] = -1.0;
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), forever]);
-        assert!(flown_path(&m, Flavour::Px4, &p, None, None, &g).unwrap_err()[0].contains("repeat count -1"));
+        assert!(plain(&m, Flavour::Px4).unwrap_err()[0].contains("repeat count -1"));
         let mut far = jump;
         far.params[0] = 9.0;
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), far]);
-        assert!(flown_path(&m, Flavour::Px4, &p, None, None, &g).unwrap_err()[0].contains("target 9"));
+        assert!(plain(&m, Flavour::Px4).unwrap_err()[0].contains("target 9"));
     }
 
     #[test]

@@ -244,6 +244,16 @@ fn above_home(it: &MissionItem, home_amsl_m: Option<f64>) -> Result<f64, String>
     }
 }
 
+/// Refuses an item whose altitude, above home, is outside `[lowest, highest]` m.
+fn altitude_within(it: &MissionItem, home_amsl_m: Option<f64>, lowest: f64, highest: f64) -> Result<(), String> {
+    let z = above_home(it, home_amsl_m)?;
+    if (lowest..=highest).contains(&z) {
+        Ok(())
+    } else {
+        Err(format!("its altitude {z} m above home is outside [{lowest}, {highest}] m"))
+    }
+}
+
 /// Checks the lists against `map` (when there is one) and `limits`; what
 /// passes comes back as the [`CheckedLists`] delivery may send.
 pub fn gate(
@@ -297,13 +307,8 @@ pub fn gate(
                 continue;
             }
             let lowest = if cmd == CMD_NAV_LAND { 0.0 } else { limits.min_alt_m as f64 };
-            match above_home(it, home_amsl) {
-                Err(why) => f.refuse(format!("mission item {seq} ({name}): {why}")),
-                Ok(z) if !(lowest..=limits.max_alt_m as f64).contains(&z) => f.refuse(format!(
-                    "mission item {seq} ({name}): its altitude {z} m above home is outside [{lowest}, {}] m",
-                    limits.max_alt_m
-                )),
-                Ok(_) => {}
+            if let Err(why) = altitude_within(it, home_amsl, lowest, limits.max_alt_m as f64) {
+                f.refuse(format!("mission item {seq} ({name}): {why}"));
             }
         } else if cmd == CMD_DO_CHANGE_SPEED {
             let speed = it.params[1];
@@ -334,13 +339,8 @@ pub fn gate(
         match position(it) {
             Err(why) => f.refuse(format!("rally point {seq}: {why}")),
             Ok(p) => {
-                match above_home(it, home_amsl) {
-                    Err(why) => f.refuse(format!("rally point {seq}: {why}")),
-                    Ok(z) if !(limits.min_alt_m as f64..=limits.max_alt_m as f64).contains(&z) => f.refuse(format!(
-                        "rally point {seq}: its altitude {z} m above home is outside [{}, {}] m",
-                        limits.min_alt_m, limits.max_alt_m
-                    )),
-                    Ok(_) => {}
+                if let Err(why) = altitude_within(it, home_amsl, limits.min_alt_m as f64, limits.max_alt_m as f64) {
+                    f.refuse(format!("rally point {seq}: {why}"));
                 }
                 if let Some(map) = map {
                     if let Some(why) = blocked_at(map, p) {
@@ -452,8 +452,7 @@ fn check_fence(fence: &[MissionItem], map: Option<&RiskMap>, f: &mut Findings) {
     let off_map = |v: &MissionItem| {
         let map = map?;
         let (x, y) = map.georef.latlon_to_grid(LatLon { lat: v.lat(), lon: v.lon() });
-        let (w, h) = (map.grid.width() as f64, map.grid.height() as f64);
-        (!(x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0)).then(|| {
+        (!map.within_a_cell((x, y))).then(|| {
             format!(
                 "({}, {}) is more than a cell off the map {} (grid position {x:.0}, {y:.0})",
                 v.lat(),

@@ -61,8 +61,7 @@ pub fn trace_path(path: &FlownPath, map: &RiskMap, threshold: f64) -> MissionTra
     let mut violations = Vec::new();
     // A point far off the map is refused as it is: a leg to it is not walked
     // cell by cell (a leg to 0°, 0° would cross millions of cells).
-    let (w, h) = (g.width() as f64, g.height() as f64);
-    let near = |(x, y): (f64, f64)| x >= -1.0 && y >= -1.0 && x <= w + 1.0 && y <= h + 1.0;
+    let near = |p: (f64, f64)| map.within_a_cell(p);
     let mut far = std::collections::BTreeSet::new();
     for p in &path.points {
         let at = grid(p.at);
@@ -136,10 +135,7 @@ pub fn trace_path(path: &FlownPath, map: &RiskMap, threshold: f64) -> MissionTra
     if log_sum > -threshold.ln() {
         violations.push(format!("the mission's safety {safety:.6} is below the threshold {threshold}"));
     }
-    let on_map = |p: LatLon| {
-        let (x, y) = floor(grid(p));
-        (x >= 0 && y >= 0 && x < g.width() as i64 && y < g.height() as i64).then(|| Cell::new(x as u32, y as u32))
-    };
+    let on_map = |p: LatLon| map.georef.cell_of(p, g.width(), g.height());
     let ends = match (path.points.first(), path.points.last()) {
         (Some(a), Some(b)) => on_map(a.at).zip(on_map(b.at)),
         _ => None,

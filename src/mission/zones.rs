@@ -135,14 +135,9 @@ pub fn breaks(zone: &Zone, a: P, b: P, r: f64) -> bool {
                 || inside(b, poly)
                 || crosses(a, b, poly)
                 || to_boundary(a, b, poly) < r
-                || poly.iter().any(|&v| inside_band(v, a, b, r))
+                || poly.iter().any(|&v| point_segment(v, a, b) < r)
         }
     }
-}
-
-/// A polygon vertex strictly inside the band (a polygon smaller than the band).
-fn inside_band(v: P, a: P, b: P, r: f64) -> bool {
-    point_segment(v, a, b) < r
 }
 
 #[cfg(test)]
