@@ -6,14 +6,17 @@ the autopilot's link after riskplan uploaded a mission, asks for
 GLOBAL_POSITION_INT and FENCE_STATUS, enables the fence, arms, starts the
 mission (ArduPilot: GUIDED, arm, MAV_CMD_MISSION_START; PX4: AUTO.MISSION,
 arm) and records every position until the vehicle has landed and
-disarmed. It writes JSON: {"track": [[lat, lon, relative_alt_m], ...],
-"fence_breaches": N, "landed": bool, "seconds": wall time}.
+disarmed; with --drop it renames files once the vehicle has flown so
+far (a new goal, a changed map, mid-flight). It writes JSON: {"track":
+[[lat, lon, relative_alt_m], ...], "fence_breaches": N, "landed": bool,
+"seconds": wall time, "dropped_at": [track index of each drop]}.
 
   fly.py --link tcp:127.0.0.1:5760 --flavour ardupilot --out track.json
 """
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -30,7 +33,11 @@ p.add_argument("--param", action="append", default=[], help="NAME=VALUE to set b
 p.add_argument("--reposition", metavar="LAT,LON",
                help="first send COMMAND_INT MAV_CMD_DO_REPOSITION to riskplan's daemon (system 245, component 191) "
                     "through the autopilot and wait for its COMMAND_ACK ACCEPTED (the mission is then uploaded)")
+p.add_argument("--drop", action="append", default=[], metavar="METRES:SRC:DST",
+               help="once the vehicle has flown METRES in the air, rename file SRC to DST (a goal into a daemon's "
+                    "inbox, a new risk map over the one it watches); in the order given")
 args = p.parse_args()
+drops = [d.split(":", 2) for d in args.drop]
 
 m = mavutil.mavlink_connection(args.link, source_system=246, source_component=190)
 # A ground station's heartbeat first: PX4's UDP links answer the peer they hear from.
@@ -115,6 +122,7 @@ for msg_id, us in ((33, 100000), (162, 200000)):  # GLOBAL_POSITION_INT 10 Hz, F
 
 t0 = time.time()
 track, breaches, armed_seen, landed = [], 0, False, False
+flown, dropped = 0.0, []  # metres flown in the air; the track index of each drop
 if args.flavour == "ardupilot":
     command(mavutil.mavlink.MAV_CMD_DO_FENCE_ENABLE, 1)
     if not command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4):  # GUIDED
@@ -142,7 +150,17 @@ while time.time() - t0 < args.timeout:
         continue
     kind = msg.get_type()
     if kind == "GLOBAL_POSITION_INT":
-        track.append([msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0])
+        point = [msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0]
+        if track and point[2] > 2.0 and track[-1][2] > 2.0:
+            dn = (point[0] - track[-1][0]) * 111320.0
+            de = (point[1] - track[-1][1]) * 111320.0 * math.cos(math.radians(point[0]))
+            flown += math.hypot(dn, de)
+        track.append(point)
+        while drops and flown >= float(drops[0][0]):
+            metres, src, dst = drops.pop(0)
+            os.replace(src, dst)
+            print("fly.py: %.0f m flown: %s -> %s" % (flown, src, dst), file=sys.stderr)
+            dropped.append(len(track) - 1)
     elif kind == "FENCE_STATUS":
         breaches = max(breaches, msg.breach_count)
     elif kind == "HEARTBEAT" and msg.get_srcSystem() == ts and msg.autopilot != mavutil.mavlink.MAV_AUTOPILOT_INVALID:
@@ -156,4 +174,5 @@ while time.time() - t0 < args.timeout:
             break
 
 with open(args.out, "w") as f:
-    json.dump({"track": track, "fence_breaches": breaches, "landed": landed, "seconds": time.time() - t0}, f)
+    json.dump({"track": track, "fence_breaches": breaches, "landed": landed, "seconds": time.time() - t0,
+               "dropped_at": dropped}, f)

@@ -10,11 +10,12 @@
 
 use crate::grid::RiskMap;
 use crate::link::ops::{self, Cancel};
+use crate::link::modes;
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError, UploadReport};
-use crate::mission::footprint::{flies_to, flown_path};
+use crate::mission::footprint::{flown_path, start_item};
 use crate::mission::{
     fence_items, gate, route_to_mission, trace_path, CheckedLists, FenceCapacity, FenceOptions, Flavour, FlightParams,
-    GateError, GateInput, MissionError, MissionItem, MissionOptions, PlanFile, VehicleFix, CMD_NAV_TAKEOFF,
+    GateError, GateInput, MissionError, MissionItem, MissionOptions, PlanFile, VehicleFix,
 };
 use crate::planner::CheckedRoute;
 use crate::request::{MissionSettings, Threshold};
@@ -85,20 +86,6 @@ impl crate::error::Kind for DeliveryError {
     fn kind(&self) -> crate::error::ErrorKind {
         crate::error::ErrorKind::Input
     }
-}
-
-/// The item the flight starts from: the one named; in the air the first
-/// item after any take-off that moves the vehicle on (never a take-off
-/// behind it); on the ground, for the daemon, the mission's first item.
-pub fn start_item(mission: &[MissionItem], flavour: Flavour, named: Option<u16>, in_air: bool) -> Option<u16> {
-    if named.is_some() {
-        return named;
-    }
-    let first = usize::from(flavour == Flavour::ArduPilot);
-    if !in_air {
-        return None;
-    }
-    mission.iter().skip(first).find(|it| flies_to(it.command) && it.command != CMD_NAV_TAKEOFF).map(|it| it.seq)
 }
 
 /// Lists ready to send, with what is worth telling the operator about how
@@ -202,23 +189,163 @@ fn check_fence_fits(fence: &[MissionItem], capacity: FenceCapacity, max_vertices
 /// What a delivery did.
 #[derive(Debug, Clone)]
 pub struct Delivered {
+    /// The lists the gate passed and that went up.
+    pub lists: CheckedLists,
+    /// Notes about how the lists were built.
+    pub notes: Vec<String>,
     /// The upload's report (items, verification, what the vehicle holds).
     pub report: UploadReport,
     /// The item made current and confirmed by MISSION_CURRENT, if one was set.
     pub current: Option<u16>,
+    /// The vehicle was held (ArduCopter in BRAKE) while its mission was
+    /// replaced, and sent on in AUTO from the new mission's start.
+    pub held: bool,
+}
+
+/// What became of a vehicle that was held for the delivery, when it failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AfterHold {
+    /// Not held: it flies what it flew.
+    NotHeld,
+    /// Back in AUTO, flying its previous mission.
+    Resumed,
+    /// Still holding its position in BRAKE.
+    Holding,
+}
+
+impl AfterHold {
+    fn say(self) -> &'static str {
+        match self {
+            AfterHold::NotHeld => "",
+            AfterHold::Resumed => "; the vehicle was held in BRAKE and is back in AUTO on its previous mission",
+            AfterHold::Holding => "; the vehicle holds its position in BRAKE (switch its mode to go on)",
+        }
+    }
+}
+
+/// Why a delivery failed, and what the vehicle does now.
+#[derive(Debug, thiserror::Error)]
+pub enum DeliverError {
+    /// Nothing was sent: the lists could not be built or the gate refused.
+    #[error("{error}{}", .after.say())]
+    Refused {
+        /// Why.
+        error: DeliveryError,
+        /// The vehicle after a hold.
+        after: AfterHold,
+    },
+    /// The vehicle could not be held to replace its mission; nothing was sent.
+    #[error("{0}; nothing uploaded, the vehicle flies on as before")]
+    Hold(String),
+    /// The upload, verification or set-current failed.
+    #[error("{error}{}", .after.say())]
+    Upload {
+        /// What failed and what the vehicle holds.
+        error: UploadError,
+        /// The vehicle after a hold.
+        after: AfterHold,
+    },
+}
+
+impl crate::error::Kind for DeliverError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            DeliverError::Refused { .. } => crate::error::ErrorKind::Input,
+            DeliverError::Hold(_) => crate::error::ErrorKind::Link,
+            DeliverError::Upload { error, .. } => error.kind(),
+        }
+    }
+}
+
+/// How long a held vehicle may take to stop.
+const STOP_WAIT: std::time::Duration = std::time::Duration::from_secs(15);
+
+/// Prepares, gates and sends `order` to the vehicle, from where it is.
+///
+/// In the air on an ArduPilot copter flying AUTO (which flies items as
+/// they are written), the vehicle is first held in BRAKE; once it has
+/// stopped, the lists are gated again from the stretch it actually flew
+/// while braking, sent, the start item made current, and the copter sent
+/// on in AUTO. If anything fails after the hold, it is sent back to AUTO
+/// on its previous mission when that is what it holds, and left holding
+/// otherwise. On PX4, which swaps lists atomically, nothing is held.
+#[allow(clippy::too_many_arguments)]
+pub async fn deliver(
+    link: &Link,
+    ap: &Autopilot,
+    order: &Order<'_>,
+    vehicle: Option<VehicleFix>,
+    params: FlightParams,
+    verify: bool,
+    tcfg: TransferConfig,
+    cancel: &Cancel,
+) -> Result<Delivered, DeliverError> {
+    let refused = |error| DeliverError::Refused { error, after: AfterHold::NotHeld };
+    let mut prepared = prepare(order, ap.flavour, vehicle.as_ref(), params).map_err(refused)?;
+    let in_air = vehicle.is_some_and(|v| v.in_air);
+    let mode = if in_air && ap.flavour == Flavour::ArduPilot {
+        modes::current(link, ap, std::time::Duration::from_secs(3)).await
+    } else {
+        None
+    };
+    let held = modes::must_hold(ap, in_air, mode).map_err(DeliverError::Hold)?;
+    if held {
+        let fix = vehicle.expect("in the air means a fix");
+        modes::set(link, ap, modes::COPTER_BRAKE, tcfg).await.map_err(|e| DeliverError::Hold(e.to_string()))?;
+        let Some(still) = modes::wait_still(link, ap, STOP_WAIT).await else {
+            let after = resume(link, ap, tcfg, true).await;
+            return Err(DeliverError::Hold(format!(
+                "the vehicle did not stop within {} s of BRAKE{}",
+                STOP_WAIT.as_secs(),
+                after.say()
+            )));
+        };
+        let braked = fix.braked_at(still.position);
+        prepared = match prepare(order, ap.flavour, Some(&braked), params) {
+            Ok(p) => p,
+            Err(error) => return Err(DeliverError::Refused { error, after: resume(link, ap, tcfg, true).await }),
+        };
+    }
+    let lists = prepared.lists;
+    let sent = send(link, ap, &lists, verify, tcfg, cancel).await;
+    let (report, current) = match sent {
+        Ok(d) => d,
+        Err(error) => {
+            let after = if held { resume(link, ap, tcfg, !error.state.changed()).await } else { AfterHold::NotHeld };
+            return Err(DeliverError::Upload { error, after });
+        }
+    };
+    if held {
+        if let Err(e) = modes::set(link, ap, modes::COPTER_AUTO, tcfg).await {
+            // The new mission is on board and current; only the mode did not change.
+            let error = UploadError { cause: ops::OpsError::Mode(e), state: report.state.clone() };
+            return Err(DeliverError::Upload { error, after: AfterHold::Holding });
+        }
+    }
+    Ok(Delivered { lists, notes: prepared.notes, report, current, held })
+}
+
+/// Sends a held vehicle back to AUTO when `previous` says it holds its
+/// previous mission; leaves it holding otherwise.
+async fn resume(link: &Link, ap: &Autopilot, tcfg: TransferConfig, previous: bool) -> AfterHold {
+    if previous && modes::set(link, ap, modes::COPTER_AUTO, tcfg).await.is_ok() {
+        AfterHold::Resumed
+    } else {
+        AfterHold::Holding
+    }
 }
 
 /// Uploads the checked lists, reads them back (with `verify`) and makes
 /// the checked start item current, once. On failure the error says what
 /// the vehicle holds.
-pub async fn send(
+async fn send(
     link: &Link,
     ap: &Autopilot,
     lists: &CheckedLists,
     verify: bool,
     tcfg: TransferConfig,
     cancel: &Cancel,
-) -> Result<Delivered, UploadError> {
+) -> Result<(UploadReport, Option<u16>), UploadError> {
     let wire = Lists { mission: lists.mission(), fence: lists.fence(), rally: lists.rally() };
     let report = ops::upload(link, ap, wire, verify, tcfg, cancel).await?;
     if let Some(seq) = lists.set_current() {
@@ -226,7 +353,7 @@ pub async fn send(
             return Err(UploadError { cause, state: report.state });
         }
     }
-    Ok(Delivered { report, current: lists.set_current() })
+    Ok((report, lists.set_current()))
 }
 
 /// The one description of a planned route: `path` (grid cells), `length`
@@ -247,22 +374,5 @@ pub fn route_json(route: Option<&CheckedRoute>, cell_m: f64) -> serde_json::Map<
     match v {
         Value::Object(m) => m,
         _ => unreachable!("a JSON object"),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::mission::{MissionType, CMD_NAV_LAND, CMD_NAV_WAYPOINT};
-
-    #[test]
-    fn in_the_air_the_flight_starts_at_the_first_item_that_moves_the_vehicle_on() {
-        let at = |cmd| MissionItem::at(cmd, 6, 47.0, 8.0, 30.0, MissionType::Mission);
-        let mut m = vec![at(CMD_NAV_WAYPOINT), at(CMD_NAV_TAKEOFF), at(178), at(CMD_NAV_WAYPOINT), at(CMD_NAV_LAND)];
-        crate::mission::renumber(&mut m);
-        assert_eq!(start_item(&m, Flavour::ArduPilot, None, true), Some(3));
-        assert_eq!(start_item(&m, Flavour::Px4, None, true), Some(0), "PX4 has no home item: seq 0 is a waypoint");
-        assert_eq!(start_item(&m, Flavour::ArduPilot, None, false), None);
-        assert_eq!(start_item(&m, Flavour::ArduPilot, Some(4), true), Some(4), "the operator's choice");
     }
 }

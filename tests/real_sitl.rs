@@ -8,7 +8,11 @@
 //! clear and WPL refusal; the mocks' read-backs agree item by item with
 //! the real ones (the differential test that keeps the mocks honest); the
 //! daemon completes goals with and without a start; a flown mission stays
-//! inside its route's cells at 20 m and at 5 m cells.
+//! inside its route's cells at 5 m cells (20 m cells: the in-air tests'
+//! first missions); each footprint row that the autopilots fly differently
+//! from the straight legs (ArduCopter's loiter circle, PX4's acceptance
+//! radius) holds the track, and what they cannot fly is refused; goals and
+//! a map update arriving mid-flight keep the whole track in checked cells.
 
 use crate::daemon::{wait_for, Daemon};
 use crate::util::real::{runtime, Kind, RealSitl, HOME};
@@ -16,7 +20,8 @@ use crate::util::sitl::{python, Sitl};
 use crate::util::{cells_of, riskplan, root};
 use riskplan::grid::{Cell, GeoRef, LatLon};
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
-use riskplan::mission::{MissionItem, MissionType};
+use riskplan::mission::footprint::{flown_path, Leg};
+use riskplan::mission::{Flavour, FlightParams, MissionItem, MissionType, VehicleFix};
 use serde_json::{json, Value};
 use std::path::Path;
 use std::process::Command;
@@ -366,20 +371,8 @@ fn plan_origin(map: &Path) -> (f64, f64) {
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
-fn ardupilot_flies_inside_the_straight_legs_at_20_m_cells() {
-    fly(Kind::ArduPilot, 20.0, "straight", "2,15", "9,1");
-}
-
-#[test]
-#[ignore = "needs the real SITLs: make test-sitl"]
 fn ardupilot_flies_inside_the_straight_legs_at_5_m_cells() {
     fly(Kind::ArduPilot, 5.0, "straight", "2,15", "9,1");
-}
-
-#[test]
-#[ignore = "needs the real SITLs: make test-sitl"]
-fn px4_flies_inside_the_straight_legs_at_20_m_cells() {
-    fly(Kind::Px4, 20.0, "straight", "2,15", "9,1");
 }
 
 #[test]
@@ -513,4 +506,266 @@ fn ardupilot_signing_after_setup_signing_on_serial1() {
     let (code, v) = run_json(&signed.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(code, 0, "signed upload on SERIAL1: {v}");
     assert_eq!(v["verified"], true);
+}
+
+/// Cells of the `checked_cells` of daemon results.
+fn checked_cells(results: &[&Value]) -> Vec<Cell> {
+    let mut cells: Vec<Cell> = results.iter().flat_map(|r| cells_of(&r["checked_cells"])).collect();
+    cells.sort_by_key(|c| (c.y, c.x));
+    cells.dedup();
+    cells
+}
+
+/// A goal, then mid-flight a second goal and then a map update that
+/// closes a cell ahead: the daemon plans each from where the vehicle is
+/// (ArduCopter held in BRAKE while its items are replaced, PX4 swapped
+/// at once) and the whole flown track stays inside the cells the gate
+/// checked for the three missions.
+fn goals_in_the_air(kind: Kind) {
+    let s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
+    let dir = tempfile::tempdir().unwrap();
+    let map_path = dir.path().join("map.json");
+    std::fs::copy(root().join(DEMO), &map_path).unwrap();
+    Daemon::config(dir.path(), &s.link, &map_path, "");
+    let mut d = Daemon::start(dir.path(), &[]);
+    d.drop_goal("first.json", r#"{"id": "first", "goal": {"cell": [11, 7]}}"#);
+    wait_for("the first goal", 60, || d.result("done", "first").is_some() || d.result("failed", "first").is_some());
+    let first = d.result("done", "first").unwrap_or_else(|| panic!("{:?}", d.result("failed", "first")));
+    let staged = dir.path().join("second.staged");
+    std::fs::write(&staged, r#"{"id": "second", "goal": {"cell": [14, 14]}}"#).unwrap();
+    let drop_second = format!("120:{}:{}", staged.display(), dir.path().join("inbox/second.json").display());
+    let track_path = dir.path().join("track.json");
+    let mut fly = Command::new(python())
+        .arg(root().join("sitl/fly.py"))
+        .args(["--link", &s.gcs(), "--flavour", kind.name()])
+        .args(["--out", track_path.to_str().unwrap(), "--drop", &drop_second])
+        .spawn()
+        .unwrap();
+    let flying = |fly: &mut std::process::Child| fly.try_wait().unwrap().is_none();
+    wait_for("the second goal, mid-flight", 150, || {
+        assert!(flying(&mut fly) || d.result("done", "second").is_some(), "the flight ended before the second goal");
+        d.result("done", "second").is_some() || d.result("failed", "second").is_some()
+    });
+    let second = d.result("done", "second").unwrap_or_else(|| panic!("{:?}", d.result("failed", "second")));
+    assert_eq!(second["vehicle"]["in_air"], true, "{second}");
+    assert_eq!(second["upload"]["held"], kind == Kind::ArduPilot, "ArduCopter is held in BRAKE, PX4 is not");
+    assert_eq!(second["upload"]["verified"], true);
+    // The map update: a cell two thirds along the second route is closed.
+    let path = cells_of(&second["route"]["path"]);
+    let closed = path[path.len() * 2 / 3];
+    let mut map: Value = serde_json::from_str(&std::fs::read_to_string(&map_path).unwrap()).unwrap();
+    map["risk"][closed.y as usize][closed.x as usize] = json!(1.0);
+    let new_map = dir.path().join("map.staged");
+    std::fs::write(&new_map, map.to_string()).unwrap();
+    std::fs::rename(&new_map, &map_path).unwrap();
+    wait_for("the replan after the map update", 60, || d.count("replanned") + d.count("replan_failed") >= 1);
+    let events = d.events();
+    let replanned = events.iter().find(|e| e["event"] == "replanned").unwrap_or_else(|| panic!("{events:?}"));
+    assert_eq!(replanned["upload"]["verified"], true);
+    let st = fly.wait().unwrap();
+    assert!(st.success(), "the flight failed: {}", s.log().lines().rev().take(20).collect::<Vec<_>>().join("\n"));
+    let flight: Value = serde_json::from_str(&std::fs::read_to_string(&track_path).unwrap()).unwrap();
+    assert_eq!(flight["landed"], true);
+    assert_eq!(flight["fence_breaches"], 0);
+    let checked = checked_cells(&[&first, &second, replanned]);
+    let georef = riskplan::grid::load_map(&map_path, &Default::default()).unwrap().georef;
+    let (mut worst, mut in_closed) = (0.0f64, 0usize);
+    for p in flight["track"].as_array().unwrap() {
+        let (lat, lon, alt) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap(), p[2].as_f64().unwrap());
+        if alt > 1.0 {
+            let at = LatLon { lat, lon };
+            worst = worst.max(distance_outside(&georef, &checked, at));
+            let (gx, gy) = georef.latlon_to_grid(at);
+            in_closed += usize::from((gx.floor(), gy.floor()) == (closed.x as f64, closed.y as f64));
+        }
+    }
+    let last = flight["track"].as_array().unwrap().last().unwrap().clone();
+    let (gx, gy) = georef.latlon_to_grid(LatLon { lat: last[0].as_f64().unwrap(), lon: last[1].as_f64().unwrap() });
+    eprintln!(
+        "{kind:?}: goals in the air: {} points, {worst:.2} m outside the checked cells ({} cells), {in_closed} in the closed cell {closed}, landed at ({gx:.2}, {gy:.2}), second goal from {}, replan from {}",
+        flight["track"].as_array().unwrap().len(),
+        checked.len(),
+        second["start"],
+        replanned["start"]
+    );
+    assert_eq!(worst, 0.0, "{kind:?} left the checked cells by {worst:.2} m");
+    assert_eq!(in_closed, 0, "{kind:?} flew into the cell the map update closed");
+    assert_eq!((gx.floor(), gy.floor()), (14.0, 14.0), "landed on the second goal");
+    // The recording, replayed on the map as it was at the start: each stretch of the
+    // track stays in the cells of the mission it flew, traced from where the vehicle was.
+    d.stop();
+    let tlog = std::fs::read_dir(dir.path().join("logs"))
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|e| e == "tlog"))
+        .expect("a recording");
+    let (code, rep) = run_json(&["replay", tlog.to_str().unwrap(), "--map", DEMO, "--json"]);
+    assert_eq!(code, 0, "{rep}");
+    let missions = rep["missions"].as_array().unwrap();
+    assert_eq!(missions.len(), 3, "three missions went up");
+    for m in missions {
+        assert_eq!(m["flight"]["outside_route"], json!([]), "{kind:?}: replay finds the track in its mission's cells: {m}");
+    }
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_goal_and_map_update_in_the_air_stay_in_checked_cells() {
+    goals_in_the_air(Kind::ArduPilot);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_goal_and_map_update_in_the_air_stay_in_checked_cells() {
+    goals_in_the_air(Kind::Px4);
+}
+
+/// A map of `n` x `n` free 20 m cells, but for `blocked`, with the SITL's
+/// home at the centre of cell (8, 25).
+fn open_map(dir: &Path, name: &str, n: usize, blocked: &[(usize, usize)]) -> (std::path::PathBuf, GeoRef) {
+    let at_home = GeoRef { origin: LatLon { lat: HOME.0, lon: HOME.1 }, cell_size_m: 20.0 };
+    let origin = at_home.grid_to_latlon(-8.5, -25.5);
+    let mut risk = vec![vec![0.0f64; n]; n];
+    for &(x, y) in blocked {
+        risk[y][x] = 1.0;
+    }
+    let map = json!({"name": name, "width": n, "height": n, "cell_size_m": 20.0, "flight_alt_m": 30.0,
+        "origin": {"lat": origin.lat, "lon": origin.lon}, "risk": risk});
+    let p = dir.join(format!("{name}.json"));
+    std::fs::write(&p, map.to_string()).unwrap();
+    (p, GeoRef { origin, cell_size_m: 20.0 })
+}
+
+/// A plan file: take off at home to 30 m, then `items` as (command, param2,
+/// param3, cell x, cell y) at 30 m relative; the last item is flown as given.
+fn square_plan(dir: &Path, name: &str, georef: &GeoRef, items: &[(u16, f64, f64, f64, f64)]) -> std::path::PathBuf {
+    let mut list = vec![json!({"type": "SimpleItem", "autoContinue": true, "command": 22, "doJumpId": 1, "frame": 3,
+        "params": [0, 0, 0, null, HOME.0, HOME.1, 30]})];
+    for (k, &(cmd, p2, p3, x, y)) in items.iter().enumerate() {
+        let p = georef.grid_to_latlon(x, y);
+        let p1 = if cmd == 18 { 1.0 } else { 0.0 };
+        list.push(json!({"type": "SimpleItem", "autoContinue": true, "command": cmd, "doJumpId": k + 2, "frame": 3,
+            "params": [p1, p2, p3, 0, p.lat, p.lon, 30]}));
+    }
+    let plan = json!({"fileType": "Plan", "version": 1, "groundStation": "riskplan tests",
+        "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 5, "hoverSpeed": 5,
+            "plannedHomePosition": [HOME.0, HOME.1, HOME.2], "items": list},
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": []}});
+    let p = dir.join(format!("{name}.plan"));
+    std::fs::write(&p, plan.to_string()).unwrap();
+    p
+}
+
+/// The mission the vehicle holds, read back.
+fn held_mission(link: &str) -> Vec<MissionItem> {
+    runtime().block_on(async {
+        let (link, ap) = Link::connect(&LinkConfig::new(link)).await.unwrap();
+        ops::download(&link, &ap, MissionType::Mission, TransferConfig::default()).await.unwrap()
+    })
+}
+
+/// Flies the plan the vehicle holds (fly.py) and returns its airborne track.
+fn fly_held(s: &RealSitl, dir: &Path) -> Vec<LatLon> {
+    let track_path = dir.join("track.json");
+    let st = Command::new(python())
+        .arg(root().join("sitl/fly.py"))
+        .args(["--link", &s.gcs(), "--flavour", s.kind.name(), "--out", track_path.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(st.success(), "the flight failed: {}", s.log().lines().rev().take(20).collect::<Vec<_>>().join("\n"));
+    let flight: Value = serde_json::from_str(&std::fs::read_to_string(&track_path).unwrap()).unwrap();
+    assert_eq!(flight["landed"], true);
+    flight["track"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| p[2].as_f64().unwrap() > 1.0)
+        .map(|p| LatLon { lat: p[0].as_f64().unwrap(), lon: p[1].as_f64().unwrap() })
+        .collect()
+}
+
+/// Refused before anything is sent: exit 2, the message names `says`, the
+/// vehicle holds what it held.
+fn refused(s: &RealSitl, args: &[&str], says: &str) {
+    let before = held_mission(&s.link);
+    let mut all = vec!["upload", "--link", &s.link, "--json"];
+    all.extend_from_slice(args);
+    let out = riskplan(&all);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?} is refused: {err}");
+    assert!(err.contains(says), "{args:?}: the refusal says `{says}`: {err}");
+    let after = held_mission(&s.link);
+    assert!(
+        before.len() == after.len() && before.iter().zip(&after).all(|(a, b)| a.seq == 0 || a.same_as(b)),
+        "the vehicle holds what it held"
+    );
+}
+
+/// Uploads `plan` over `map`, flies it, and measures the track against the
+/// footprint the gate predicted (and against the straight legs between the
+/// items, to show what the footprint adds).
+fn fly_footprint(s: &RealSitl, dir: &Path, plan: &Path, map: &Path, georef: &GeoRef) -> (f64, f64) {
+    let (code, v) = run_json(&["upload", "--link", &s.link, "--plan", plan.to_str().unwrap(), "--map", map.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 0, "{v}");
+    assert_eq!(v["verified"], true);
+    let flavour = if s.kind == Kind::ArduPilot { Flavour::ArduPilot } else { Flavour::Px4 };
+    let mission = riskplan::mission::read_plan_file(plan).unwrap().mission_for(flavour);
+    let home = LatLon { lat: HOME.0, lon: HOME.1 };
+    let vehicle = VehicleFix::parked(home);
+    let params = FlightParams::defaults(flavour);
+    let path = flown_path(&mission, flavour, &params, Some(&vehicle), None, georef).unwrap();
+    let mut straight = path.clone();
+    straight.transition.clear();
+    for l in straight.legs.iter_mut() {
+        (l.radius_m, l.on_top_of_margin) = (0.0, false);
+    }
+    straight.legs.insert(0, Leg { from: home, to: path.points[1].at, radius_m: 0.0, on_top_of_margin: false });
+    let track = fly_held(s, dir);
+    let outside = track.iter().map(|p| path.outside_m(georef, *p)).fold(0.0, f64::max);
+    let off_legs = track.iter().map(|p| straight.outside_m(georef, *p)).fold(0.0, f64::max);
+    (outside, off_legs)
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_flies_a_loiter_circle_inside_its_footprint_and_a_spline_is_refused() {
+    let s = RealSitl::start(Kind::ArduPilot, 10);
+    let dir = tempfile::tempdir().unwrap();
+    // Home (8.5, 25.5); A 200 m north, B (loiter, 50 m) 200 m east of A, C 200 m south of B.
+    let (map, georef) = open_map(dir.path(), "open", 40, &[]);
+    let loiter = [(16, 0.0, 0.0, 8.5, 15.5), (18, 0.0, 50.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
+    let plan = square_plan(dir.path(), "loiter", &georef, &loiter);
+    // A blocked cell 45 m from B, 10 m off the straight legs, inside the circle flown.
+    let (walled, _) = open_map(dir.path(), "walled", 40, &[(16, 16)]);
+    refused(&s, &["--plan", plan.to_str().unwrap(), "--map", walled.to_str().unwrap()], "blocked cell 16,16");
+    let spline = [(16, 0.0, 0.0, 8.5, 15.5), (82, 0.0, 0.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
+    let splined = square_plan(dir.path(), "spline", &georef, &spline);
+    refused(&s, &["--plan", splined.to_str().unwrap(), "--map", map.to_str().unwrap()], "spline waypoints are refused");
+    let (outside, off_legs) = fly_footprint(&s, dir.path(), &plan, &map, &georef);
+    eprintln!("ArduCopter LOITER_TURNS r 50 m: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint");
+    assert!(off_legs > 30.0, "the circle was flown ({off_legs:.1} m off the legs)");
+    assert_eq!(outside, 0.0, "the track left the footprint by {outside:.2} m");
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_flies_an_acceptance_radius_inside_its_footprint_and_a_loiter_is_refused() {
+    let s = RealSitl::start(Kind::Px4, 5);
+    let dir = tempfile::tempdir().unwrap();
+    let (map, georef) = open_map(dir.path(), "open", 40, &[]);
+    // A and B with a 100 m acceptance radius: PX4 cuts their corners.
+    let cut = [(16, 100.0, 0.0, 8.5, 15.5), (16, 100.0, 0.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
+    let plan = square_plan(dir.path(), "cut", &georef, &cut);
+    // A blocked cell inside A's corner, 40 m from both straight legs.
+    let (walled, _) = open_map(dir.path(), "walled", 40, &[(10, 17)]);
+    refused(&s, &["--plan", plan.to_str().unwrap(), "--map", walled.to_str().unwrap()], "blocked cell 10,17");
+    let loiter = [(16, 0.0, 0.0, 8.5, 15.5), (18, 0.0, 50.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
+    let looped = square_plan(dir.path(), "loiter", &georef, &loiter);
+    refused(&s, &["--plan", looped.to_str().unwrap(), "--map", map.to_str().unwrap()], "PX4 refuses NAV_LOITER_TURNS");
+    let (outside, off_legs) = fly_footprint(&s, dir.path(), &plan, &map, &georef);
+    eprintln!("PX4 NAV_WAYPOINT acceptance 100 m: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint");
+    assert!(off_legs > 20.0, "the corners were cut ({off_legs:.1} m off the legs)");
+    assert_eq!(outside, 0.0, "the track left the footprint by {outside:.2} m");
 }

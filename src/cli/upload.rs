@@ -3,7 +3,7 @@
 
 use super::args::{ClearArgs, DownloadArgs, LinkArgs, StartArg, TypeName, UploadArgs};
 use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};
-use crate::delivery;
+use crate::delivery::{self, DeliverError};
 use crate::grid::{load_map, LoadOptions, RiskMap};
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
@@ -213,36 +213,37 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
             skip_plan_fence: a.skip_plan_fence,
             set_current: a.set_current,
         };
-        let prepared = delivery::prepare(&order, ap.flavour, fix.as_ref(), FlightParams::defaults(ap.flavour))
-            .map_err(|e| refused(e.into()))?;
-        for n in &prepared.notes {
-            eprintln!("note: {n}");
-        }
-        let lists = prepared.lists;
-        for w in lists.warnings() {
-            eprintln!("warning: {w}");
-        }
         let (trigger, cancel) = Cancel::new();
         tokio::spawn(async move {
             if tokio::signal::ctrl_c().await.is_ok() {
                 trigger.cancel();
             }
         });
-        let done = match delivery::send(&link, &ap, &lists, !a.no_verify, tcfg, &cancel).await {
+        let params = FlightParams::defaults(ap.flavour);
+        let done = match delivery::deliver(&link, &ap, &order, fix, params, !a.no_verify, tcfg, &cancel).await {
             Ok(r) => r,
-            Err(e) => {
+            Err(e @ DeliverError::Refused { .. }) | Err(e @ DeliverError::Hold(_)) => return Err(refused(e.into())),
+            Err(DeliverError::Upload { error, after }) => {
                 if a.json {
                     let out = json!({
                         "status": "failed",
-                        "error": e.cause.to_string(),
-                        "vehicle_changed": e.state.changed(),
-                        "vehicle_state": e.state.to_json(),
+                        "error": error.cause.to_string(),
+                        "vehicle_changed": error.state.changed(),
+                        "vehicle_state": error.state.to_json(),
+                        "held": after != delivery::AfterHold::NotHeld,
                     });
                     say!("{out}");
                 }
-                return Err(e.into());
+                return Err(DeliverError::Upload { error, after }.into());
             }
         };
+        for n in &done.notes {
+            eprintln!("note: {n}");
+        }
+        let lists = &done.lists;
+        for w in lists.warnings() {
+            eprintln!("warning: {w}");
+        }
         let report = &done.report;
         if a.json {
             let items: Vec<_> = report.items.iter().map(MissionItem::summary_json).collect();
@@ -260,6 +261,7 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
                 "rally_items": report.rally_items,
                 "verified": report.verified,
                 "current": done.current,
+                "held": done.held,
                 "flight_safety": lists.safety(),
                 "vehicle": fix.map(|f| json!({"lat": f.position.lat, "lon": f.position.lon, "in_air": f.in_air})),
                 "vehicle_state": report.state.to_json(),

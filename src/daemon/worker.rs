@@ -10,7 +10,7 @@ use crate::grid::{Cell, RiskMap};
 use crate::link::driver::DriveError;
 use crate::link::ops::{self, Cancel, OpsError};
 use crate::link::transfer::TransferError;
-use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError};
+use crate::link::{Autopilot, Link, Lists, TransferConfig};
 use crate::mission::{trace_mission, Flavour, FlightParams, MissionItem, MissionType, VehicleFix};
 use crate::planner::CheckedRoute;
 use crate::request::PlanRequest;
@@ -97,8 +97,14 @@ enum DeliverError {
 }
 
 /// Link trouble is retried after a reconnect; anything else fails the goal,
-/// saying what the vehicle now holds when that is not its previous mission.
-fn classify_upload(e: UploadError) -> DeliverError {
+/// saying what the vehicle now holds when that is not its previous mission
+/// (and what a held vehicle does now).
+fn classify(e: delivery::DeliverError) -> DeliverError {
+    let e = match e {
+        // A failure after the vehicle was held is not retried: the hold itself changed its flight.
+        delivery::DeliverError::Upload { error, after: delivery::AfterHold::NotHeld } => error,
+        other => return DeliverError::Refused(other.to_string()),
+    };
     let said = if e.state.changed() { format!("{e}") } else { e.cause.to_string() };
     match e.cause {
         OpsError::Drive(DriveError::Transfer(TransferError::Cancelled)) => DeliverError::Cancelled,
@@ -124,17 +130,16 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
         // On the ground the mission restarts at its first item; in the air at the first that moves it on.
         set_current: (!in_air).then_some(first),
     };
-    let prepared = delivery::prepare(&order, s.ap.flavour, fix.as_ref(), FlightParams::defaults(s.ap.flavour))
-        .map_err(|e| DeliverError::Refused(e.to_string()))?;
-    for n in &prepared.notes {
+    let params = FlightParams::defaults(s.ap.flavour);
+    st.events.write("uploading", json!({"id": id, "in_air": in_air}));
+    let done = delivery::deliver(s.link, &s.ap, &order, fix, params, true, s.tcfg, s.cancel).await.map_err(classify)?;
+    for n in &done.notes {
         info!(goal = id, "{n}");
     }
-    let lists = prepared.lists;
+    let lists = &done.lists;
     for w in lists.warnings() {
         warn!(goal = id, "{w}");
     }
-    st.events.write("uploading", json!({"id": id, "items": lists.mission().len()}));
-    let done = delivery::send(s.link, &s.ap, &lists, true, s.tcfg, s.cancel).await.map_err(classify_upload)?;
     let items = lists.mission().to_vec();
     st.active = Some(ActiveMission { id: id.into(), goal: p.goal, items: items.clone() });
     let waypoints: Vec<Value> = items.iter().map(MissionItem::summary_json).collect();
@@ -163,7 +168,9 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
             "fence_items": report.fence_items,
             "duration_ms": report.duration.as_secs_f64() * 1e3,
             "current": done.current,
+            "held": done.held,
         },
+        "checked_cells": lists.checked_cells().iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
     }))
 }
 
@@ -195,12 +202,16 @@ fn result_written(st: &mut State, c: &Claimed, id: &str, written: std::io::Resul
 
 /// Makes sure a fresh position is at hand: waits (up to 10 s) for one from
 /// the autopilot when the last is older than a few seconds or from before a
-/// reconnect.
+/// reconnect; in the air, where seconds are tens of metres, always takes
+/// the next one.
 async fn await_position(st: &mut State, s: &Session<'_>) {
-    if fresh_fix(st).is_some() {
-        return;
-    }
-    if let Some(fix) = ops::vehicle_fix(s.link, &s.ap, Duration::from_secs(10)).await {
+    let flying = match fresh_fix(st) {
+        Some(f) if !f.in_air => return,
+        Some(_) => true,
+        None => false,
+    };
+    let wait = Duration::from_secs(if flying { 2 } else { 10 });
+    if let Some(fix) = ops::vehicle_fix(s.link, &s.ap, wait).await {
         st.position = Some((fix, tokio::time::Instant::now()));
     }
 }

@@ -64,6 +64,7 @@ pub fn vehicle_fix(p: &GLOBAL_POSITION_INT_DATA) -> Option<crate::mission::Vehic
         velocity_ne: (p.vx as f64 / 100.0, p.vy as f64 / 100.0),
         in_air: p.relative_alt > 1000,
         home_amsl_m: Some((p.alt as f64 - p.relative_alt as f64) / 1000.0),
+        stopped_at: None,
     })
 }
 

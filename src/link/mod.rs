@@ -2,13 +2,15 @@
 //! ([`transfer`]), conversions to and from rust-mavlink messages
 //! ([`codec`]), connections ([`conn`]), the async driver that runs a
 //! transfer over a connection ([`driver`]) and the mission operations
-//! built on them ([`ops`]), what each autopilot may change in a
+//! built on them ([`ops`]), flight modes for replacing a mission in the air
+//! ([`modes`]), what each autopilot may change in a
 //! read-back ([`readback`]), and the `.tlog` recordings of a link's traffic
 //! ([`tlog`]).
 
 pub mod codec;
 pub mod conn;
 pub mod driver;
+pub mod modes;
 pub mod ops;
 pub mod readback;
 pub mod tlog;

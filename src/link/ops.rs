@@ -22,6 +22,9 @@ pub enum OpsError {
     /// The autopilot cannot take a list at all (MAVLink 1 has no fence or rally lists).
     #[error("the autopilot speaks only MAVLink 1, which has no {0} list (MISSION_COUNT has no mission_type there); nothing was sent: upload without the {0}, or switch the link to MAVLink 2")]
     Unsupported(&'static str),
+    /// A flight-mode change (holding the vehicle, sending it on) failed.
+    #[error("{0}")]
+    Mode(#[from] super::modes::ModeError),
     /// The read-back differs from what was sent.
     #[error("verification failed: the autopilot's {mission_type} list differs from what was uploaded: {detail}")]
     Mismatch {

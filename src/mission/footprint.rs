@@ -93,12 +93,15 @@ pub struct VehicleFix {
     pub in_air: bool,
     /// Home's altitude above mean sea level, m, for items in frames 0 and 5.
     pub home_amsl_m: Option<f64>,
+    /// Where it stopped, when it was held (braked) after this fix: then the
+    /// stretch from `position` to here replaces the braking model.
+    pub stopped_at: Option<LatLon>,
 }
 
 impl VehicleFix {
     /// A vehicle standing still on the ground at `position`.
     pub fn parked(position: LatLon) -> VehicleFix {
-        VehicleFix { position, velocity_ne: (0.0, 0.0), in_air: false, home_amsl_m: None }
+        VehicleFix { position, velocity_ne: (0.0, 0.0), in_air: false, home_amsl_m: None, stopped_at: None }
     }
 
     /// How far it may go on along its heading before it turns, m.
@@ -113,8 +116,17 @@ impl VehicleFix {
         v * BRAKE_REACTION_S + v * v / (2.0 * BRAKE_DECEL_MPS2)
     }
 
-    /// The farthest point it may reach along its heading before it turns.
+    /// This fix, taken before the vehicle was held, with where it stopped.
+    pub fn braked_at(&self, stopped: LatLon) -> VehicleFix {
+        VehicleFix { stopped_at: Some(stopped), ..*self }
+    }
+
+    /// The farthest point it may reach along its heading before it turns
+    /// (where it stopped, once held).
     pub fn stop_point(&self, georef: &GeoRef) -> LatLon {
+        if let Some(p) = self.stopped_at {
+            return p;
+        }
         let d = self.braking_m();
         let v = self.velocity_ne.0.hypot(self.velocity_ne.1);
         if d <= 0.0 || v <= 0.0 {
@@ -176,6 +188,25 @@ impl FlownPath {
     pub fn all_legs(&self) -> impl Iterator<Item = &Leg> {
         self.transition.iter().chain(&self.legs)
     }
+
+    /// How far `p` lies outside the footprint, m (0 inside): outside every
+    /// leg's band, each as wide as the trace makes it (its radius, with the
+    /// cross-track margin of `georef`'s cells). How a flown track is held
+    /// to the footprint the gate checked.
+    pub fn outside_m(&self, georef: &GeoRef, p: LatLon) -> f64 {
+        let margin_m = super::legs::margin_cells(georef.cell_size_m) * georef.cell_size_m;
+        let (pe, pn) = georef.latlon_to_enu(p);
+        self.all_legs()
+            .map(|l| {
+                let width = if l.on_top_of_margin { l.radius_m + margin_m } else { l.radius_m.max(margin_m) };
+                let ((ae, an), (be, bn)) = (georef.latlon_to_enu(l.from), georef.latlon_to_enu(l.to));
+                let (de, dn) = (be - ae, bn - an);
+                let len2 = de * de + dn * dn;
+                let t = if len2 > 0.0 { (((pe - ae) * de + (pn - an) * dn) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                ((pe - ae - t * de).hypot(pn - an - t * dn) - width).max(0.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 fn is_loiter(cmd: u16) -> bool {
@@ -185,6 +216,20 @@ fn is_loiter(cmd: u16) -> bool {
 /// Commands the vehicle flies to (rally points are not mission items).
 pub fn flies_to(cmd: u16) -> bool {
     matches!(cmd, CMD_NAV_WAYPOINT | CMD_NAV_LAND | CMD_NAV_TAKEOFF | CMD_NAV_SPLINE_WAYPOINT) || is_loiter(cmd)
+}
+
+/// The item the flight starts from: the one named; in the air the first
+/// item after any take-off that moves the vehicle on (never a take-off
+/// behind it); on the ground, for the daemon, the mission's first item.
+pub fn start_item(mission: &[MissionItem], flavour: Flavour, named: Option<u16>, in_air: bool) -> Option<u16> {
+    if named.is_some() {
+        return named;
+    }
+    let first = usize::from(flavour == Flavour::ArduPilot);
+    if !in_air {
+        return None;
+    }
+    mission.iter().skip(first).find(|it| flies_to(it.command) && it.command != CMD_NAV_TAKEOFF).map(|it| it.seq)
 }
 
 /// The item's footprint radii, or why it has none riskplan can defend.
@@ -472,6 +517,31 @@ mod tests {
         far.params[0] = 9.0;
         let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), far]);
         assert!(plain(&m, Flavour::Px4).unwrap_err()[0].contains("target 9"));
+    }
+
+    #[test]
+    fn in_the_air_the_flight_starts_at_the_first_item_that_moves_the_vehicle_on() {
+        let at = |cmd| MissionItem::at(cmd, 6, 47.0, 8.0, 30.0, MissionType::Mission);
+        let mut m = vec![at(CMD_NAV_WAYPOINT), at(CMD_NAV_TAKEOFF), at(178), at(CMD_NAV_WAYPOINT), at(CMD_NAV_LAND)];
+        crate::mission::renumber(&mut m);
+        assert_eq!(start_item(&m, Flavour::ArduPilot, None, true), Some(3));
+        assert_eq!(start_item(&m, Flavour::Px4, None, true), Some(0), "PX4 has no home item: seq 0 is a waypoint");
+        assert_eq!(start_item(&m, Flavour::ArduPilot, None, false), None);
+        assert_eq!(start_item(&m, Flavour::ArduPilot, Some(4), true), Some(4), "the operator's choice");
+    }
+
+    #[test]
+    fn a_point_is_outside_the_footprint_by_its_distance_past_the_widest_band() {
+        let g = georef();
+        let mut l = item(CMD_NAV_LOITER_TURNS, 5.5, 0.5);
+        l.params[2] = 30.0;
+        let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), l, item(CMD_NAV_LAND, 5.5, 3.5)]);
+        let path = plain(&m, Flavour::ArduPilot).unwrap();
+        let at = |x: f64, y: f64| g.grid_to_latlon(x, y);
+        assert_eq!(path.outside_m(&g, at(3.0, 0.5)), 0.0, "on a leg");
+        // 20 m cells: 40 m north of the loiter point is 8 m past its 30 m circle and the 2 m margin on top.
+        let d = path.outside_m(&g, at(5.5, -1.5));
+        assert!((d - 8.0).abs() < 0.01, "{d}");
     }
 
     #[test]

@@ -27,7 +27,7 @@ use super::{
     CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, CMD_RALLY_POINT, FRAME_GLOBAL, FRAME_GLOBAL_INT,
     FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
 };
-use crate::grid::{LatLon, RiskMap};
+use crate::grid::{Cell, LatLon, RiskMap};
 
 pub use super::footprint::{
     CMD_DO_JUMP, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_UNLIM, CMD_NAV_SPLINE_WAYPOINT,
@@ -146,10 +146,17 @@ pub struct CheckedLists {
     set_current: Option<u16>,
     flavour: Flavour,
     safety: Option<f64>,
+    checked_cells: Vec<Cell>,
     warnings: Vec<String>,
 }
 
 impl CheckedLists {
+    /// Every cell the flight was traced over (the stretch from the
+    /// vehicle, the legs' bands, loiter circles), sorted; empty without a map.
+    pub fn checked_cells(&self) -> &[Cell] {
+        &self.checked_cells
+    }
+
     /// The mission.
     pub fn mission(&self) -> &[MissionItem] {
         &self.mission
@@ -351,6 +358,7 @@ pub fn gate(
         }
     }
     let mut safety = None;
+    let mut checked_cells = Vec::new();
     match map {
         Some(map) => {
             let start = input.set_current;
@@ -362,6 +370,9 @@ pub fn gate(
                     t.violations.into_iter().for_each(|v| f.refuse(format!("{v} ({})", map.source)));
                     t.warnings.into_iter().for_each(|w| f.warn(w));
                     safety = Some(t.safety);
+                    checked_cells = t.cells;
+                    checked_cells.sort_by_key(|c| (c.y, c.x));
+                    checked_cells.dedup();
                     if let Some(fence) = input.fence {
                         check_flight_in_fence(&path, fence, map, &mut f);
                     }
@@ -378,6 +389,7 @@ pub fn gate(
             set_current: input.set_current,
             flavour: input.flavour,
             safety,
+            checked_cells,
             warnings: f.warnings,
         })
     } else {

@@ -1,8 +1,10 @@
 //! Offline replay of recorded missions: read a `.tlog` (ours, or one
 //! written by MAVProxy, QGroundControl or pymavlink), reconstruct every
 //! mission upload in it and the vehicle's track, check each mission
-//! against the map (the cells each leg crosses, the safety product,
-//! blocked cells and geofence crossings), plan the same start and goal
+//! against the map as the gate traces it (from where the vehicle was when
+//! the mission went up, when the recording holds a position of the
+//! 3 s before; the footprint of every item: acceptance radii, loiter
+//! circles; the safety product, blocked cells and geofence crossings), plan the same start and goal
 //! again and report the differences, and check the track flown after
 //! each upload against that mission: the cells the airborne vehicle was in, the safety
 //! product over them and every cell outside the mission's. The same input
@@ -12,7 +14,8 @@ use crate::grid::{Cell, LatLon, RiskMap};
 use crate::link::codec::{decode, item_from, position_fix};
 use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
-use crate::mission::{trace_mission, Flavour, MissionItem, MissionType};
+use crate::mission::footprint::{flown_path, start_item};
+use crate::mission::{trace_mission, trace_path, Flavour, FlightParams, MissionItem, MissionTrace, MissionType, VehicleFix};
 use crate::planner::Planner;
 use crate::request::{PlanRequest, SearchSettings, Threshold};
 use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage};
@@ -42,6 +45,8 @@ pub struct TrackPoint {
     pub pos: LatLon,
     /// Height above home, metres (GLOBAL_POSITION_INT.relative_alt).
     pub alt_m: f64,
+    /// Ground velocity north and east, m/s.
+    pub velocity_ne: (f64, f64),
     /// When, µs since the epoch.
     pub micros: u64,
 }
@@ -103,7 +108,12 @@ pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<Tl
             }
             MavMessage::GLOBAL_POSITION_INT(p) => {
                 if let Some(pos) = position_fix(p) {
-                    rec.track.push(TrackPoint { pos, alt_m: p.relative_alt as f64 / 1e3, micros: r.micros });
+                    rec.track.push(TrackPoint {
+                        pos,
+                        alt_m: p.relative_alt as f64 / 1e3,
+                        velocity_ne: (p.vx as f64 / 100.0, p.vy as f64 / 100.0),
+                        micros: r.micros,
+                    });
                 }
                 continue;
             }
@@ -268,7 +278,7 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
             };
             if let Some(map) = map {
                 let flavour = if rec.ardupilots.contains(&u.to) { Flavour::ArduPilot } else { Flavour::Px4 };
-                let t = trace_mission(&u.items, flavour, map, threshold.get());
+                let t = trace_from_vehicle(&u.items, flavour, map, threshold, vehicle_at(&rec.track, u.micros));
                 m.cells = t.cells.iter().map(|c| [c.x, c.y]).collect();
                 m.safety = Some(t.safety);
                 m.violations = t.violations;
@@ -285,6 +295,44 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
         })
         .collect();
     ReplayReport { missions, track_points: rec.track.len() }
+}
+
+/// How old a recorded position may be and still stand for where the vehicle was at an upload, µs.
+const FIX_AGE_US: u64 = 3_000_000;
+
+/// The vehicle as recorded last before `micros` (at most 3 s before).
+fn vehicle_at(track: &[TrackPoint], micros: u64) -> Option<VehicleFix> {
+    let p = track.iter().rev().find(|p| p.micros <= micros)?;
+    (micros - p.micros <= FIX_AGE_US).then_some(VehicleFix {
+        position: p.pos,
+        velocity_ne: p.velocity_ne,
+        in_air: p.alt_m > AIRBORNE_M,
+        home_amsl_m: None,
+        stopped_at: None,
+    })
+}
+
+/// The mission traced as the gate traces it: from where the vehicle was
+/// when it went up (the stretch to the mission and, in the air, from the
+/// first item that moves it on) when the recording says; from its first
+/// item otherwise.
+fn trace_from_vehicle(
+    items: &[MissionItem],
+    flavour: Flavour,
+    map: &RiskMap,
+    threshold: Threshold,
+    vehicle: Option<VehicleFix>,
+) -> MissionTrace {
+    let Some(v) = vehicle else { return trace_mission(items, flavour, map, threshold.get()) };
+    let start = start_item(items, flavour, None, v.in_air);
+    match flown_path(items, flavour, &FlightParams::defaults(flavour), Some(&v), start, &map.georef) {
+        Ok(path) => {
+            let mut t = trace_path(&path, map, threshold.get());
+            t.violations.extend(path.refusals);
+            t
+        }
+        Err(_) => trace_mission(items, flavour, map, threshold.get()),
+    }
 }
 
 /// The optimal length between the mission's first and last cells, by the
@@ -311,6 +359,7 @@ mod tests {
         let at = |x: f64, y: f64, alt_m: f64, micros: u64| TrackPoint {
             pos: map.georef.grid_to_latlon(x, y),
             alt_m,
+            velocity_ne: (0.0, 0.0),
             micros,
         };
         let track = [
