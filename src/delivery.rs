@@ -9,8 +9,8 @@
 //! `plan --json`, `upload --json` and the daemon's results all print.
 
 use crate::grid::RiskMap;
-use crate::link::ops::{self, Cancel};
 use crate::link::modes;
+use crate::link::ops::{self, Cancel};
 use crate::link::{Autopilot, Link, Lists, TransferConfig, UploadError, UploadReport};
 use crate::mission::footprint::{flown_path, start_item};
 use crate::mission::{

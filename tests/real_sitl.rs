@@ -605,7 +605,11 @@ fn goals_in_the_air(kind: Kind) {
     let missions = rep["missions"].as_array().unwrap();
     assert_eq!(missions.len(), 3, "three missions went up");
     for m in missions {
-        assert_eq!(m["flight"]["outside_route"], json!([]), "{kind:?}: replay finds the track in its mission's cells: {m}");
+        assert_eq!(
+            m["flight"]["outside_route"],
+            json!([]),
+            "{kind:?}: replay finds the track in its mission's cells: {m}"
+        );
     }
 }
 
@@ -707,7 +711,16 @@ fn refused(s: &RealSitl, args: &[&str], says: &str) {
 /// footprint the gate predicted (and against the straight legs between the
 /// items, to show what the footprint adds).
 fn fly_footprint(s: &RealSitl, dir: &Path, plan: &Path, map: &Path, georef: &GeoRef) -> (f64, f64) {
-    let (code, v) = run_json(&["upload", "--link", &s.link, "--plan", plan.to_str().unwrap(), "--map", map.to_str().unwrap(), "--json"]);
+    let (code, v) = run_json(&[
+        "upload",
+        "--link",
+        &s.link,
+        "--plan",
+        plan.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(code, 0, "{v}");
     assert_eq!(v["verified"], true);
     let flavour = if s.kind == Kind::ArduPilot { Flavour::ArduPilot } else { Flavour::Px4 };
@@ -744,7 +757,9 @@ fn ardupilot_flies_a_loiter_circle_inside_its_footprint_and_a_spline_is_refused(
     let splined = square_plan(dir.path(), "spline", &georef, &spline);
     refused(&s, &["--plan", splined.to_str().unwrap(), "--map", map.to_str().unwrap()], "spline waypoints are refused");
     let (outside, off_legs) = fly_footprint(&s, dir.path(), &plan, &map, &georef);
-    eprintln!("ArduCopter LOITER_TURNS r 50 m: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint");
+    eprintln!(
+        "ArduCopter LOITER_TURNS r 50 m: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint"
+    );
     assert!(off_legs > 30.0, "the circle was flown ({off_legs:.1} m off the legs)");
     assert_eq!(outside, 0.0, "the track left the footprint by {outside:.2} m");
 }

@@ -15,7 +15,9 @@ use crate::link::codec::{decode, item_from, position_fix};
 use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
 use crate::mission::footprint::{flown_path, start_item};
-use crate::mission::{trace_mission, trace_path, Flavour, FlightParams, MissionItem, MissionTrace, MissionType, VehicleFix};
+use crate::mission::{
+    trace_mission, trace_path, Flavour, FlightParams, MissionItem, MissionTrace, MissionType, VehicleFix,
+};
 use crate::planner::Planner;
 use crate::request::{PlanRequest, SearchSettings, Threshold};
 use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage};
