@@ -105,6 +105,9 @@ def parse_args():
     p.add_argument("--dup", type=float, default=0.0, help="probability of sending a message twice")
     p.add_argument("--reorder", type=float, default=0.0, help="probability of holding a message back behind the next")
     p.add_argument("--delay-ms", type=float, default=0.0, help="delay every sent message")
+    p.add_argument("--lose-final-ack", action="store_true",
+                   help="never send an upload's final ACK (the list is stored), nor again for a repeated last item, "
+                        "as MAVSDK's MissionRawServer on a lossy link")
     p.add_argument("--nack", type=int, help="MAV_MISSION_RESULT to answer with")
     p.add_argument("--nack-at", type=int, default=-1, help="item at which to NACK (-1: on MISSION_COUNT)")
     p.add_argument("--legacy-request", action="store_true", help="ask with MISSION_REQUEST, never MISSION_REQUEST_INT")
@@ -316,7 +319,7 @@ class Autopilot:
             up = self.upload
             if up is None and self.finished is not None:
                 ftype, fcount, fsrc = self.finished
-                if ftype == mtype and m.seq == fcount - 1:
+                if ftype == mtype and m.seq == fcount - 1 and not args.lose_final_ack:
                     # Our ACK was lost and the client sent the last item again: acknowledge again.
                     self.ack(fsrc, mtype, mavlink.MAV_MISSION_ACCEPTED)
                 return
@@ -326,7 +329,12 @@ class Autopilot:
                 self.reboot()
                 return
             if m.seq != up["expect"]:
-                self.request(src, mtype, up["expect"])
+                if args.flavour == ARDUPILOT:
+                    # As ArduPilot's MissionItemProtocol: INVALID_SEQUENCE, the transfer goes on, and it
+                    # asks again on its own timer.
+                    self.ack(src, mtype, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+                else:
+                    self.request(src, mtype, up["expect"])
                 return
             if args.nack is not None and m.seq == args.nack_at:
                 self.upload = None
@@ -352,7 +360,8 @@ class Autopilot:
                 self.upload = None
                 self.uploads_done += 1
                 self.save()
-                self.ack(src, mtype, mavlink.MAV_MISSION_ACCEPTED)
+                if not args.lose_final_ack:
+                    self.ack(src, mtype, mavlink.MAV_MISSION_ACCEPTED)
             else:
                 self.request(src, mtype, up["expect"])
         elif kind == "MISSION_REQUEST_LIST":

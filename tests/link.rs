@@ -470,3 +470,44 @@ async fn a_udpin_link_with_an_allow_list_takes_only_the_listed_peers() {
     let (_, from) = tokio::time::timeout(Duration::from_secs(5), ap.recv_from(&mut buf)).await.unwrap().unwrap();
     assert_eq!(from.port(), port);
 }
+
+/// Uploads `items` to `ap` with the default transfer settings but short
+/// timeouts (loopback), returning the result.
+fn upload_to(ap: &Sitl, items: &[MissionItem]) -> Result<ops::UploadReport, riskplan::link::UploadError> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let (link, autopilot) = Link::connect(&LinkConfig::new(&ap.link)).await.expect("autopilot found");
+        let t = TransferConfig {
+            timeout: Duration::from_millis(300),
+            item_timeout: Duration::from_millis(100),
+            retries: 5,
+        };
+        ops::upload(&link, &autopilot, ops::Lists::mission(items), true, t, &ops::Cancel::never()).await
+    })
+}
+
+#[test]
+fn a_lost_final_ack_is_settled_by_reading_the_list_back() {
+    // MAVSDK's server never answers a repeated last item: the ACK is gone for good.
+    let ap = Sitl::mock(&["--lose-final-ack"]);
+    let items = fifty_items(1);
+    let report = upload_to(&ap, &items).unwrap_or_else(|e| panic!("the read-back settles it: {e}"));
+    assert!(report.verified);
+    assert_eq!(ap.stored()["mission"].as_array().unwrap().len(), 50);
+    // And through the command line: exit 0, verified, and the lost ACK is said.
+    let (code, v, err) = upload_demo(&ap.link, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["verified"], true);
+    assert!(err.contains("without its final ACK"), "{err}");
+}
+
+#[test]
+fn ardupilot_answering_a_duplicate_with_invalid_sequence_does_not_end_the_upload() {
+    // Every request sent twice: each second copy of an item is answered INVALID_SEQUENCE, as ArduPilot does.
+    let ap = Sitl::mock(&["--flavour", "ardupilot", "--dup", "1.0", "--rerequest-ms", "100"]);
+    let mut items = fifty_items(2);
+    items.insert(0, items[0]);
+    riskplan::mission::renumber(&mut items);
+    let report = upload_to(&ap, &items).unwrap_or_else(|e| panic!("{e}"));
+    assert!(report.verified);
+}

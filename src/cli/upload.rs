@@ -240,6 +240,9 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
         for n in &done.notes {
             eprintln!("note: {n}");
         }
+        for n in &done.report.notes {
+            eprintln!("warning: {n}");
+        }
         let lists = &done.lists;
         for w in lists.warnings() {
             eprintln!("warning: {w}");
@@ -262,6 +265,7 @@ pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
                 "verified": report.verified,
                 "current": done.current,
                 "held": done.held,
+                "notes": report.notes,
                 "flight_safety": lists.safety(),
                 "vehicle": fix.map(|f| json!({"lat": f.position.lat, "lon": f.position.lon, "in_air": f.in_air})),
                 "vehicle_state": report.state.to_json(),

@@ -136,6 +136,9 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
     for n in &done.notes {
         info!(goal = id, "{n}");
     }
+    for n in &done.report.notes {
+        warn!(goal = id, "{n}");
+    }
     let lists = &done.lists;
     for w in lists.warnings() {
         warn!(goal = id, "{w}");
@@ -169,6 +172,7 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Resu
             "duration_ms": report.duration.as_secs_f64() * 1e3,
             "current": done.current,
             "held": done.held,
+            "notes": report.notes,
         },
         "checked_cells": lists.checked_cells().iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
     }))

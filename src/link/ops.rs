@@ -9,6 +9,7 @@ use super::readback::{self, Difference};
 use super::transfer::{Operation, Outcome, Transfer, TransferConfig, TransferError};
 use crate::mission::{Flavour, MissionItem, MissionType};
 use std::time::{Duration, Instant};
+use tracing::warn;
 
 /// Why an operation failed.
 #[derive(Debug, thiserror::Error)]
@@ -154,6 +155,8 @@ pub struct UploadReport {
     pub verified: bool,
     /// What the autopilot holds now.
     pub state: VehicleState,
+    /// What the operator should know (a final ACK lost and settled by read-back).
+    pub notes: Vec<String>,
     /// Wall time of the whole operation.
     pub duration: Duration,
 }
@@ -312,6 +315,13 @@ pub fn compare(sent: &[MissionItem], got: &[MissionItem], t: MissionType, flavou
 fn held_after_failure(ap: &Autopilot, t: MissionType, transfer: &Transfer, n: usize, e: &DriveError) -> Held {
     let requested = transfer.items_requested();
     let refused = matches!(e, DriveError::Transfer(TransferError::Rejected { .. }));
+    if matches!(e, DriveError::Transfer(TransferError::EarlyAccept { .. })) {
+        return Held::Unknown {
+            reason: format!(
+                "it acknowledged the list as accepted after {requested} of {n} items: it may hold a part of it"
+            ),
+        };
+    }
     if requested == n && n > 0 && !refused {
         return Held::Unknown { reason: "every item was sent but no final ACK came: it may hold the new list".into() };
     }
@@ -326,8 +336,39 @@ fn held_after_failure(ap: &Autopilot, t: MissionType, transfer: &Transfer, n: us
     Held::Previous
 }
 
+/// After an upload whose end is unknown (the final ACK lost, an early
+/// ACCEPTED, a refusal midway on ArduPilot): the list as the autopilot now
+/// holds it. `Ok` when it is exactly what was sent; otherwise what it holds.
+async fn read_back_after_failure(
+    link: &Link,
+    ap: &Autopilot,
+    items: &[MissionItem],
+    t: MissionType,
+    cfg: TransferConfig,
+    held: &Held,
+) -> Result<Held, Held> {
+    let Held::Unknown { reason } = held else { return Err(held.clone()) };
+    match download(link, ap, t, cfg).await {
+        Err(e) => Err(Held::Unknown { reason: format!("{reason}; reading it back failed too ({e})") }),
+        Ok(back) => match compare(items, &back, t, ap.flavour) {
+            Ok(()) => Ok(Held::New { items: items.len(), verified: true }),
+            Err(_) if back.is_empty() => {
+                Err(Held::Unknown { reason: format!("{reason}; read back, it holds an empty {} list", t.name()) })
+            }
+            Err(d) => Err(Held::Unknown {
+                reason: format!(
+                    "{reason}; read back, it holds {} {} items that are not the new list ({d})",
+                    back.len(),
+                    t.name()
+                ),
+            }),
+        },
+    }
+}
+
 /// Uploads one list and, with `verify`, downloads it again and compares.
-/// On failure the error comes with what the list now holds.
+/// On failure the error comes with what the list now holds; on success,
+/// with a note when the upload was settled by reading the list back.
 pub async fn upload_list(
     link: &Link,
     ap: &Autopilot,
@@ -336,15 +377,29 @@ pub async fn upload_list(
     verify: bool,
     cfg: TransferConfig,
     cancel: &Cancel,
-) -> Result<Held, (OpsError, Held)> {
+) -> Result<(Held, Option<String>), (OpsError, Held)> {
     check_items(items).map_err(|e| (e.into(), Held::Previous))?;
     let mut transfer = Transfer::new(Operation::Upload(items.to_vec()), t, link.me(), ap.endpoint, cfg);
     if let Err(e) = drive(link, &mut transfer, cancel.cancelled()).await {
         let held = held_after_failure(ap, t, &transfer, items.len(), &e);
-        return Err((e.into(), held));
+        if matches!(e, DriveError::Transfer(TransferError::Cancelled)) || !matches!(held, Held::Unknown { .. }) {
+            return Err((e.into(), held));
+        }
+        // Unknown: read the list back and say what it is.
+        return match read_back_after_failure(link, ap, items, t, cfg, &held).await {
+            Ok(verified) => {
+                let note = format!(
+                    "the {} upload ended without its final ACK ({e}), but the read-back matches every item sent: verified",
+                    t.name()
+                );
+                warn!("{note}");
+                Ok((verified, Some(note)))
+            }
+            Err(held) => Err((e.into(), held)),
+        };
     }
     if !verify {
-        return Ok(Held::New { items: items.len(), verified: false });
+        return Ok((Held::New { items: items.len(), verified: false }, None));
     }
     let back = match download(link, ap, t, cfg).await {
         Ok(b) => b,
@@ -354,7 +409,7 @@ pub async fn upload_list(
         }
     };
     match compare(items, &back, t, ap.flavour) {
-        Ok(()) => Ok(Held::New { items: items.len(), verified: true }),
+        Ok(()) => Ok((Held::New { items: items.len(), verified: true }, None)),
         Err(e) => {
             let detail = match &e {
                 OpsError::Mismatch { detail, .. } => format!("its read-back differs at {detail}"),
@@ -380,6 +435,7 @@ pub async fn upload(
     let t0 = Instant::now();
     let order = lists.in_order();
     let mut state = VehicleState(order.iter().map(|&(t, _)| (t, Held::Previous)).collect());
+    let mut notes = Vec::new();
     for &(t, items) in &order {
         check_items(items).map_err(|e| UploadError { cause: e.into(), state: state.clone() })?;
         if ap.mavlink1 && t != MissionType::Mission {
@@ -388,7 +444,10 @@ pub async fn upload(
     }
     for (k, &(t, items)) in order.iter().enumerate() {
         match upload_list(link, ap, items, t, verify, cfg, cancel).await {
-            Ok(held) => state.0[k].1 = held,
+            Ok((held, note)) => {
+                state.0[k].1 = held;
+                notes.extend(note);
+            }
             Err((cause, held)) => {
                 state.0[k].1 = held;
                 return Err(UploadError { cause, state });
@@ -401,6 +460,7 @@ pub async fn upload(
         rally_items: lists.rally.map_or(0, <[_]>::len),
         verified: verify,
         state,
+        notes,
         duration: t0.elapsed(),
     })
 }

@@ -235,6 +235,18 @@ pub enum TransferError {
     /// The autopilot broke the protocol.
     #[error("protocol error: {0}")]
     Protocol(String),
+    /// The autopilot acknowledged the list before asking for every item.
+    #[error(
+        "the autopilot acknowledged the {list} plan as accepted after only {requested} of {count} items were requested"
+    )]
+    EarlyAccept {
+        /// Which list.
+        list: &'static str,
+        /// Items it asked for.
+        requested: usize,
+        /// Items sent in the count.
+        count: usize,
+    },
     /// We cancelled it.
     #[error("the transfer was cancelled (OPERATION_CANCELLED sent)")]
     Cancelled,
@@ -406,8 +418,19 @@ impl Transfer {
                 }
                 let mut item = items[seq];
                 item.seq = seq as u16;
-                self.requested[seq] = true;
+                if std::mem::replace(&mut self.requested[seq], true) {
+                    // Asked again for an item it had: answer, but only a new item
+                    // restarts the timer and the retries, so an autopilot that
+                    // asks for the same items forever runs out of them.
+                    self.last = Some((Outgoing::Item(item), self.cfg.timeout));
+                    return vec![Action::Send(Outgoing::Item(item))];
+                }
                 self.send(Outgoing::Item(item), self.cfg.timeout)
+            }
+            (State::Sending, Incoming::Ack { result, .. }) if *result == MISSION_INVALID_SEQUENCE => {
+                // ArduPilot's answer to an item it did not ask for just then (a
+                // duplicate after its re-request, a late one): the transfer goes on.
+                Vec::new()
             }
             (State::Sending, Incoming::Ack { result, .. }) => {
                 let sent = self.items_requested();
@@ -416,12 +439,12 @@ impl Transfer {
                     return self.finish(Err(e));
                 }
                 if sent < self.requested.len() {
-                    let e = format!(
-                        "the autopilot acknowledged the {} plan after only {sent} of {} items were requested",
-                        self.mission_type.name(),
-                        self.requested.len()
-                    );
-                    return self.finish(Err(TransferError::Protocol(e)));
+                    let e = TransferError::EarlyAccept {
+                        list: self.mission_type.name(),
+                        requested: sent,
+                        count: self.requested.len(),
+                    };
+                    return self.finish(Err(e));
                 }
                 self.finish(Ok(Outcome::Uploaded(sent)))
             }

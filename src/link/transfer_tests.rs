@@ -128,19 +128,51 @@ fn a_request_past_the_end_is_a_protocol_error() {
 }
 
 #[test]
-fn an_ack_before_every_item_was_requested_is_a_protocol_error() {
+fn an_ack_before_every_item_was_requested_is_an_early_accept() {
     let mut t = upload(3);
     t.start();
     t.on_message(&req(0));
     match finished(&t.on_message(&ack(0))) {
-        Some(Err(TransferError::Protocol(m))) => assert!(m.contains("only 1 of 3"), "{m}"),
+        Some(Err(e @ TransferError::EarlyAccept { requested: 1, count: 3, .. })) => {
+            assert!(e.to_string().contains("only 1 of 3"), "{e}")
+        }
         other => panic!("{other:?}"),
     }
 }
 
 #[test]
+fn invalid_sequence_does_not_end_an_upload() {
+    // ArduPilot answers a duplicate or late item with INVALID_SEQUENCE and goes on asking.
+    let mut t = upload(2);
+    t.start();
+    t.on_message(&req(0));
+    assert!(t.on_message(&ack(MISSION_INVALID_SEQUENCE)).is_empty());
+    assert_eq!(sent(&t.on_message(&req(1))).len(), 1);
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(2))));
+}
+
+#[test]
+fn an_autopilot_that_asks_for_one_item_forever_is_given_up() {
+    let mut t = upload(2);
+    t.start();
+    let mut ended = None;
+    for k in 0..100 {
+        let mut a = t.on_message(&req(0));
+        assert!(k == 0 || !a.iter().any(|x| matches!(x, Action::StartTimer(_))), "a repeat restarts no timer");
+        if k % 6 == 5 {
+            a.extend(t.on_timeout());
+        }
+        if let Some(r) = finished(&a) {
+            ended = Some(r);
+            break;
+        }
+    }
+    assert!(matches!(ended, Some(Err(TransferError::Timeout { .. }))), "the upload never ended: {ended:?}");
+}
+
+#[test]
 fn every_nack_code_is_a_typed_error_a_person_understands() {
-    for code in 1..=15u8 {
+    for code in (1..=15u8).filter(|&c| c != MISSION_INVALID_SEQUENCE) {
         let mut t = upload(2);
         t.start();
         t.on_message(&req(0));

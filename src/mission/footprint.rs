@@ -535,7 +535,8 @@ mod tests {
         let g = georef();
         let mut l = item(CMD_NAV_LOITER_TURNS, 5.5, 0.5);
         l.params[2] = 30.0;
-        let m = mission(vec![item(CMD_NAV_WAYPOINT, 0.5, 0.5), l, item(CMD_NAV_LAND, 5.5, 3.5)]);
+        let home = item(CMD_NAV_WAYPOINT, 0.5, 0.5);
+        let m = mission(vec![home, item(CMD_NAV_WAYPOINT, 0.5, 0.5), l, item(CMD_NAV_LAND, 5.5, 3.5)]);
         let path = plain(&m, Flavour::ArduPilot).unwrap();
         let at = |x: f64, y: f64| g.grid_to_latlon(x, y);
         assert_eq!(path.outside_m(&g, at(3.0, 0.5)), 0.0, "on a leg");
