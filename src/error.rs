@@ -112,6 +112,7 @@ impl Kind for crate::daemon::DaemonError {
         use crate::daemon::DaemonError as D;
         match self {
             D::Config(_) | D::Map(_) | D::Key(_) | D::Goal { .. } => ErrorKind::Input,
+            D::Inbox(crate::daemon::inbox::OpenError::Locked { .. }) => ErrorKind::Input,
             _ => ErrorKind::Failure,
         }
     }

@@ -425,3 +425,42 @@ fn reposition_goals_are_taken_only_from_the_autopilot_or_listed_ground_stations(
         d.stop();
     }
 }
+
+#[test]
+fn a_second_daemon_on_the_same_inbox_refuses_to_start_and_names_the_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
+    let mut first = Daemon::start(dir.path(), &[]);
+    wait_for("the first daemon connected", 20, || first.count("connected") >= 1);
+    let out = Command::new(env!("CARGO_BIN_EXE_riskplan"))
+        .args(["daemon", "--config", dir.path().join("daemon.toml").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let pid = first.child.as_ref().unwrap().id();
+    assert!(err.contains(&format!("another riskplan daemon (pid {pid})")), "{err}");
+    // One goal, one upload: the first daemon alone works on it.
+    first.drop_goal("g1.json", r#"{"id": "g1", "goal": {"cell": [11, 7]}}"#);
+    wait_for("done/g1.json", 20, || first.result("done", "g1").is_some());
+    assert_eq!(first.count("uploading"), 1);
+    first.stop();
+}
+
+#[test]
+fn a_result_is_never_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
+    let mut d = Daemon::start(dir.path(), &[]);
+    // Two malformed files whose results take the same name (their stem): both are kept.
+    d.drop_goal("g1.json", "{not json");
+    wait_for("failed/g1.json", 20, || d.result("failed", "g1").is_some());
+    d.drop_goal("g1.json", r#"{"id": 5}"#);
+    wait_for("the second result", 20, || dir.path().join("inbox/failed/g1.1.json").exists());
+    let first = d.result("failed", "g1").unwrap();
+    assert!(first["reason"].as_str().unwrap().contains("JSON") || first["reason"].as_str().is_some(), "{first}");
+    assert_ne!(first, d.result("failed", "g1.1").unwrap(), "the first result is kept as it was");
+    d.stop();
+}

@@ -92,22 +92,71 @@ pub struct Claimed {
     pub stem: String,
 }
 
-/// The inbox and its subdirectories.
-#[derive(Debug, Clone)]
+/// The inbox and its subdirectories, locked for one daemon.
+#[derive(Debug)]
 pub struct Inbox {
     root: PathBuf,
     max_bytes: u64,
     /// Claims set aside whose files could not even be renamed: never offered again.
     stuck: std::collections::HashSet<PathBuf>,
+    /// `.riskplan.lock`, locked while this daemon runs (released when the process ends, even by kill -9).
+    _lock: std::fs::File,
+}
+
+/// Why an inbox cannot be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// A directory or the lock file could not be made.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Another daemon works on it.
+    #[error("{inbox}: another riskplan daemon (pid {pid}) works on this inbox; one daemon per inbox (stop it, or give this one its own goals.inbox)")]
+    Locked {
+        /// The inbox.
+        inbox: String,
+        /// The other daemon's process id, as it wrote it.
+        pid: String,
+    },
 }
 
 impl Inbox {
-    /// Opens (creating) the inbox at `root`.
-    pub fn open(root: &Path, max_bytes: u64) -> std::io::Result<Inbox> {
+    /// Opens (creating) the inbox at `root` and locks it for this process.
+    pub fn open(root: &Path, max_bytes: u64) -> Result<Inbox, OpenError> {
+        let io = |path: &Path| {
+            let path = path.display().to_string();
+            move |source| OpenError::Io { path, source }
+        };
         for d in ["", "processing", "done", "failed"] {
-            std::fs::create_dir_all(root.join(d))?;
+            std::fs::create_dir_all(root.join(d)).map_err(io(&root.join(d)))?;
         }
-        Ok(Inbox { root: root.into(), max_bytes, stuck: Default::default() })
+        let lock_path = root.join(".riskplan.lock");
+        let mut lock = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&lock_path)
+            .map_err(io(&lock_path))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let pid = std::fs::read_to_string(&lock_path).unwrap_or_default().trim().to_string();
+                let pid = if pid.is_empty() { "unknown".into() } else { pid };
+                return Err(OpenError::Locked { inbox: root.display().to_string(), pid });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(&lock_path)(e)),
+        }
+        {
+            use std::io::Write;
+            lock.set_len(0).map_err(io(&lock_path))?;
+            writeln!(lock, "{}", std::process::id()).map_err(io(&lock_path))?;
+        }
+        Ok(Inbox { root: root.into(), max_bytes, stuck: Default::default(), _lock: lock })
     }
 
     fn dir(&self, d: &str) -> PathBuf {
@@ -181,12 +230,26 @@ impl Inbox {
         }
     }
 
+    /// Writes the result as `NAME.json`, or, when a result of that name is
+    /// there already (a result is never overwritten), `NAME.N.json`.
     fn finish_as(&self, c: &Claimed, name: &str, done: bool, result: &Value) -> std::io::Result<PathBuf> {
         let dir = self.dir(if done { "done" } else { "failed" });
-        let out = dir.join(format!("{name}.json"));
         let tmp = dir.join(format!(".{name}.json.tmp"));
         std::fs::write(&tmp, serde_json::to_vec_pretty(result).expect("serialisable"))?;
-        std::fs::rename(&tmp, &out)?;
+        let mut n = 0u32;
+        let out = loop {
+            let out = dir.join(if n == 0 { format!("{name}.json") } else { format!("{name}.{n}.json") });
+            // A hard link fails where the name exists: no result is replaced.
+            match std::fs::hard_link(&tmp, &out) {
+                Ok(()) => break out,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 10_000 => n += 1,
+                Err(e) => {
+                    let _ = std::fs::remove_file(&tmp);
+                    return Err(e);
+                }
+            }
+        };
+        std::fs::remove_file(&tmp)?;
         std::fs::remove_file(&c.path)?;
         Ok(out)
     }
@@ -223,6 +286,12 @@ mod tests {
     fn claims_are_atomic_and_processing_comes_first() {
         let d = tempfile::tempdir().unwrap();
         let inbox = Inbox::open(d.path(), 1024).unwrap();
+        match Inbox::open(d.path(), 1024) {
+            Err(e @ OpenError::Locked { .. }) => {
+                assert!(e.to_string().contains(&format!("pid {}", std::process::id())), "{e}")
+            }
+            other => panic!("a second open of a locked inbox: {other:?}"),
+        }
         std::fs::write(d.path().join("b.json"), "{}").unwrap();
         std::fs::write(d.path().join("processing/a.json"), "{}").unwrap();
         let first = inbox.next().unwrap();

@@ -55,6 +55,9 @@ pub enum DaemonError {
         /// Why.
         source: std::io::Error,
     },
+    /// The inbox cannot be opened, or another daemon has it.
+    #[error(transparent)]
+    Inbox(#[from] inbox::OpenError),
     /// The signing key is unusable.
     #[error("{0}")]
     Key(String),
@@ -256,7 +259,7 @@ fn start(cfg: Config) -> Result<Started, DaemonError> {
     };
     let map = load_map(&cfg.planner.map, &cfg.load)?;
     map.require_georeference()?;
-    let inbox = Inbox::open(&cfg.goals.inbox, cfg.goals.max_file_bytes).map_err(io(&cfg.goals.inbox))?;
+    let inbox = Inbox::open(&cfg.goals.inbox, cfg.goals.max_file_bytes)?;
     std::fs::create_dir_all(&cfg.record.dir).map_err(io(&cfg.record.dir))?;
     let stamp = format!("riskplan-{}", now_ms());
     let tlog_path: PathBuf = cfg.record.dir.join(format!("{stamp}.tlog"));
