@@ -105,6 +105,8 @@ if args.reposition:
         ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
         if ack is not None and ack.get_srcSystem() == 245 and ack.command == mavutil.mavlink.MAV_CMD_DO_REPOSITION:
             last_result[0] = ack.result
+            if ack.result == mavutil.mavlink.MAV_RESULT_IN_PROGRESS:
+                continue
             if ack.result != 0:
                 fail("the daemon refused the reposition goal")
             print("fly.py: the daemon accepted the reposition goal", file=sys.stderr)

@@ -118,6 +118,8 @@ def parse_args():
     p.add_argument("--rerequest-ms", type=float, help="re-request interval (default: 250 PX4, 1000 ArduPilot)")
     p.add_argument("--reposition-sysid", type=int, help="send --reposition as this system (a ground station) instead of the autopilot's")
     p.add_argument("--reposition", help="lat,lon: send COMMAND_INT MAV_CMD_DO_REPOSITION to system 245 component 191 once, 1 s after first contact")
+    p.add_argument("--reposition-copies", type=int, default=1,
+                   help="send the --reposition command this many times, 0.2 s apart (a ground station retransmitting)")
     return p.parse_args()
 
 
@@ -433,7 +435,11 @@ class Autopilot:
             msg = sender.command_int_encode(245, 191, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_REPOSITION, 0, 0,
                                             -1, 0, 0, float("nan"), int(lat * 1e7), int(lon * 1e7), 30.0)
             self.t.send(msg.pack(sender))
-            args.reposition = None
+            args.reposition_copies -= 1
+            if args.reposition_copies <= 0:
+                args.reposition = None
+            else:
+                self.first_contact = now - 0.8  # the next copy in 0.2 s
         if self.t.peer is not None or args.pty:
             if now - self.last_beat >= 1.0:
                 self.heartbeat()

@@ -142,6 +142,8 @@ case("upload: unknown link scheme", ["upload","--link","carrier-pigeon:1","--map
 case("upload: signing key of 5 bytes", U(*R,"--signing-key","{tmp}/k"), 2, ["signing key","32"], files={"k":"short"})
 case("upload: signing key not hex", U(*R,"--signing-key","{tmp}/k"), 2, ["hex"], files={"k":"zz"*32})
 case("upload: signing key of non-ASCII text", U(*R,"--signing-key","{tmp}/k"), 2, ["signing key","hex"], hexfiles={"k":"c3a9"*32})
+case("upload: signing key of zeros", U(*R,"--signing-key","{tmp}/k"), 2, ["signing key","zeros"], files={"k":"00"*32})
+case("upload: signing key of 32 hex characters", U(*R,"--signing-key","{tmp}/k"), 2, ["signing key","64 hex digits"], files={"k":"ab"*16})
 case("upload: signing key missing", U(*R,"--signing-key","{tmp}/nokey"), 2, ["nokey"])
 # ---- plan files (mock must stay unchanged) ----
 def plancase(name, text, words, extra=(), ext="plan", withmap=True, exit=2):
@@ -223,6 +225,9 @@ cfgcase("address without a port", '[link]\naddress = "serial"\n'+PL+G, ["link.ad
 cfgcase("npy map without origin", L+'[planner]\nmap = "{root}/tests/fixtures/small-f8.npy"\n'+G, ["georeference"])
 cfgcase("signing key wrong size", L+'signing_key = "k"\n'+PL+G, ["signing key"], {"k":"short"})
 cfgcase("invalid UTF-8", None, ["riskplan.toml"])
+cfgcase("unknown link scheme", '[link]\naddress = "foo:bar"\n'+PL+G, ["link.address","schemes"])
+cfgcase("system id 0", L+"system_id = 0\n"+PL+G, ["link.system_id","broadcast"])
+case("config: /dev/zero", ["daemon","--config","/dev/zero","--check"], 2, ["/dev/zero","not a regular file"])
 case("valid: config check", ["daemon","--config","{tmp}/riskplan.toml","--check"], 0, ["configuration ok"], files={"riskplan.toml":L+PL+G})
 # ---- goals ----
 def goalcase(name, goal, words, exit=2):

@@ -111,6 +111,12 @@ impl Drop for Daemon {
     }
 }
 
+/// The DO_REPOSITION answers the mock's ground station got, IN_PROGRESS (5) left out.
+fn final_acks(ap: &Sitl) -> Vec<i64> {
+    let acks = ap.stored()["command_acks"].as_array().cloned().unwrap_or_default();
+    acks.iter().filter(|a| a["command"] == 192 && a["result"] != 5).map(|a| a["result"].as_i64().unwrap()).collect()
+}
+
 fn demo_map() -> PathBuf {
     root().join("maps/city/demo.json")
 }
@@ -350,8 +356,8 @@ fn mavlink_reposition_goals_and_signing() {
     ]);
     Daemon::config(dir.path(), &ap.link, &demo_map(), &format!("signing_key = \"{}\"", key.display()));
     let d = Daemon::start(dir.path(), &[]);
-    wait_for("the COMMAND_ACK", 20, || ap.stored()["command_acks"].as_array().is_some_and(|a| !a.is_empty()));
-    assert_eq!(ap.stored()["command_acks"][0], serde_json::json!({"command": 192, "result": 0}), "{:?}", d.events());
+    wait_for("the COMMAND_ACK", 20, || !final_acks(&ap).is_empty());
+    assert_eq!(final_acks(&ap), vec![0], "{:?}", d.events());
     let done = d.events().into_iter().find(|e| e["event"] == "done").expect("a done event");
     assert_eq!(done["goal"], serde_json::json!([11, 7]));
     assert_eq!(stored_xs(&ap), waypoint_xs(&done), "uploaded over a signed link");
@@ -416,10 +422,10 @@ fn reposition_goals_are_taken_only_from_the_autopilot_or_listed_ground_stations(
         let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15)), "--reposition", &to, "--reposition-sysid", "77"]);
         Daemon::config(dir.path(), &ap.link, &demo_map(), extra);
         let mut d = Daemon::start(dir.path(), &[]);
-        wait_for("the COMMAND_ACK", 20, || ap.stored()["command_acks"].as_array().is_some_and(|a| !a.is_empty()));
+        wait_for("the COMMAND_ACK", 20, || !final_acks(&ap).is_empty());
         // MAV_RESULT_ACCEPTED 0, MAV_RESULT_DENIED 2.
         let want = if allowed { 0 } else { 2 };
-        assert_eq!(ap.stored()["command_acks"][0], serde_json::json!({"command": 192, "result": want}), "{extra}");
+        assert_eq!(final_acks(&ap), vec![want], "{extra}");
         assert_eq!(d.count("done"), usize::from(allowed), "{extra}");
         assert_eq!(ap.stored()["uploads"].as_u64().unwrap() > 0, allowed, "{extra}");
         d.stop();
@@ -462,5 +468,32 @@ fn a_result_is_never_overwritten() {
     let first = d.result("failed", "g1").unwrap();
     assert!(first["reason"].as_str().unwrap().contains("JSON") || first["reason"].as_str().is_some(), "{first}");
     assert_ne!(first, d.result("failed", "g1.1").unwrap(), "the first result is kept as it was");
+    d.stop();
+}
+
+#[test]
+fn a_retransmitted_reposition_is_one_goal_answered_each_time() {
+    let map = load_map(&demo_map(), &LoadOptions::default()).unwrap();
+    let goal = map.georef.cell_center(Cell::new(11, 7));
+    let to = format!("{},{}", goal.lat, goal.lon);
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&[
+        "--home",
+        &home_at(Cell::new(2, 15)),
+        "--reposition",
+        &to,
+        "--reposition-sysid",
+        "77",
+        "--reposition-copies",
+        "3",
+    ]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "goal_systems = [77]");
+    let mut d = Daemon::start(dir.path(), &[]);
+    wait_for("three answers", 30, || final_acks(&ap).len() >= 3);
+    assert_eq!(final_acks(&ap), vec![0, 0, 0], "every copy answered ACCEPTED");
+    let acks = ap.stored()["command_acks"].clone();
+    assert_eq!(acks[0]["result"], 5, "IN_PROGRESS first: {acks}");
+    assert_eq!(d.count("done"), 1, "one command, one goal");
+    assert_eq!(ap.stored()["uploads"].as_u64(), Some(2), "one fence and one mission upload");
     d.stop();
 }

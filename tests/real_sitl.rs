@@ -417,11 +417,13 @@ fn daemon_goals(kind: Kind) {
         .unwrap();
     assert!(st.success(), "the reposition goal or its flight failed");
     assert_eq!(d.count("done"), 3, "the reposition goal is done");
-    // The autopilot restarts and has lost the mission: the daemon uploads it again.
+    // The autopilot restarts and has lost the mission. The vehicle stands on the goal
+    // it flew to, so the mission (a take-off at the start) is not uploaded again: from
+    // there it would take off and fly a stretch nobody checked.
     s.restart();
-    wait_for("the re-upload after the restart", 90, || d.count("reuploaded") >= 1);
-    let re = d.events().into_iter().find(|e| e["event"] == "reuploaded").unwrap();
-    assert_eq!(re["ok"], true, "{re}");
+    wait_for("the daemon's answer to the restart", 90, || d.count("reupload_refused") + d.count("reuploaded") >= 1);
+    let re = d.events().into_iter().find(|e| e["event"] == "reupload_refused").expect("refused, not re-uploaded");
+    assert!(re["reason"].as_str().unwrap().contains("NAV_TAKEOFF"), "{re}");
     d.stop();
     {
         // The second daemon's recording (names are riskplan-<ms>.tlog).

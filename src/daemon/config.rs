@@ -246,11 +246,19 @@ fn d_attempts() -> u32 {
     5
 }
 
+/// The largest configuration file read, bytes.
+const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// The link address schemes rust-mavlink opens.
+const LINK_SCHEMES: [&str; 6] = ["udpin", "udpout", "udpbcast", "tcpin", "tcpout", "serial"];
+
 impl Config {
     /// Reads and validates `path`; relative paths in it are relative to the file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { file: file.clone(), source })?;
+        // A regular file of at most 1 MiB: /dev/zero or a FIFO must fail at once, not fill memory or hang.
+        let text = crate::bounded::read_bounded_text(path, MAX_CONFIG_BYTES)
+            .map_err(|source| ConfigError::Io { file: file.clone(), source })?;
         let mut cfg: Config =
             toml::from_str(&text).map_err(|e| ConfigError::Parse { file: file.clone(), message: e.to_string() })?;
         let base = path.parent().unwrap_or(Path::new("."));
@@ -301,10 +309,21 @@ impl Config {
         let raw =
             RawMission { altitude_m: p.altitude_m, speed_mps: p.speed_mps, end: p.end.clone(), max_alt_m: p.max_alt_m };
         cfg.mission = MissionSettings::new(&raw, false, Names::Section("planner")).map_err(invalid)?;
-        if cfg.link.address.split(':').count() < 2 {
+        let scheme = cfg.link.address.split(':').next().unwrap_or("");
+        if cfg.link.address.split(':').count() < 2 || !LINK_SCHEMES.contains(&scheme) {
             return bad(
                 "link.address",
-                format!("\"{}\" is not an address like udpout:HOST:PORT or serial:PORT:BAUD", cfg.link.address),
+                format!(
+                    "\"{}\" is not an address like udpout:HOST:PORT or serial:PORT:BAUD (schemes: {})",
+                    cfg.link.address,
+                    LINK_SCHEMES.join(", ")
+                ),
+            );
+        }
+        if cfg.link.system_id == 0 || cfg.link.component_id == 0 {
+            return bad(
+                if cfg.link.system_id == 0 { "link.system_id" } else { "link.component_id" },
+                "is 0, which MAVLink reserves for broadcast; use 1 to 255".into(),
             );
         }
         for (k, p) in cfg.link.allow_peers.iter().enumerate() {
@@ -377,6 +396,25 @@ mod tests {
     }
 
     #[test]
+    fn devices_and_unknown_link_schemes_fail_at_start() {
+        let e = Config::load(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(e.contains("/dev/zero") && e.contains("not a regular file"), "{e}");
+        let d = tempfile::tempdir().unwrap();
+        let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/city/demo.json");
+        let p = d.path().join("d.toml");
+        std::fs::write(
+            &p,
+            format!(
+                "[link]\naddress = \"foo:bar\"\n[planner]\nmap = \"{}\"\n[goals]\ninbox = \"i\"\n[record]\ndir = \"l\"\n",
+                map.display()
+            ),
+        )
+        .unwrap();
+        let e = Config::load(&p).unwrap_err().to_string();
+        assert!(e.contains("`link.address`") && e.contains("schemes: udpin"), "{e}");
+    }
+
+    #[test]
     fn values_that_make_no_sense_fail_at_start_naming_the_key() {
         let d = tempfile::tempdir().unwrap();
         assert!(load(d.path(), "", "", "").is_ok());
@@ -390,6 +428,8 @@ mod tests {
             ("", "models = \"no-such-dir\"", "", "`planner.models`"),
             ("", "threshold = 0.0", "", "`planner.threshold`"),
             ("", "", "poll_ms = 0", "`goals.poll_ms`"),
+            ("system_id = 0", "", "", "`link.system_id`"),
+            ("component_id = 0", "", "", "`link.component_id`"),
         ];
         for (link, planner, goals, key) in cases {
             let e = load(d.path(), link, planner, goals).unwrap_err().to_string();

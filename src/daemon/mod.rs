@@ -188,6 +188,9 @@ pub(crate) struct State {
     pub(crate) active: Option<ActiveMission>,
     pub(crate) attempts: std::collections::HashMap<String, u32>,
     pub(crate) mavlink_goals: u32,
+    /// The last MAVLink goal: its command's key, when it finished and its answer,
+    /// so that a retransmission is answered again instead of flown twice.
+    pub(crate) last_mavlink_goal: Option<worker::LastCommand>,
     /// The search buffers and the heuristic (with its model sessions),
     /// made once and reused by every goal on the planner thread.
     pub(crate) planner: Arc<Mutex<Planner>>,
@@ -285,6 +288,7 @@ fn start(cfg: Config) -> Result<Started, DaemonError> {
         active: None,
         attempts: Default::default(),
         mavlink_goals: 0,
+        last_mavlink_goal: None,
         planner: Arc::new(Mutex::new(planner)),
         done: None,
     };

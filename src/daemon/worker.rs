@@ -296,6 +296,17 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
     }
 }
 
+/// How long after a MAVLink goal the same command counts as a retransmission of it.
+const REPEAT_WINDOW: Duration = Duration::from_secs(10);
+
+/// A MAVLink goal as it finished: (system, component, x, y, z bits), when, and the answer.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LastCommand {
+    key: (u8, u8, i32, i32, u32),
+    at: tokio::time::Instant,
+    result: MavResult,
+}
+
 /// A COMMAND_INT MAV_CMD_DO_REPOSITION addressed to us: plan from the
 /// vehicle's position to that point, upload, and answer with COMMAND_ACK.
 pub(crate) async fn mavlink_goal(
@@ -329,6 +340,15 @@ pub(crate) async fn mavlink_goal(
         let _ = s.link.send(&ack(MavResult::MAV_RESULT_DENIED)).await;
         return;
     }
+    // A ground station sends a command again when its ACK is slow: one command is one goal.
+    let key = (from_system, from_component, c.x, c.y, c.z.to_bits());
+    if let Some(last) = st.last_mavlink_goal.filter(|l| l.key == key && l.at.elapsed() < REPEAT_WINDOW) {
+        info!(system = from_system, "DO_REPOSITION repeated; answering it again, not flying it twice");
+        let _ = s.link.send(&ack(last.result)).await;
+        return;
+    }
+    // Planning and the upload take a while: say so at once.
+    let _ = s.link.send(&ack(MavResult::MAV_RESULT_IN_PROGRESS)).await;
     st.mavlink_goals += 1;
     let id = format!("mavlink-{}-{}", super::now_ms(), st.mavlink_goals);
     let target = Target::LatLon(crate::grid::LatLon { lat: c.x as f64 / 1e7, lon: c.y as f64 / 1e7 });
@@ -353,6 +373,7 @@ pub(crate) async fn mavlink_goal(
     st.events.write(status, value);
     info!(goal = %id, status, "MAVLink goal finished");
     let result = if ok { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_FAILED };
+    st.last_mavlink_goal = Some(LastCommand { key, at: tokio::time::Instant::now(), result });
     let _ = s.link.send(&ack(result)).await;
 }
 
@@ -416,7 +437,10 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
     }
 }
 
-/// After an autopilot reboot: make sure it still holds the active mission.
+/// After an autopilot reboot: make sure it still holds the active mission,
+/// and upload it again only if the gate passes it from where the vehicle
+/// is now (a vehicle that has flown it and landed elsewhere must not get
+/// it back: it would take off there and fly a stretch nobody checked).
 pub(crate) async fn reverify_active(st: &mut State, s: &Session<'_>) {
     let Some(active) = st.active.clone() else { return };
     let back = ops::download(s.link, &s.ap, MissionType::Mission, s.tcfg).await;
@@ -424,7 +448,34 @@ pub(crate) async fn reverify_active(st: &mut State, s: &Session<'_>) {
     if same {
         return;
     }
+    await_position(st, s).await;
+    let fix = fresh_fix(st);
+    let input = crate::mission::GateInput {
+        vehicle: fix.as_ref(),
+        set_current: crate::mission::footprint::start_item(
+            &active.items,
+            s.ap.flavour,
+            None,
+            fix.is_some_and(|f| f.in_air),
+        ),
+        ..crate::mission::GateInput::mission(&active.items, s.ap.flavour)
+    };
+    let limits = st.cfg.mission.limits();
+    let checked = match (fix, crate::mission::gate(&input, Some(&st.map), st.cfg.search.threshold().get(), limits)) {
+        (None, _) => Err("no fresh vehicle position to check it from".to_string()),
+        (Some(_), Err(e)) => Err(e.to_string()),
+        (Some(_), Ok(c)) => Ok(c),
+    };
+    let lists = match checked {
+        Ok(l) => l,
+        Err(reason) => {
+            warn!(goal = %active.id, reason = %reason, "the rebooted autopilot lost the mission; not uploading it again from where the vehicle is now");
+            st.events.write("reupload_refused", json!({"id": active.id, "reason": reason}));
+            st.active = None;
+            return;
+        }
+    };
     warn!(goal = %active.id, "the rebooted autopilot lost the mission; uploading it again");
-    let r = ops::upload(s.link, &s.ap, Lists::mission(&active.items), true, s.tcfg, s.cancel).await;
+    let r = ops::upload(s.link, &s.ap, Lists::mission(lists.mission()), true, s.tcfg, s.cancel).await;
     st.events.write("reuploaded", json!({"id": active.id, "ok": r.is_ok()}));
 }

@@ -37,7 +37,13 @@ impl SigningKey {
     pub fn from_file(path: &std::path::Path) -> Result<SigningKey, String> {
         let bytes = crate::bounded::read_bounded(path, 4096)
             .map_err(|e| format!("{}: cannot read the signing key: {e}", path.display()))?;
-        let key = if bytes.len() == 32 {
+        let key: [u8; 32] = if bytes.len() == 32 {
+            if bytes.iter().all(u8::is_ascii_hexdigit) {
+                return Err(format!(
+                    "{}: the signing key is 32 hex characters: as raw bytes that is a weak key, as hex only 16 bytes; write 64 hex digits or 32 raw bytes",
+                    path.display()
+                ));
+            }
             bytes.try_into().expect("32 bytes")
         } else {
             let text: Vec<u8> = bytes.iter().copied().filter(|b| !b.is_ascii_whitespace()).collect();
@@ -58,6 +64,9 @@ impl SigningKey {
             }
             key
         };
+        if key.iter().all(|&b| b == 0) {
+            return Err(format!("{}: the signing key is all zeros, which anyone can guess", path.display()));
+        }
         Ok(SigningKey { key, link_id: 0 })
     }
 
