@@ -62,6 +62,8 @@ fn every_cell_of_gdal_written_geotiffs_matches_gdals_own_transforms() {
         ("utm", &[]),
         ("utm_south", &[]),
         ("density", &["--risk-model", DENSITY]),
+        // nodata 1e30 in a float32 band: GDAL compares it as a float32 (so must riskplan).
+        ("density_f32", &["--risk-model", DENSITY]),
         ("utm", &["--cell-size", "25"]),
     ];
     for (k, (name, extra)) in cases.iter().enumerate() {
@@ -93,7 +95,7 @@ fn every_cell_of_gdal_written_geotiffs_matches_gdals_own_transforms() {
         let want = match (*name, extra.is_empty()) {
             ("utm", true) => Some(10.0),
             ("utm_south", _) => Some(20.0),
-            ("density", _) => Some(25.0),
+            ("density" | "density_f32", _) => Some(25.0),
             ("utm", false) => Some(25.0),
             _ => None,
         };

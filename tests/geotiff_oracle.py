@@ -6,7 +6,7 @@ riskplan's resampling of them.
         writes wgs84.tif (EPSG:4326, float32 risks, nodata), utm.tif
         (EPSG:32632, float32 risks, nodata), utm_south.tif (EPSG:32756,
         PixelIsPoint, float64), density.tif (EPSG:32632, uint16 people per
-        km², nodata), rgb.tif (3 bands), mercator.tif (EPSG:3857): all seeded.
+        km², nodata), density_f32.tif (float32 people per km², nodata 1e30), rgb.tif (3 bands), mercator.tif (EPSG:3857): all seeded.
 
     geotiff_oracle.py check TIF MAP.json [--risk-model density:area=A,failure=P,shelter=S]
         recomputes every grid cell of MAP.json from TIF with GDAL/PROJ's
@@ -61,6 +61,9 @@ def write(d):
     dens[-4:, -4:] = 0
     dens[16, 16] = 65535
     save("density.tif", dens, "EPSG:32632", from_origin(466000.0, 5246000.0, 25.0, 25.0), nodata=65535)
+    densf = rng.uniform(0, 3000, (32, 32)).astype(np.float32)
+    densf[10:13, 10:13] = np.float32(1e30)
+    save("density_f32.tif", densf, "EPSG:32632", from_origin(466000.0, 5246000.0, 25.0, 25.0), nodata=1e30)
     save("rgb.tif", np.zeros((3, 8, 8), np.uint8), "EPSG:4326", from_origin(8.54, 47.38, 0.0002, 0.0002))
     save("mercator.tif", np.zeros((8, 8), np.float32), "EPSG:3857", from_origin(950000.0, 6000000.0, 10.0, 10.0))
 
@@ -86,7 +89,9 @@ def parse_model(s):
 def check(tif, map_path, model):
     with rasterio.open(tif) as src:
         band = src.read(1).astype(np.float64)
-        nodata, crs, inv = src.nodata, src.crs, ~src.transform
+        # GDAL's own nodata mask: it compares nodata in the band's type (float32's 1e30 is not f64's).
+        mask = src.read_masks(1)
+        crs, inv = src.crs, ~src.transform
         H, W = band.shape
     m = json.load(open(map_path))
     lat0, lon0, c = m["origin"]["lat"], m["origin"]["lon"], m["cell_size_m"]
@@ -103,7 +108,7 @@ def check(tif, map_path, model):
         px[k // (gw + 1), k % (gw + 1)] = i
         py[k // (gw + 1), k % (gw + 1)] = j
     pixel_risk = np.vectorize(lambda v: risk_of(model, v))(band)
-    bad_px = np.isnan(band) | ((band == nodata) if nodata is not None else False)
+    bad_px = np.isnan(band) | (mask == 0)
 
     def value(i0, i1, j0, j1):
         i0, i1, j0, j1 = math.floor(i0), math.ceil(i1), math.floor(j0), math.ceil(j1)

@@ -61,7 +61,19 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
         );
     }
     if rec.frames == 0 {
-        return Err(InputError(format!("{}: not a tlog (no MAVLink frame in it)", a.tlog.display())).into());
+        let why = if rec.skipped > 0 {
+            format!("{} frames failed their checksum or are unknown messages", rec.skipped)
+        } else {
+            "no MAVLink frame in it".into()
+        };
+        return Err(InputError(format!("{}: not a tlog ({why})", a.tlog.display())).into());
+    }
+    if rec.skipped > 0 {
+        eprintln!(
+            "warning: {}: {} frames skipped (a bad checksum, or a message the ardupilotmega dialect does not know)",
+            a.tlog.display(),
+            rec.skipped
+        );
     }
     let rep = report(&rec, map.as_ref(), threshold);
     if let (Some(png), Some(map)) = (&a.png, &map) {
@@ -91,7 +103,13 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
     if a.json {
         say!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
-        say!("{} frames, {} mission uploads, {} track points", rec.frames, rep.missions.len(), rep.track_points);
+        say!(
+            "{} frames ({} skipped), {} mission uploads, {} track points",
+            rec.frames,
+            rec.skipped,
+            rep.missions.len(),
+            rep.track_points
+        );
         for (k, m) in rep.missions.iter().enumerate() {
             let verdict = if m.violations.is_empty() { "ok".to_string() } else { m.violations.join("; ") };
             say!(
@@ -119,9 +137,9 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
             );
         }
     }
-    let broken = rep
-        .missions
-        .iter()
-        .any(|m| !m.violations.is_empty() || m.flight.as_ref().is_some_and(|f| !f.outside_route.is_empty()));
+    let broken = rep.missions.iter().any(|m| {
+        !m.violations.is_empty()
+            || m.flight.as_ref().is_some_and(|f| !f.outside_route.is_empty() || f.off_map_points > 0)
+    });
     Ok(if broken { EXIT_VIOLATIONS } else { EXIT_OK })
 }

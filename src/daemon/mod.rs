@@ -352,15 +352,15 @@ async fn supervise(
                     Ok(m) => match &m.msg {
                         MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
                             streams.seen(streams::GLOBAL_POSITION_INT, tokio::time::Instant::now());
-                            if st.boot_ms.is_some_and(|b| p.time_boot_ms + 1000 < b) {
+                            let rebooted = st.boot_ms.is_some_and(|b| p.time_boot_ms + 1000 < b);
+                            st.boot_ms = Some(p.time_boot_ms);
+                            // A position from before a reboot is not used: this one is from after it.
+                            st.position = crate::link::codec::vehicle_fix(p).map(|f| (f, tokio::time::Instant::now()));
+                            if rebooted {
                                 warn!(system = m.system, "the autopilot rebooted");
                                 st.events.write("autopilot_rebooted", json!({"system": m.system}));
                                 streams.reset(tokio::time::Instant::now());
                                 worker::reverify_active(&mut st, &session).await;
-                            }
-                            st.boot_ms = Some(p.time_boot_ms);
-                            if let Some(fix) = crate::link::codec::vehicle_fix(p) {
-                                st.position = Some((fix, tokio::time::Instant::now()));
                             }
                         }
                         MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {

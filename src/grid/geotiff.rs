@@ -253,15 +253,17 @@ pub fn read(bytes: &[u8], file: &str) -> Result<Raster, GridError> {
             Some(s.parse::<f64>().map_err(|_| bad(file, format!("its GDAL_NODATA `{s}` is not a number")))?)
         }
     };
-    let values: Vec<f64> = match d.read_image().map_err(tiff_err)? {
-        DecodingResult::U8(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::U16(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::U32(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::I8(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::I16(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::I32(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::F32(v) => v.into_iter().map(f64::from).collect(),
-        DecodingResult::F64(v) => v,
+    // GDAL compares nodata in the band's own type: a float32 band's 1e30 is the f32 nearest 1e30.
+    let in_band = |lo: f64, hi: f64| nodata.filter(|v| v.fract() == 0.0 && *v >= lo && *v <= hi);
+    let (values, nodata): (Vec<f64>, Option<f64>) = match d.read_image().map_err(tiff_err)? {
+        DecodingResult::U8(v) => (v.into_iter().map(f64::from).collect(), in_band(0.0, u8::MAX as f64)),
+        DecodingResult::U16(v) => (v.into_iter().map(f64::from).collect(), in_band(0.0, u16::MAX as f64)),
+        DecodingResult::U32(v) => (v.into_iter().map(f64::from).collect(), in_band(0.0, u32::MAX as f64)),
+        DecodingResult::I8(v) => (v.into_iter().map(f64::from).collect(), in_band(i8::MIN as f64, i8::MAX as f64)),
+        DecodingResult::I16(v) => (v.into_iter().map(f64::from).collect(), in_band(i16::MIN as f64, i16::MAX as f64)),
+        DecodingResult::I32(v) => (v.into_iter().map(f64::from).collect(), in_band(i32::MIN as f64, i32::MAX as f64)),
+        DecodingResult::F32(v) => (v.into_iter().map(f64::from).collect(), nodata.map(|n| n as f32 as f64)),
+        DecodingResult::F64(v) => (v, nodata),
         _ => return Err(bad(file, "its sample type is not supported (use 8/16/32-bit integers or 32/64-bit floats)")),
     };
     if values.len() != width * height {

@@ -9,7 +9,7 @@ use super::transfer::{Endpoint, Envelope, Incoming, Outgoing};
 use crate::mission::{MissionItem, MissionType};
 use mavlink::dialects::ardupilotmega::{
     MavCmd, MavFrame, MavMessage, MavMissionResult, MavMissionType, GLOBAL_POSITION_INT_DATA, MISSION_ACK_DATA,
-    MISSION_CLEAR_ALL_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
+    MISSION_CLEAR_ALL_DATA, MISSION_COUNT_DATA, MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA,
     MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA,
 };
 use num_traits::{FromPrimitive, ToPrimitive};
@@ -156,6 +156,28 @@ pub fn item_from(d: &MISSION_ITEM_INT_DATA) -> Option<MissionItem> {
         params: [d.param1, d.param2, d.param3, d.param4],
         x: d.x,
         y: d.y,
+        z: d.z,
+        mission_type: MissionType::from_wire(wire_type(d.mission_type))?,
+    })
+}
+
+/// A legacy MISSION_ITEM (float latitude and longitude in degrees, as
+/// MAVProxy and Mission Planner send to ArduPilot) as a mission item.
+pub fn legacy_item_from(d: &MISSION_ITEM_DATA) -> Option<MissionItem> {
+    let deg = |v: f32| (v as f64 * 1e7).round();
+    let (x, y) = (deg(d.x), deg(d.y));
+    if !(x.abs() <= i32::MAX as f64 && y.abs() <= i32::MAX as f64) {
+        return None;
+    }
+    Some(MissionItem {
+        seq: d.seq,
+        frame: d.frame.to_u8()?,
+        command: d.command.to_u16()?,
+        current: d.current,
+        autocontinue: d.autocontinue,
+        params: [d.param1, d.param2, d.param3, d.param4],
+        x: x as i32,
+        y: y as i32,
         z: d.z,
         mission_type: MissionType::from_wire(wire_type(d.mission_type))?,
     })

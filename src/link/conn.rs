@@ -216,7 +216,7 @@ fn decode_raw(raw: &MAVLinkMessageRaw) -> Option<Received> {
 
 /// The frame we send, serialised for the recording (the connection sets its
 /// own sequence number and signature on the wire).
-fn frame_bytes(version: MavlinkVersion, header: MavHeader, msg: &MavMessage) -> Vec<u8> {
+pub(crate) fn frame_bytes(version: MavlinkVersion, header: MavHeader, msg: &MavMessage) -> Vec<u8> {
     let mut out = Vec::new();
     let _ = mavlink::write_versioned_msg(&mut out, version, header, msg);
     out

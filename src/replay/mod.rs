@@ -11,7 +11,7 @@
 //! gives the same output.
 
 use crate::grid::{Cell, LatLon, RiskMap};
-use crate::link::codec::{decode, item_from, position_fix};
+use crate::link::codec::{decode, item_from, legacy_item_from, position_fix};
 use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
 use crate::mission::footprint::{flown_path, start_item};
@@ -38,6 +38,11 @@ pub struct RecordedUpload {
     pub items: Vec<MissionItem>,
     /// When the last item was recorded, µs since the epoch.
     pub micros: u64,
+    /// The ordinal of the frame that completed it: windows follow the
+    /// recording's order, not its clock (which may step back).
+    pub at: usize,
+    /// The autopilot answered the upload with an error: it does not hold it.
+    pub denied: bool,
 }
 
 /// One recorded vehicle position.
@@ -49,6 +54,10 @@ pub struct TrackPoint {
     pub alt_m: f64,
     /// Ground velocity north and east, m/s.
     pub velocity_ne: (f64, f64),
+    /// The system that reported it.
+    pub system: u8,
+    /// The ordinal of its frame in the recording.
+    pub at: usize,
     /// When, µs since the epoch.
     pub micros: u64,
 }
@@ -65,38 +74,66 @@ pub struct Recording {
     pub track: Vec<TrackPoint>,
     /// Systems that said they are ArduPilot in a heartbeat.
     pub ardupilots: BTreeSet<u8>,
-    /// Frames read.
+    /// Frames read (with a good checksum).
     pub frames: usize,
+    /// Frames skipped: a bad checksum, a message this dialect does not know.
+    pub skipped: usize,
 }
 
-/// Splits a raw frame into (version, system, component, message id, payload).
-fn split(frame: &[u8]) -> Option<(MavlinkVersion, u8, u8, u32, &[u8])> {
-    match frame.first()? {
-        0xFE => {
-            let n = *frame.get(1)? as usize;
-            Some((MavlinkVersion::V1, *frame.get(3)?, *frame.get(4)?, *frame.get(5)? as u32, frame.get(6..6 + n)?))
-        }
-        0xFD => {
-            let n = *frame.get(1)? as usize;
-            let id = u32::from_le_bytes([*frame.get(7)?, *frame.get(8)?, *frame.get(9)?, 0]);
-            Some((MavlinkVersion::V2, *frame.get(5)?, *frame.get(6)?, id, frame.get(10..10 + n)?))
-        }
-        _ => None,
+/// MAVLink's X.25 checksum (CRC-16/MCRF4XX) of `bytes` and the message's CRC_EXTRA.
+fn checksum(bytes: &[u8], extra: u8) -> u16 {
+    let mut crc: u16 = 0xFFFF;
+    for &b in bytes.iter().chain(std::iter::once(&extra)) {
+        let mut t = b ^ (crc as u8);
+        t ^= t << 4;
+        crc = (crc >> 8) ^ ((t as u16) << 8) ^ ((t as u16) << 3) ^ ((t as u16) >> 4);
     }
+    crc
+}
+
+/// Splits a raw frame into (version, system, component, message id,
+/// payload), or `None` when it is not a whole frame or its checksum is wrong.
+fn split(frame: &[u8]) -> Option<(MavlinkVersion, u8, u8, u32, &[u8])> {
+    let (version, header, sys, comp, id) = match frame.first()? {
+        0xFE => (MavlinkVersion::V1, 6, *frame.get(3)?, *frame.get(4)?, *frame.get(5)? as u32),
+        0xFD => {
+            let id = u32::from_le_bytes([*frame.get(7)?, *frame.get(8)?, *frame.get(9)?, 0]);
+            (MavlinkVersion::V2, 10, *frame.get(5)?, *frame.get(6)?, id)
+        }
+        _ => return None,
+    };
+    let n = *frame.get(1)? as usize;
+    let crc = u16::from_le_bytes([*frame.get(header + n)?, *frame.get(header + n + 1)?]);
+    if checksum(frame.get(1..header + n)?, MavMessage::extra_crc(id)) != crc {
+        return None;
+    }
+    Some((version, sys, comp, id, frame.get(header..header + n)?))
 }
 
 /// Reconstructs uploads and the track from tlog records.
 /// Takes the records by value or by reference, so a [`crate::link::tlog::TlogReader`]
 /// can stream a recording of any length through it.
+#[allow(deprecated)] // the legacy MISSION_ITEM, which MAVProxy and Mission Planner still send
 pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<TlogRecord>>) -> Recording {
     let mut rec = Recording::default();
     let mut autopilots = BTreeSet::new();
-    // Uploads in progress by (sender, target system, mission type).
-    let mut pending: BTreeMap<(u8, u8, u8), Vec<Option<MissionItem>>> = BTreeMap::new();
+    // Uploads in progress by (sender, target system, mission type): the
+    // count, and the items received so far (memory grows with what arrives,
+    // not with what a count claims).
+    let mut pending: BTreeMap<(u8, u8, u8), (u16, BTreeMap<u16, MissionItem>)> = BTreeMap::new();
+    // The last complete upload per (sender, target, type), for the autopilot's answer.
+    let mut answered: BTreeMap<(u8, u8, u8), usize> = BTreeMap::new();
     for r in records {
         let r = r.borrow();
-        let Some((version, sys, comp, id, payload)) = split(&r.frame) else { continue };
-        let Ok(msg) = MavMessage::parse(version, id, payload) else { continue };
+        let Some((version, sys, comp, id, payload)) = split(&r.frame) else {
+            rec.skipped += 1;
+            continue;
+        };
+        let Ok(msg) = MavMessage::parse(version, id, payload) else {
+            rec.skipped += 1;
+            continue;
+        };
+        let at = rec.frames;
         rec.frames += 1;
         match &msg {
             MavMessage::HEARTBEAT(hb) => {
@@ -114,27 +151,44 @@ pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<Tl
                         pos,
                         alt_m: p.relative_alt as f64 / 1e3,
                         velocity_ne: (p.vx as f64 / 100.0, p.vy as f64 / 100.0),
+                        system: sys,
+                        at,
                         micros: r.micros,
                     });
                 }
                 continue;
             }
-            MavMessage::MISSION_ITEM_INT(d) => {
-                let key = (sys, d.target_system, d.mission_type as u8);
-                if let (Some(list), Some(item)) = (pending.get_mut(&key), item_from(d)) {
-                    if let Some(slot) = list.get_mut(item.seq as usize) {
-                        *slot = Some(item);
+            MavMessage::MISSION_ITEM_INT(_) | MavMessage::MISSION_ITEM(_) => {
+                let (target, mt, item) = match &msg {
+                    MavMessage::MISSION_ITEM_INT(d) => (d.target_system, d.mission_type as u8, item_from(d)),
+                    MavMessage::MISSION_ITEM(d) => (d.target_system, d.mission_type as u8, legacy_item_from(d)),
+                    _ => unreachable!(),
+                };
+                let key = (sys, target, mt);
+                if let (Some((count, got)), Some(item)) = (pending.get_mut(&key), item) {
+                    if item.seq < *count {
+                        got.insert(item.seq, item);
                     }
-                    if list.iter().all(Option::is_some) {
-                        let items: Vec<MissionItem> = pending.remove(&key).unwrap().into_iter().flatten().collect();
+                    if got.len() == *count as usize {
+                        let (_, got) = pending.remove(&key).unwrap();
+                        answered.insert(key, rec.uploads.len());
                         rec.uploads.push(RecordedUpload {
                             from: Endpoint { system: sys, component: comp },
                             to: key.1,
                             mission_type: item.mission_type,
-                            items,
+                            items: got.into_values().collect(),
                             micros: r.micros,
+                            at,
+                            denied: false,
                         });
                     }
+                }
+                continue;
+            }
+            MavMessage::MISSION_ACK(d) => {
+                // The autopilot's answer to a complete upload: an error means it does not hold it.
+                if let Some(k) = answered.remove(&(d.target_system, sys, d.mission_type as u8)) {
+                    rec.uploads[k].denied = d.mavtype as u8 != 0;
                 }
                 continue;
             }
@@ -145,7 +199,7 @@ pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<Tl
         if let Some(env) = decode(sys, comp, &msg) {
             if let (Incoming::Count { count, mission_type }, Some(to)) = (&env.msg, env.to) {
                 if !autopilots.contains(&sys) && *count > 0 {
-                    pending.insert((sys, to.system, *mission_type), vec![None; *count as usize]);
+                    pending.insert((sys, to.system, *mission_type), (*count, BTreeMap::new()));
                 }
             }
         }
@@ -216,17 +270,27 @@ pub struct FlightReport {
 /// The replay report.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplayReport {
-    /// Mission (type 0) uploads, in order.
+    /// Mission (type 0) uploads the autopilot did not refuse, in order.
     pub missions: Vec<MissionReport>,
     /// Positions recorded.
     pub track_points: usize,
+    /// Frames skipped (a bad checksum, an unknown message).
+    pub skipped_frames: usize,
 }
 
-/// The airborne track in `[since, until)` (µs), cell by cell, against `route` cells.
-pub fn flight_report(track: &[TrackPoint], (since, until): (u64, u64), map: &RiskMap, route: &[Cell]) -> FlightReport {
+/// The airborne track of `system` between frames `since` and `until`
+/// (in the recording's order), cell by cell, against `route` cells.
+pub fn flight_report(
+    track: &[TrackPoint],
+    system: u8,
+    (since, until): (usize, usize),
+    map: &RiskMap,
+    route: &[Cell],
+) -> FlightReport {
     let g = &map.grid;
     let (mut cells, mut off_map_points, mut airborne_points) = (Vec::<Cell>::new(), 0, 0);
-    for p in track.iter().filter(|p| p.micros >= since && p.micros < until && p.alt_m > AIRBORNE_M) {
+    let flown = |p: &&TrackPoint| p.system == system && p.at >= since && p.at < until && p.alt_m > AIRBORNE_M;
+    for p in track.iter().filter(flown) {
         airborne_points += 1;
         let (gx, gy) = map.georef.latlon_to_grid(p.pos);
         if gx < 0.0 || gy < 0.0 || gx >= g.width() as f64 || gy >= g.height() as f64 {
@@ -255,7 +319,9 @@ pub fn flight_report(track: &[TrackPoint], (since, until): (u64, u64), map: &Ris
 pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> ReplayReport {
     // One planner for every mission (its tables are reused from one to the next).
     let mut planner = Planner::new(SearchSettings::exact(threshold)).ok();
-    let uploads: Vec<&RecordedUpload> = rec.uploads.iter().filter(|u| u.mission_type == MissionType::Mission).collect();
+    // What the autopilot refused it never held.
+    let uploads: Vec<&RecordedUpload> =
+        rec.uploads.iter().filter(|u| u.mission_type == MissionType::Mission && !u.denied).collect();
     let missions: Vec<MissionReport> = uploads
         .iter()
         .enumerate()
@@ -280,7 +346,7 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
             };
             if let Some(map) = map {
                 let flavour = if rec.ardupilots.contains(&u.to) { Flavour::ArduPilot } else { Flavour::Px4 };
-                let t = trace_from_vehicle(&u.items, flavour, map, threshold, vehicle_at(&rec.track, u.micros));
+                let t = trace_from_vehicle(&u.items, flavour, map, threshold, vehicle_at(&rec.track, u));
                 m.cells = t.cells.iter().map(|c| [c.x, c.y]).collect();
                 m.safety = Some(t.safety);
                 m.violations = t.violations;
@@ -290,22 +356,22 @@ pub fn report(rec: &Recording, map: Option<&RiskMap>, threshold: Threshold) -> R
                     m.replanned_length = Some(moves);
                     m.replanned_m = Some(flown * map.georef.cell_size_m);
                 }
-                let until = uploads.get(k + 1).map_or(u64::MAX, |next| next.micros);
-                m.flight = Some(flight_report(&rec.track, (u.micros, until), map, &t.cells));
+                let until = uploads.get(k + 1).map_or(usize::MAX, |next| next.at);
+                m.flight = Some(flight_report(&rec.track, u.to, (u.at, until), map, &t.cells));
             }
             m
         })
         .collect();
-    ReplayReport { missions, track_points: rec.track.len() }
+    ReplayReport { missions, track_points: rec.track.len(), skipped_frames: rec.skipped }
 }
 
 /// How old a recorded position may be and still stand for where the vehicle was at an upload, µs.
 const FIX_AGE_US: u64 = 3_000_000;
 
-/// The vehicle as recorded last before `micros` (at most 3 s before).
-fn vehicle_at(track: &[TrackPoint], micros: u64) -> Option<VehicleFix> {
-    let p = track.iter().rev().find(|p| p.micros <= micros)?;
-    (micros - p.micros <= FIX_AGE_US).then_some(VehicleFix {
+/// The vehicle `u` went to, as recorded last before it (at most 3 s before).
+fn vehicle_at(track: &[TrackPoint], u: &RecordedUpload) -> Option<VehicleFix> {
+    let p = track.iter().rev().find(|p| p.system == u.to && p.at <= u.at)?;
+    (u.micros.abs_diff(p.micros) <= FIX_AGE_US).then_some(VehicleFix {
         position: p.pos,
         velocity_ne: p.velocity_ne,
         in_air: p.alt_m > AIRBORNE_M,
@@ -362,6 +428,8 @@ mod tests {
             pos: map.georef.grid_to_latlon(x, y),
             alt_m,
             velocity_ne: (0.0, 0.0),
+            system: 1,
+            at: micros as usize,
             micros,
         };
         let track = [
@@ -374,13 +442,86 @@ mod tests {
             at(9.0, 0.5, 30.0, 25), // off the map
             at(1.5, 0.5, 0.5, 25),  // landed
             at(1.5, 1.5, 30.0, 26), // after the next upload
+            TrackPoint { system: 7, ..at(3.5, 3.5, 30.0, 22) }, // another vehicle
         ];
         let route = [Cell::new(0, 0), Cell::new(1, 0)];
-        let f = flight_report(&track, (20, 26), &map, &route);
+        let f = flight_report(&track, 1, (20, 26), &map, &route);
         assert_eq!(f.airborne_points, 5);
         assert_eq!(f.cells, vec![[0, 0], [1, 0], [1, 1]]);
         assert!((f.safety - 0.9 * 0.8).abs() < 1e-12);
         assert_eq!(f.outside_route, vec![[1, 1]]);
         assert_eq!(f.off_map_points, 1);
+    }
+
+    /// A frame of `msg` from `system` (component 1).
+    fn frame(system: u8, msg: &MavMessage, micros: u64) -> TlogRecord {
+        let header = mavlink::MavHeader { system_id: system as u32, component_id: 1, sequence: 0 };
+        TlogRecord { micros, frame: crate::link::conn::frame_bytes(MavlinkVersion::V2, header, msg) }
+    }
+
+    #[test]
+    #[allow(deprecated)]
+    fn checksums_legacy_items_refusals_and_the_recording_order_are_honoured() {
+        use mavlink::dialects::ardupilotmega::{
+            MavFrame, MavMissionResult, MavMissionType, MISSION_ACK_DATA, MISSION_COUNT_DATA, MISSION_ITEM_DATA,
+        };
+        let count = |n| {
+            MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                count: n,
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                opaque_id: 0,
+            })
+        };
+        let legacy = |seq| {
+            MavMessage::MISSION_ITEM(MISSION_ITEM_DATA {
+                seq,
+                x: 47.0 + seq as f32 * 1e-3,
+                y: 8.0,
+                z: 30.0,
+                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                command: mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_NAV_WAYPOINT,
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                ..Default::default()
+            })
+        };
+        let ack = |result| {
+            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: 245,
+                target_component: 1,
+                mavtype: result,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                opaque_id: 0,
+            })
+        };
+        let mut corrupt = frame(245, &count(9), 1);
+        let last = corrupt.frame.len() - 1;
+        corrupt.frame[last] ^= 0xFF;
+        // The clock steps back after the first upload: order by record, not by time.
+        let records = vec![
+            corrupt,
+            frame(245, &count(2), 100),
+            frame(245, &legacy(0), 101),
+            frame(245, &legacy(1), 102),
+            frame(1, &ack(MavMissionResult::MAV_MISSION_ACCEPTED), 103),
+            frame(245, &count(2), 50),
+            frame(245, &legacy(0), 51),
+            frame(245, &legacy(1), 52),
+            frame(1, &ack(MavMissionResult::MAV_MISSION_DENIED), 53),
+        ];
+        let rec = reconstruct(records);
+        assert_eq!(rec.skipped, 1, "the frame with a bad checksum");
+        assert_eq!(rec.frames, 8);
+        assert_eq!(rec.uploads.len(), 2, "legacy MISSION_ITEM uploads count");
+        assert!((rec.uploads[0].items[1].lat() - 47.001).abs() < 1e-6);
+        assert!(!rec.uploads[0].denied);
+        assert!(rec.uploads[1].denied, "the autopilot refused the second");
+        assert!(rec.uploads[0].at < rec.uploads[1].at, "in the recording's order though its clock went back");
+        let rep = report(&rec, None, Threshold::default());
+        assert_eq!(rep.missions.len(), 1, "a refused upload is not the vehicle's mission");
+        assert_eq!(rep.skipped_frames, 1);
     }
 }
