@@ -80,6 +80,9 @@ pub struct Recording {
     pub skipped: usize,
 }
 
+/// An upload in a recording: (sender, target system, mission type).
+type UploadKey = (u8, u8, u8);
+
 /// MAVLink's X.25 checksum (CRC-16/MCRF4XX) of `bytes` and the message's CRC_EXTRA.
 fn checksum(bytes: &[u8], extra: u8) -> u16 {
     let mut crc: u16 = 0xFFFF;
@@ -120,9 +123,9 @@ pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<Tl
     // Uploads in progress by (sender, target system, mission type): the
     // count, and the items received so far (memory grows with what arrives,
     // not with what a count claims).
-    let mut pending: BTreeMap<(u8, u8, u8), (u16, BTreeMap<u16, MissionItem>)> = BTreeMap::new();
+    let mut pending: BTreeMap<UploadKey, (u16, BTreeMap<u16, MissionItem>)> = BTreeMap::new();
     // The last complete upload per (sender, target, type), for the autopilot's answer.
-    let mut answered: BTreeMap<(u8, u8, u8), usize> = BTreeMap::new();
+    let mut answered: BTreeMap<UploadKey, usize> = BTreeMap::new();
     for r in records {
         let r = r.borrow();
         let Some((version, sys, comp, id, payload)) = split(&r.frame) else {
