@@ -105,6 +105,9 @@ def parse_args():
     p.add_argument("--dup", type=float, default=0.0, help="probability of sending a message twice")
     p.add_argument("--reorder", type=float, default=0.0, help="probability of holding a message back behind the next")
     p.add_argument("--delay-ms", type=float, default=0.0, help="delay every sent message")
+    p.add_argument("--burst", metavar="GOOD_S:BAD_S",
+                   help="a two-state Gilbert-Elliott channel in time: good periods (mean GOOD_S s) and outages "
+                        "(mean BAD_S s, every message lost both ways), exponentially distributed; on top of the other faults")
     p.add_argument("--lose-final-ack", action="store_true",
                    help="never send an upload's final ACK (the list is stored), nor again for a repeated last item, "
                         "as MAVSDK's MissionRawServer on a lossy link")
@@ -172,7 +175,7 @@ class Transport:
             self.sock.sendto(data, self.peer)
 
     def send(self, data):
-        if rng.random() < args.drop_out:
+        if rng.random() < args.drop_out or CHANNEL.down():
             return
         copies = 2 if rng.random() < args.dup else 1
         for _ in range(copies):
@@ -473,11 +476,31 @@ class Autopilot:
                 for m in msgs:
                     if m.get_type() == "BAD_DATA":
                         continue
-                    if rng.random() < args.drop_in:
+                    if rng.random() < args.drop_in or CHANNEL.down():
                         continue
                     self.handle(m)
             self.tick()
 
+
+class Channel:
+    """A Gilbert-Elliott channel over time: up for Exp(good) s, down for Exp(bad) s."""
+
+    def __init__(self, spec):
+        self.good, self.bad = (float(v) for v in spec.split(":")) if spec else (0.0, 0.0)
+        self.is_down = False
+        self.until = time.monotonic() + (rng.expovariate(1.0 / self.good) if spec else float("inf"))
+
+    def down(self):
+        if self.bad <= 0:
+            return False
+        now = time.monotonic()
+        while now >= self.until:
+            self.is_down = not self.is_down
+            self.until += rng.expovariate(1.0 / (self.bad if self.is_down else self.good))
+        return self.is_down
+
+
+CHANNEL = Channel(args.burst)
 
 if __name__ == "__main__":
     try:

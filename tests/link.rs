@@ -511,3 +511,86 @@ fn ardupilot_answering_a_duplicate_with_invalid_sequence_does_not_end_the_upload
     let report = upload_to(&ap, &items).unwrap_or_else(|e| panic!("{e}"));
     assert!(report.verified);
 }
+
+/// `n` uploads of fifty items through a mock with `faults`, with the
+/// default transfer settings: (verified, wrong "verified", median s, worst s).
+fn fault_run(faults: &[&str], n: usize) -> (usize, usize, f64, f64) {
+    let ap = Sitl::mock(faults);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut cfg = LinkConfig::new(&ap.link);
+        cfg.discover_timeout = Duration::from_secs(30);
+        let (link, autopilot) = Link::connect(&cfg).await.expect("autopilot found");
+        let (mut verified, mut wrong, mut times) = (0, 0, Vec::new());
+        for k in 0..n {
+            let items = fifty_items(k);
+            let t0 = std::time::Instant::now();
+            let r = ops::upload(
+                &link,
+                &autopilot,
+                ops::Lists::mission(&items),
+                true,
+                TransferConfig::default(),
+                &ops::Cancel::never(),
+            )
+            .await;
+            times.push(t0.elapsed().as_secs_f64());
+            if r.is_ok_and(|rep| rep.verified) {
+                verified += 1;
+                let stored = ap.stored();
+                let xs: Vec<i64> =
+                    stored["mission"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect();
+                wrong += usize::from(xs != items.iter().map(|i| i.x as i64).collect::<Vec<_>>());
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        (verified, wrong, times[times.len() / 2], *times.last().unwrap())
+    })
+}
+
+/// The fault models of the README's table (the mock's delay is on what it sends).
+const FAULTS: [(&str, &[&str]); 3] = [
+    ("30% random loss each way", &["--drop-in", "0.3", "--drop-out", "0.3", "--seed", "11"]),
+    (
+        "outages of mean 2 s every 10 s (20%, Gilbert-Elliott), 50 ms delay",
+        &["--burst", "8:2", "--delay-ms", "50", "--seed", "12"],
+    ),
+    (
+        "10% loss, 20% duplicated, 20% reordered, 50 ms delay",
+        &[
+            "--drop-in",
+            "0.1",
+            "--drop-out",
+            "0.1",
+            "--dup",
+            "0.2",
+            "--reorder",
+            "0.2",
+            "--delay-ms",
+            "50",
+            "--seed",
+            "13",
+        ],
+    ),
+];
+
+#[test]
+fn uploads_verify_through_heavy_loss_bursts_duplicates_and_delay() {
+    // Two uploads per model here; `fault_table` (ignored) runs twenty for the README.
+    for (name, faults) in FAULTS {
+        let (verified, wrong, median, worst) = fault_run(faults, 2);
+        eprintln!("{name}: {verified}/2 verified, {wrong} wrong, median {median:.1} s, worst {worst:.1} s");
+        assert_eq!(wrong, 0, "{name}: never a wrong \"verified\"");
+        assert_eq!(verified, 2, "{name}");
+    }
+}
+
+#[test]
+#[ignore = "the README's fault table, 20 uploads per model (several minutes): cargo test --release --features test-hooks --test tests fault_table -- --ignored --nocapture"]
+fn fault_table() {
+    println!("| fault model | uploads of 50 items | verified | wrong \"verified\" | median s | worst s |\n|---|---|---|---|---|---|");
+    for (name, faults) in FAULTS {
+        let (verified, wrong, median, worst) = fault_run(faults, 20);
+        println!("| {name} | 20 | {verified} | {wrong} | {median:.1} | {worst:.1} |");
+    }
+}

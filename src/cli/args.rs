@@ -540,8 +540,8 @@ pub struct LinkArgs {
     /// Timeout for each item requested during a download, ms.
     #[arg(long, default_value_t = 250)]
     pub item_timeout_ms: u64,
-    /// Retries per message before giving up.
-    #[arg(long, default_value_t = 5)]
+    /// Retries per message before giving up (the spec says 5; 10 carry a 30%-loss link).
+    #[arg(long, default_value_t = crate::link::transfer::DEFAULT_RETRIES)]
     pub retries: u32,
     /// MAVLink 2 signing key: a file holding 32 bytes (raw, or 64 hex digits).
     #[arg(long, value_name = "FILE")]

@@ -198,7 +198,7 @@ fn d_item_timeout() -> u64 {
     250
 }
 fn d_retries() -> u32 {
-    5
+    crate::link::transfer::DEFAULT_RETRIES
 }
 fn d_silence() -> u64 {
     3000

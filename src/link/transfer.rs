@@ -39,10 +39,22 @@ pub struct TransferConfig {
     pub retries: u32,
 }
 
+/// Retries per message: 10, not the spec's 5. At 30% loss each way one
+/// request and answer fails half the time; 5 retries then lose one
+/// message in 60 and an upload of 50 items with its read-back about one
+/// time in two (measured with the fault harness, `tests/link.rs`); 10 keep
+/// 20 of 20. A dead link is then reported after 16.5 s instead of 9 s.
+pub const DEFAULT_RETRIES: u32 = 10;
+
 impl Default for TransferConfig {
-    /// The mission protocol's defaults: 1500 ms, 250 ms for items, 5 retries.
+    /// The mission protocol's timeouts, 1500 ms and 250 ms for items, and
+    /// [`DEFAULT_RETRIES`].
     fn default() -> Self {
-        TransferConfig { timeout: Duration::from_millis(1500), item_timeout: Duration::from_millis(250), retries: 5 }
+        TransferConfig {
+            timeout: Duration::from_millis(1500),
+            item_timeout: Duration::from_millis(250),
+            retries: DEFAULT_RETRIES,
+        }
     }
 }
 
@@ -322,7 +334,10 @@ impl Transfer {
     fn send(&mut self, out: Outgoing, wait: Duration) -> Vec<Action> {
         self.last = Some((out.clone(), wait));
         self.attempts = 1;
-        self.retries_left = self.cfg.retries;
+        // A shorter timeout (a download's items) gets as much patience in time as the others.
+        let budget = self.cfg.timeout.as_millis() * (self.cfg.retries as u128 + 1);
+        let in_time = (budget / wait.as_millis().max(1)).saturating_sub(1);
+        self.retries_left = self.cfg.retries.max(in_time.min(u32::MAX as u128) as u32);
         vec![Action::Send(out), Action::StartTimer(wait)]
     }
 

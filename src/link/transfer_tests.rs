@@ -80,11 +80,14 @@ fn legacy_mission_request_is_answered_with_mission_item_int() {
 fn timeouts_resend_the_last_message_until_retries_run_out() {
     let mut t = upload(2);
     t.start();
-    for _ in 0..5 {
+    let r = TransferConfig::default().retries;
+    for _ in 0..r {
         assert_eq!(sent(&t.on_timeout()), vec![Outgoing::Count(2)]);
     }
     match finished(&t.on_timeout()) {
-        Some(Err(TransferError::Timeout { attempts, timeout_ms, .. })) => assert_eq!((attempts, timeout_ms), (6, 1500)),
+        Some(Err(TransferError::Timeout { attempts, timeout_ms, .. })) => {
+            assert_eq!((attempts, timeout_ms), (r + 1, 1500))
+        }
         other => panic!("{other:?}"),
     }
 }
@@ -97,7 +100,7 @@ fn progress_restores_the_retries() {
         t.on_timeout();
     }
     t.on_message(&req(0));
-    for _ in 0..5 {
+    for _ in 0..TransferConfig::default().retries {
         let a = t.on_timeout();
         assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 0), "resends item 0");
     }
@@ -272,7 +275,7 @@ fn download_of_an_empty_list_and_its_failures() {
     assert!(matches!(finished(&t.on_message(&ack(1))), Some(Err(TransferError::Rejected { .. }))));
     let mut t = download();
     t.start();
-    for _ in 0..5 {
+    for _ in 0..TransferConfig::default().retries {
         assert_eq!(sent(&t.on_timeout()), vec![Outgoing::RequestList]);
     }
     assert!(matches!(finished(&t.on_timeout()), Some(Err(TransferError::Timeout { .. }))));
@@ -316,7 +319,10 @@ fn custom_timeouts_and_retries_are_used() {
     assert!(t.start().contains(&Action::StartTimer(Duration::from_millis(300))));
     let a = t.on_message(&from_ap(Incoming::Count { count: 1, mission_type: 2 }));
     assert!(a.contains(&Action::StartTimer(Duration::from_millis(50))));
-    t.on_timeout();
+    // An item's 50 ms get the patience of the others in time: 2 x 300 ms, 12 attempts.
+    for _ in 0..11 {
+        assert_eq!(sent(&t.on_timeout()), vec![Outgoing::RequestInt(0)]);
+    }
     match finished(&t.on_timeout()) {
         Some(Err(e @ TransferError::Timeout { .. })) => assert!(e.to_string().contains("rally item 0"), "{e}"),
         other => panic!("{other:?}"),
