@@ -234,8 +234,9 @@ pub enum DeliverError {
         /// The vehicle after a hold.
         after: AfterHold,
     },
-    /// The vehicle could not be held to replace its mission; nothing was sent.
-    #[error("{0}; nothing uploaded, the vehicle flies on as before")]
+    /// The vehicle could not be held to replace its mission; nothing was sent
+    /// (the message says what the vehicle does now).
+    #[error("{0}; nothing uploaded")]
     Hold(String),
     /// The upload, verification or set-current failed.
     #[error("{error}{}", .after.say())]
@@ -289,9 +290,10 @@ pub async fn deliver(
         None
     };
     let held = modes::must_hold(ap, in_air, mode).map_err(DeliverError::Hold)?;
-    if held {
-        let fix = vehicle.expect("in the air means a fix");
-        modes::set(link, ap, modes::COPTER_BRAKE, tcfg).await.map_err(|e| DeliverError::Hold(e.to_string()))?;
+    if let (true, Some(fix)) = (held, vehicle) {
+        modes::set(link, ap, modes::COPTER_BRAKE, tcfg)
+            .await
+            .map_err(|e| DeliverError::Hold(format!("cannot hold the vehicle in BRAKE: {e}; it flies on as before")))?;
         let Some(still) = modes::wait_still(link, ap, STOP_WAIT).await else {
             let after = resume(link, ap, tcfg, true).await;
             return Err(DeliverError::Hold(format!(
