@@ -18,7 +18,8 @@ trap cleanup EXIT
 read -r ready <&"${MOCK[0]}"
 port=${ready#READY udp:}
 echo "mock PX4 autopilot on udp port $port (home at cell 2,15 of the demo map)"
-sed "s/PORT/$port/" sitl/demo-daemon.toml > "$OUT/daemon.toml"
+# The configuration's ../ paths point at the checkout wherever $OUT is.
+sed -e "s/PORT/$port/" -e "s|\"\.\./|\"$PWD/|" sitl/demo-daemon.toml > "$OUT/daemon.toml"
 "$BIN" daemon --config "$OUT/daemon.toml" 2> "$OUT/daemon.log" &
 DAEMON_PID=$!
 mkdir -p "$OUT/inbox"
@@ -30,7 +31,7 @@ for _ in $(seq 1 200); do
   sleep 0.05
 done
 if [ -f "$OUT/inbox/done/demo-1.json" ]; then
-  python3 -c "import json,sys; d=json.load(open(sys.argv[1])); u=d['upload']; print(f\"done: {d['length']} moves, safety {d['safety']:.4f}, {len(d['waypoints'])} waypoints and {u['fence_items']} fence items uploaded, verified={u['verified']}, in {u['duration_ms']:.0f} ms\")" "$OUT/inbox/done/demo-1.json"
+  python3 -c "import json,sys; d=json.load(open(sys.argv[1])); u=d['upload']; print(f\"done: {d['route']['length']} moves, flight safety {d['flight_safety']:.4f}, {len(d['waypoints'])} waypoints and {u['fence_items']} fence items uploaded, verified={u['verified']}, in {u['duration_ms']:.0f} ms\")" "$OUT/inbox/done/demo-1.json"
 else
   echo "the goal did not complete:"; cat "$OUT/inbox/failed/demo-1.json" 2>/dev/null || tail -5 "$OUT/daemon.log"; exit 1
 fi

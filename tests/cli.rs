@@ -481,3 +481,21 @@ fn eval_runs_explicit_task_files_and_writes_one_line_per_task() {
     assert_eq!(code, 2);
     assert!(err.contains("bad.jsonl: line 1") && err.contains("blocked"), "{err}");
 }
+
+/// `make demo`'s live half (`sitl/demo.sh`) on the test binary: the daemon
+/// flies the bundled goal against the PX4 mock and the replay agrees.
+#[test]
+fn the_demo_script_runs_to_a_verified_mission() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new("bash")
+        .arg(crate::util::root().join("sitl/demo.sh"))
+        .current_dir(crate::util::root())
+        .env("BIN", env!("CARGO_BIN_EXE_riskplan"))
+        .env("OUT", dir.path())
+        .env("MAP", "maps/city/demo.json")
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{said}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(said.contains("done: 21 moves") && said.contains("verified=True"), "{said}");
+}
