@@ -99,6 +99,8 @@ pub struct Inbox {
     max_bytes: u64,
     /// Claims set aside whose files could not even be renamed: never offered again.
     stuck: std::collections::HashSet<PathBuf>,
+    /// Entries already reported as not taken (links, FIFOs, `.JSON`).
+    reported: std::collections::HashSet<PathBuf>,
     /// `.riskplan.lock`, locked while this daemon runs (released when the process ends, even by kill -9).
     _lock: std::fs::File,
 }
@@ -156,35 +158,61 @@ impl Inbox {
             lock.set_len(0).map_err(io(&lock_path))?;
             writeln!(lock, "{}", std::process::id()).map_err(io(&lock_path))?;
         }
-        Ok(Inbox { root: root.into(), max_bytes, stuck: Default::default(), _lock: lock })
+        Ok(Inbox { root: root.into(), max_bytes, stuck: Default::default(), reported: Default::default(), _lock: lock })
     }
 
     fn dir(&self, d: &str) -> PathBuf {
         self.root.join(d)
     }
 
-    fn json_files(dir: &Path) -> Vec<PathBuf> {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map(|rd| {
-                rd.filter_map(Result::ok)
-                    .map(|e| e.path())
-                    .filter(|p| p.extension().is_some_and(|e| e == "json") && p.is_file())
-                    .filter(|p| !p.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
-                    .collect()
-            })
-            .unwrap_or_default();
-        v.sort();
-        v
+    /// The goal files of `dir` (regular `*.json` files, not links), sorted,
+    /// and the entries that look meant as goals but are not taken, with why.
+    fn json_files(dir: &Path) -> (Vec<PathBuf>, Vec<(PathBuf, &'static str)>) {
+        let (mut goals, mut refused) = (Vec::new(), Vec::new());
+        for e in std::fs::read_dir(dir).into_iter().flatten().filter_map(Result::ok) {
+            let p = e.path();
+            let name = e.file_name().to_string_lossy().into_owned();
+            // `symlink_metadata`: a link is never followed (its target may be anything, anywhere).
+            let Ok(meta) = std::fs::symlink_metadata(&p) else { continue };
+            if name.starts_with('.') || meta.is_dir() {
+                continue;
+            }
+            let json = p.extension().is_some_and(|e| e == "json");
+            if json && meta.file_type().is_file() {
+                goals.push(p);
+            } else if json && meta.file_type().is_symlink() {
+                refused.push((p, "a symbolic link: goals must be regular files in the inbox (links are not followed)"));
+            } else if json {
+                refused.push((p, "not a regular file (a FIFO, a device or a socket)"));
+            } else if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+                refused.push((p, "its extension is not `.json` in lower case, which is all the inbox takes"));
+            }
+        }
+        goals.sort();
+        (goals, refused)
+    }
+
+    /// Says once, per entry, why something in the inbox is not taken as a goal.
+    fn report_refused(&mut self, refused: Vec<(PathBuf, &'static str)>) {
+        for (p, why) in refused {
+            if self.reported.insert(p.clone()) {
+                tracing::warn!(file = %p.display(), "not taken as a goal: {why}");
+            }
+        }
     }
 
     /// The next goal to work on: one left in `processing/` first, else the
     /// oldest-named file of the inbox, claimed.
-    pub fn next(&self) -> Option<Claimed> {
+    pub fn next(&mut self) -> Option<Claimed> {
         let stem = |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        if let Some(p) = Self::json_files(&self.dir("processing")).into_iter().find(|p| !self.stuck.contains(p)) {
+        let (claimed, refused) = Self::json_files(&self.dir("processing"));
+        self.report_refused(refused);
+        if let Some(p) = claimed.into_iter().find(|p| !self.stuck.contains(p)) {
             return Some(Claimed { recovered: true, stem: stem(&p), path: p });
         }
-        for p in Self::json_files(&self.root) {
+        let (goals, refused) = Self::json_files(&self.root);
+        self.report_refused(refused);
+        for p in goals {
             let to = self.dir("processing").join(p.file_name()?);
             if to.exists() {
                 continue; // a claim of the same name is set aside
@@ -285,7 +313,7 @@ mod tests {
     #[test]
     fn claims_are_atomic_and_processing_comes_first() {
         let d = tempfile::tempdir().unwrap();
-        let inbox = Inbox::open(d.path(), 1024).unwrap();
+        let mut inbox = Inbox::open(d.path(), 1024).unwrap();
         match Inbox::open(d.path(), 1024) {
             Err(e @ OpenError::Locked { .. }) => {
                 assert!(e.to_string().contains(&format!("pid {}", std::process::id())), "{e}")
@@ -303,6 +331,24 @@ mod tests {
         assert!(!d.path().join("b.json").exists());
         assert_eq!(inbox.next().map(|c| c.path), Some(second.path.clone()), "an unfinished claim is offered again");
         assert!(inbox.next().unwrap().recovered);
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn links_fifos_and_upper_case_names_are_not_goals() {
+        let d = tempfile::tempdir().unwrap();
+        let outside = d.path().join("outside.json");
+        std::fs::write(&outside, r#"{"id": "secret", "goal": {"cell": [1, 1]}}"#).unwrap();
+        let root = d.path().join("inbox");
+        let mut inbox = Inbox::open(&root, 1024).unwrap();
+        std::os::unix::fs::symlink(&outside, root.join("link.json")).unwrap();
+        std::os::unix::fs::symlink("/dev/zero", root.join("zero.json")).unwrap();
+        std::fs::write(root.join("UPPER.JSON"), "{}").unwrap();
+        let fifo = std::process::Command::new("mkfifo").arg(root.join("pipe.json")).status().unwrap();
+        assert!(fifo.success());
+        assert_eq!(inbox.next(), None, "none of them is claimed, and nothing hangs");
+        assert_eq!(inbox.reported.len(), 4, "each is reported once: {:?}", inbox.reported);
+        assert!(root.join("link.json").exists() && outside.exists(), "nothing is moved");
     }
 
     #[test]
