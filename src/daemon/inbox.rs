@@ -203,7 +203,7 @@ impl Inbox {
 
     /// The next goal to work on: one left in `processing/` first, else the
     /// oldest-named file of the inbox, claimed.
-    pub fn next(&mut self) -> Option<Claimed> {
+    pub fn claim_next(&mut self) -> Option<Claimed> {
         let stem = |p: &Path| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
         let (claimed, refused) = Self::json_files(&self.dir("processing"));
         self.report_refused(refused);
@@ -322,15 +322,19 @@ mod tests {
         }
         std::fs::write(d.path().join("b.json"), "{}").unwrap();
         std::fs::write(d.path().join("processing/a.json"), "{}").unwrap();
-        let first = inbox.next().unwrap();
+        let first = inbox.claim_next().unwrap();
         assert_eq!(first.stem, "a");
         inbox.finish(&first, "a", true, &serde_json::json!({"ok": true})).unwrap();
         assert!(inbox.finished("a"));
-        let second = inbox.next().unwrap();
+        let second = inbox.claim_next().unwrap();
         assert_eq!(second.path, d.path().join("processing/b.json"));
         assert!(!d.path().join("b.json").exists());
-        assert_eq!(inbox.next().map(|c| c.path), Some(second.path.clone()), "an unfinished claim is offered again");
-        assert!(inbox.next().unwrap().recovered);
+        assert_eq!(
+            inbox.claim_next().map(|c| c.path),
+            Some(second.path.clone()),
+            "an unfinished claim is offered again"
+        );
+        assert!(inbox.claim_next().unwrap().recovered);
     }
 
     #[test]
@@ -346,7 +350,7 @@ mod tests {
         std::fs::write(root.join("UPPER.JSON"), "{}").unwrap();
         let fifo = std::process::Command::new("mkfifo").arg(root.join("pipe.json")).status().unwrap();
         assert!(fifo.success());
-        assert_eq!(inbox.next(), None, "none of them is claimed, and nothing hangs");
+        assert_eq!(inbox.claim_next(), None, "none of them is claimed, and nothing hangs");
         assert_eq!(inbox.reported.len(), 4, "each is reported once: {:?}", inbox.reported);
         assert!(root.join("link.json").exists() && outside.exists(), "nothing is moved");
     }
@@ -357,18 +361,18 @@ mod tests {
         let mut inbox = Inbox::open(d.path(), 1024).unwrap();
         std::fs::write(d.path().join(".half.json"), "{").unwrap();
         std::fs::write(d.path().join("goal.json.tmp"), "{").unwrap();
-        assert_eq!(inbox.next(), None, "dot-files and .tmp files are not goals yet");
+        assert_eq!(inbox.claim_next(), None, "dot-files and .tmp files are not goals yet");
         std::fs::write(d.path().join("goal.json"), "{}").unwrap();
-        let c = inbox.next().unwrap();
+        let c = inbox.claim_next().unwrap();
         assert!(!c.recovered);
         inbox.set_aside(&c);
-        assert_eq!(inbox.next(), None, "a claim set aside is not offered again");
+        assert_eq!(inbox.claim_next(), None, "a claim set aside is not offered again");
         assert!(d.path().join("processing/goal.json.unfinished").exists());
         std::fs::write(d.path().join("goal.json"), "{}").unwrap();
-        let again = inbox.next().unwrap();
+        let again = inbox.claim_next().unwrap();
         let r = inbox.finish(&again, "a", true, &serde_json::json!({"first": true})).unwrap();
         std::fs::write(d.path().join("goal.json"), "{}").unwrap();
-        let dup = inbox.next().unwrap();
+        let dup = inbox.claim_next().unwrap();
         let f = inbox.finish_duplicate(&dup, "a", &serde_json::json!({"status": "failed"})).unwrap();
         assert_ne!(f, r);
         assert!(f.file_name().unwrap().to_string_lossy().starts_with("a.dup-goal-"), "{f:?}");

@@ -398,7 +398,7 @@ async fn supervise(
                 continue 'connect;
             }
             worker::check_map(&mut st, &session).await;
-            if let Some(claimed) = st.inbox.next() {
+            if let Some(claimed) = st.inbox.claim_next() {
                 match worker::handle_goal(&mut st, &session, &claimed).await {
                     Outcome::Finished => {}
                     Outcome::Retry => {
