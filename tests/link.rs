@@ -182,12 +182,16 @@ fn twenty_uploads_of_fifty_items_survive_twenty_percent_loss_each_way() {
 }
 
 #[test]
-fn a_nack_reboot_or_silent_autopilot_exits_4_and_reports_the_previous_mission_held() {
+fn a_nack_or_silent_autopilot_exits_4_and_reports_the_previous_mission_held_and_a_reboot_is_uploaded_again() {
     let fast = ["--timeout-ms", "200", "--retries", "2", "--discover-timeout-ms", "3000"];
-    let cases: [(&[&str], &str); 4] = [
+    // An autopilot that reboots midway stops asking; the upload starts again from the count and verifies.
+    let rebooting = Sitl::mock(&["--reboot-at", "2"]);
+    let (code, v, err) = upload_demo(&rebooting.link, &fast);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["verified"], true, "{v}");
+    let cases: [(&[&str], &str); 3] = [
         (&["--nack", "4", "--nack-at", "-1"], "MAV_MISSION_NO_SPACE"),
         (&["--nack", "4", "--nack-at", "2"], "no room for this many items"),
-        (&["--reboot-at", "2"], "no answer from the autopilot"),
         (&["--silent"], "no answer from the autopilot"),
     ];
     for (flags, needle) in cases {

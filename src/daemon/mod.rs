@@ -336,6 +336,7 @@ async fn supervise(
         info!(system = ap.endpoint.system, flavour = ?ap.flavour, mavlink1 = ap.mavlink1, "autopilot connected");
         st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": format!("{:?}", ap.flavour)}));
         let mut rx = link.subscribe();
+        let mut commands = link.subscribe_commands();
         let mut tick = tokio::time::interval(poll);
         let mut streams = Streams::new(tokio::time::Instant::now(), STREAM_GRACE);
         // A position from before this connection (a reboot, a moved vehicle) is never used.
@@ -369,13 +370,24 @@ async fn supervise(
                         MavMessage::MISSION_CURRENT(_) if m.system == ap.endpoint.system => {
                             streams.seen(streams::MISSION_CURRENT, tokio::time::Instant::now());
                         }
-                        MavMessage::COMMAND_INT(c) => {
-                            worker::mavlink_goal(&mut st, &session, m.system, m.component, c).await;
-                        }
                         _ => {}
                     },
                     Err(TryRecvError::Lagged(n)) => {
                         warn!(missed = n, "the daemon fell behind the link and missed messages (telemetry, goals)");
+                    }
+                    Err(_) => break,
+                }
+            }
+            // Commands, on their own channel: one that came while a goal was busy is still here.
+            loop {
+                match commands.try_recv() {
+                    Ok(m) => {
+                        if let MavMessage::COMMAND_INT(c) = &m.msg {
+                            worker::mavlink_goal(&mut st, &session, m.system, m.component, c).await;
+                        }
+                    }
+                    Err(TryRecvError::Lagged(n)) => {
+                        warn!(missed = n, "more commands came than the daemon could keep; some were lost");
                     }
                     Err(_) => break,
                 }

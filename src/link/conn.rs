@@ -266,6 +266,9 @@ pub struct Link {
     me: Endpoint,
     version: MavlinkVersion,
     tx: broadcast::Sender<Arc<Received>>,
+    /// Commands only (COMMAND_INT, COMMAND_LONG): a channel of their own,
+    /// so that telemetry flooding the other while we are busy cannot push one out.
+    commands: broadcast::Sender<Arc<Received>>,
     tasks: Vec<JoinHandle<()>>,
     alive: Arc<AtomicBool>,
     last_heartbeat_ms: Arc<AtomicU64>,
@@ -396,12 +399,14 @@ impl Link {
         conn.set_protocol_version(version);
         let conn = Arc::new(conn);
         let (tx, _) = broadcast::channel(1024);
+        let (commands, _) = broadcast::channel(256);
         let alive = Arc::new(AtomicBool::new(true));
         let started = Instant::now();
         let last_heartbeat_ms = Arc::new(AtomicU64::new(0));
         let reader = {
             let (conn, tx, alive, rec, beat) =
                 (conn.clone(), tx.clone(), alive.clone(), recorder.clone(), last_heartbeat_ms.clone());
+            let commands = commands.clone();
             let ap = autopilot.endpoint;
             tokio::spawn(async move {
                 while let Ok(raw) = conn.recv_raw().await {
@@ -410,7 +415,11 @@ impl Link {
                         if matches!(rx.msg, MavMessage::HEARTBEAT(_)) && rx.system == ap.system {
                             beat.store(started.elapsed().as_millis() as u64, Ordering::Relaxed);
                         }
-                        let _ = tx.send(Arc::new(rx));
+                        let rx = Arc::new(rx);
+                        if matches!(rx.msg, MavMessage::COMMAND_INT(_) | MavMessage::COMMAND_LONG(_)) {
+                            let _ = commands.send(rx.clone());
+                        }
+                        let _ = tx.send(rx);
                     }
                 }
                 alive.store(false, Ordering::Relaxed);
@@ -434,7 +443,7 @@ impl Link {
         };
         last_heartbeat_ms.store(0, Ordering::Relaxed);
         let tasks = [reader, beat].into_iter().chain(relay).collect();
-        let link = Link { conn, me, version, tx, tasks, alive, last_heartbeat_ms, started, recorder };
+        let link = Link { conn, me, version, tx, commands, tasks, alive, last_heartbeat_ms, started, recorder };
         Ok((link, autopilot))
     }
 
@@ -468,6 +477,12 @@ impl Link {
     /// A receiver of every message from now on.
     pub fn subscribe(&self) -> broadcast::Receiver<Arc<Received>> {
         self.tx.subscribe()
+    }
+
+    /// A receiver of every command (COMMAND_INT, COMMAND_LONG) from now on,
+    /// kept apart from telemetry so that none is lost to a busy moment.
+    pub fn subscribe_commands(&self) -> broadcast::Receiver<Arc<Received>> {
+        self.commands.subscribe()
     }
 
     /// Asks the autopilot to send message `id` every `interval_us` µs

@@ -39,6 +39,10 @@ pub struct TransferConfig {
     pub retries: u32,
 }
 
+/// How often an upload starts again from MISSION_COUNT when the autopilot
+/// stopped asking for items midway (it gave up during an outage).
+const UPLOAD_RESTARTS: u32 = 2;
+
 /// Retries per message: 10, not the spec's 5. At 30% loss each way one
 /// request and answer fails half the time; 5 retries then lose one
 /// message in 60 and an upload of 50 items with its read-back about one
@@ -293,6 +297,8 @@ pub struct Transfer {
     attempts: u32,
     last: Option<(Outgoing, Duration)>,
     requested: Vec<bool>,
+    /// How often an upload may start again from its count after the autopilot stopped asking.
+    restarts_left: u32,
     received: Vec<MissionItem>,
     count: u16,
 }
@@ -311,6 +317,7 @@ impl Transfer {
             attempts: 0,
             last: None,
             requested: Vec::new(),
+            restarts_left: UPLOAD_RESTARTS,
             received: Vec::new(),
             count: 0,
         }
@@ -518,6 +525,19 @@ impl Transfer {
             return Vec::new();
         }
         let Some((out, wait)) = self.last.clone() else { return Vec::new() };
+        if self.retries_left == 0 && self.restarts_left > 0 && matches!(out, Outgoing::Item(_)) {
+            // The autopilot stopped asking midway (an outage longer than its own
+            // timeout: PX4 gives up after 5 s, ArduPilot after 8 s, long before
+            // our retries run out): start the upload again from the count.
+            if let Operation::Upload(items) = &self.op {
+                if self.items_requested() < items.len() {
+                    self.restarts_left -= 1;
+                    let n = items.len();
+                    self.requested = vec![false; n];
+                    return self.send(Outgoing::Count(n as u16), self.cfg.timeout);
+                }
+            }
+        }
         if self.retries_left == 0 {
             let e = TransferError::Timeout {
                 stage: self.stage(),

@@ -104,7 +104,7 @@ fn progress_restores_the_retries() {
         let a = t.on_timeout();
         assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 0), "resends item 0");
     }
-    assert!(matches!(finished(&t.on_timeout()), Some(Err(TransferError::Timeout { .. }))));
+    assert_eq!(sent(&t.on_timeout()), vec![Outgoing::Count(2)], "then starts again from the count");
 }
 
 #[test]
@@ -159,10 +159,12 @@ fn an_autopilot_that_asks_for_one_item_forever_is_given_up() {
     let mut t = upload(2);
     t.start();
     let mut ended = None;
-    for k in 0..100 {
+    t.on_message(&req(0));
+    let again = t.on_message(&req(0));
+    assert!(!again.iter().any(|x| matches!(x, Action::StartTimer(_))), "a repeat restarts no timer");
+    for k in 0..1000 {
         let mut a = t.on_message(&req(0));
-        assert!(k == 0 || !a.iter().any(|x| matches!(x, Action::StartTimer(_))), "a repeat restarts no timer");
-        if k % 6 == 5 {
+        if k % 2 == 1 {
             a.extend(t.on_timeout());
         }
         if let Some(r) = finished(&a) {
@@ -327,4 +329,22 @@ fn custom_timeouts_and_retries_are_used() {
         Some(Err(e @ TransferError::Timeout { .. })) => assert!(e.to_string().contains("rally item 0"), "{e}"),
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn an_upload_the_autopilot_gave_up_midway_starts_again_from_the_count() {
+    let mut t = upload(3);
+    t.start();
+    t.on_message(&req(0));
+    t.on_message(&req(1));
+    // An outage longer than the autopilot's own timeout: item 1 goes unanswered.
+    let r = TransferConfig::default().retries;
+    for _ in 0..r {
+        assert!(matches!(&sent(&t.on_timeout())[..], [Outgoing::Item(it)] if it.seq == 1));
+    }
+    assert_eq!(sent(&t.on_timeout()), vec![Outgoing::Count(3)], "the upload starts again");
+    for seq in 0..3 {
+        assert!(matches!(&sent(&t.on_message(&req(seq)))[..], [Outgoing::Item(it)] if it.seq == seq));
+    }
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
 }
