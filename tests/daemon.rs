@@ -117,6 +117,16 @@ fn final_acks(ap: &Sitl) -> Vec<i64> {
     acks.iter().filter(|a| a["command"] == 192 && a["result"] != 5).map(|a| a["result"].as_i64().unwrap()).collect()
 }
 
+/// A daemon on the demo map, its inbox in a fresh directory, flying for a
+/// PX4 mock whose vehicle stands on the start cell 2,15.
+fn daemon_on_demo_mock() -> (tempfile::TempDir, Sitl, Daemon) {
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
+    let d = Daemon::start(dir.path(), &[]);
+    (dir, ap, d)
+}
+
 fn demo_map() -> PathBuf {
     root().join("maps/city/demo.json")
 }
@@ -131,10 +141,7 @@ fn waypoint_xs(done: &Value) -> Vec<i64> {
 
 #[test]
 fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_same() {
-    let dir = tempfile::tempdir().unwrap();
-    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
-    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
-    let mut d = Daemon::start(dir.path(), &[]);
+    let (dir, ap, mut d) = daemon_on_demo_mock();
     d.drop_goal("g1.json", r#"{"id": "g1", "goal": {"cell": [11, 7]}}"#);
     wait_for("done/g1.json", 20, || d.result("done", "g1").is_some());
     let done = d.result("done", "g1").unwrap();
@@ -384,10 +391,7 @@ fn on_an_ardupilot_that_streams_nothing_the_daemon_asks_for_its_position() {
 
 #[test]
 fn a_reused_id_fails_on_its_own_and_dot_files_wait_until_renamed() {
-    let dir = tempfile::tempdir().unwrap();
-    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
-    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
-    let mut d = Daemon::start(dir.path(), &[]);
+    let (dir, _ap, mut d) = daemon_on_demo_mock();
     d.drop_goal("first.json", r#"{"id": "same", "goal": {"cell": [11, 7]}}"#);
     wait_for("done/same.json", 20, || d.result("done", "same").is_some());
     let first = d.result("done", "same").unwrap();
@@ -434,10 +438,7 @@ fn reposition_goals_are_taken_only_from_the_autopilot_or_listed_ground_stations(
 
 #[test]
 fn a_second_daemon_on_the_same_inbox_refuses_to_start_and_names_the_first() {
-    let dir = tempfile::tempdir().unwrap();
-    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
-    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
-    let mut first = Daemon::start(dir.path(), &[]);
+    let (dir, _ap, mut first) = daemon_on_demo_mock();
     wait_for("the first daemon connected", 20, || first.count("connected") >= 1);
     let out = Command::new(env!("CARGO_BIN_EXE_riskplan"))
         .args(["daemon", "--config", dir.path().join("daemon.toml").to_str().unwrap()])
@@ -456,17 +457,14 @@ fn a_second_daemon_on_the_same_inbox_refuses_to_start_and_names_the_first() {
 
 #[test]
 fn a_result_is_never_overwritten() {
-    let dir = tempfile::tempdir().unwrap();
-    let ap = Sitl::mock(&["--home", &home_at(Cell::new(2, 15))]);
-    Daemon::config(dir.path(), &ap.link, &demo_map(), "");
-    let mut d = Daemon::start(dir.path(), &[]);
+    let (dir, _ap, mut d) = daemon_on_demo_mock();
     // Two malformed files whose results take the same name (their stem): both are kept.
     d.drop_goal("g1.json", "{not json");
     wait_for("failed/g1.json", 20, || d.result("failed", "g1").is_some());
     d.drop_goal("g1.json", r#"{"id": 5}"#);
     wait_for("the second result", 20, || dir.path().join("inbox/failed/g1.1.json").exists());
     let first = d.result("failed", "g1").unwrap();
-    assert!(first["reason"].as_str().unwrap().contains("JSON") || first["reason"].as_str().is_some(), "{first}");
+    assert!(first["reason"].is_string(), "{first}");
     assert_ne!(first, d.result("failed", "g1.1").unwrap(), "the first result is kept as it was");
     d.stop();
 }

@@ -750,46 +750,76 @@ fn fly_footprint(s: &RealSitl, dir: &Path, plan: &Path, map: &Path, georef: &Geo
     (outside, off_legs)
 }
 
-#[test]
-#[ignore = "needs the real SITLs: make test-sitl"]
-fn ardupilot_flies_a_loiter_circle_inside_its_footprint_and_a_spline_is_refused() {
-    let s = RealSitl::start(Kind::ArduPilot, 10);
+/// An item of the footprint square: (command, param2, param3).
+type Corner = (u16, f64, f64);
+
+/// The 200 m square of the footprint tests (home at (8.5, 25.5)): `a` 200 m
+/// north, `b` 200 m east of it, a landing 200 m south of `b`.
+fn square(a: Corner, b: Corner) -> [(u16, f64, f64, f64, f64); 3] {
+    [(a.0, a.1, a.2, 8.5, 15.5), (b.0, b.1, b.2, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)]
+}
+
+/// One footprint row flown on a real SITL: `flown` is first refused over a
+/// map with `blocked` (inside the footprint, off the straight legs), then
+/// `unflyable` over the open map, then `flown` is flown over the open map
+/// and its track held to the footprint; it must stray at least `min_off_m`
+/// from the straight legs (the footprint matters).
+struct FootprintCase {
+    kind: Kind,
+    speedup: u32,
+    name: &'static str,
+    flown: [(u16, f64, f64, f64, f64); 3],
+    blocked: (usize, usize),
+    unflyable: [(u16, f64, f64, f64, f64); 3],
+    unflyable_says: &'static str,
+    min_off_m: f64,
+}
+
+fn footprint_case(c: FootprintCase) {
+    let s = RealSitl::start(c.kind, c.speedup);
     let dir = tempfile::tempdir().unwrap();
-    // Home (8.5, 25.5); A 200 m north, B (loiter, 50 m) 200 m east of A, C 200 m south of B.
     let (map, georef) = open_map(dir.path(), "open", 40, &[]);
-    let loiter = [(16, 0.0, 0.0, 8.5, 15.5), (18, 0.0, 50.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
-    let plan = square_plan(dir.path(), "loiter", &georef, &loiter);
-    // A blocked cell 45 m from B, 10 m off the straight legs, inside the circle flown.
-    let (walled, _) = open_map(dir.path(), "walled", 40, &[(16, 16)]);
-    refused(&s, &["--plan", plan.to_str().unwrap(), "--map", walled.to_str().unwrap()], "blocked cell 16,16");
-    let spline = [(16, 0.0, 0.0, 8.5, 15.5), (82, 0.0, 0.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
-    let splined = square_plan(dir.path(), "spline", &georef, &spline);
-    refused(&s, &["--plan", splined.to_str().unwrap(), "--map", map.to_str().unwrap()], "spline waypoints are refused");
+    let plan = square_plan(dir.path(), "flown", &georef, &c.flown);
+    let (walled, _) = open_map(dir.path(), "walled", 40, &[c.blocked]);
+    let says = format!("blocked cell {},{}", c.blocked.0, c.blocked.1);
+    refused(&s, &["--plan", plan.to_str().unwrap(), "--map", walled.to_str().unwrap()], &says);
+    let unflyable = square_plan(dir.path(), "unflyable", &georef, &c.unflyable);
+    refused(&s, &["--plan", unflyable.to_str().unwrap(), "--map", map.to_str().unwrap()], c.unflyable_says);
     let (outside, off_legs) = fly_footprint(&s, dir.path(), &plan, &map, &georef);
-    eprintln!(
-        "ArduCopter LOITER_TURNS r 50 m: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint"
-    );
-    assert!(off_legs > 30.0, "the circle was flown ({off_legs:.1} m off the legs)");
+    eprintln!("{}: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint", c.name);
+    assert!(off_legs > c.min_off_m, "{}: the footprint was flown ({off_legs:.1} m off the legs)", c.name);
     assert_eq!(outside, 0.0, "the track left the footprint by {outside:.2} m");
 }
 
 #[test]
 #[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_flies_a_loiter_circle_inside_its_footprint_and_a_spline_is_refused() {
+    footprint_case(FootprintCase {
+        kind: Kind::ArduPilot,
+        speedup: 10,
+        name: "ArduCopter LOITER_TURNS r 50 m",
+        flown: square((16, 0.0, 0.0), (18, 0.0, 50.0)),
+        // 45 m from B, 10 m off the straight legs, inside the circle flown.
+        blocked: (16, 16),
+        unflyable: square((16, 0.0, 0.0), (82, 0.0, 0.0)),
+        unflyable_says: "spline waypoints are refused",
+        min_off_m: 30.0,
+    });
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
 fn px4_flies_an_acceptance_radius_inside_its_footprint_and_a_loiter_is_refused() {
-    let s = RealSitl::start(Kind::Px4, 5);
-    let dir = tempfile::tempdir().unwrap();
-    let (map, georef) = open_map(dir.path(), "open", 40, &[]);
-    // A and B with a 100 m acceptance radius: PX4 cuts their corners.
-    let cut = [(16, 100.0, 0.0, 8.5, 15.5), (16, 100.0, 0.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
-    let plan = square_plan(dir.path(), "cut", &georef, &cut);
-    // A blocked cell inside A's corner, 40 m from both straight legs.
-    let (walled, _) = open_map(dir.path(), "walled", 40, &[(10, 17)]);
-    refused(&s, &["--plan", plan.to_str().unwrap(), "--map", walled.to_str().unwrap()], "blocked cell 10,17");
-    let loiter = [(16, 0.0, 0.0, 8.5, 15.5), (18, 0.0, 50.0, 18.5, 15.5), (21, 0.0, 0.0, 18.5, 25.5)];
-    let looped = square_plan(dir.path(), "loiter", &georef, &loiter);
-    refused(&s, &["--plan", looped.to_str().unwrap(), "--map", map.to_str().unwrap()], "PX4 refuses NAV_LOITER_TURNS");
-    let (outside, off_legs) = fly_footprint(&s, dir.path(), &plan, &map, &georef);
-    eprintln!("PX4 NAV_WAYPOINT acceptance 100 m: {off_legs:.1} m off the straight legs, {outside:.2} m outside the footprint");
-    assert!(off_legs > 20.0, "the corners were cut ({off_legs:.1} m off the legs)");
-    assert_eq!(outside, 0.0, "the track left the footprint by {outside:.2} m");
+    footprint_case(FootprintCase {
+        kind: Kind::Px4,
+        speedup: 5,
+        name: "PX4 NAV_WAYPOINT acceptance 100 m",
+        // A and B with a 100 m acceptance radius: PX4 cuts their corners.
+        flown: square((16, 100.0, 0.0), (16, 100.0, 0.0)),
+        // Inside A's corner, 40 m from both straight legs.
+        blocked: (10, 17),
+        unflyable: square((16, 0.0, 0.0), (18, 0.0, 50.0)),
+        unflyable_says: "PX4 refuses NAV_LOITER_TURNS",
+        min_off_m: 20.0,
+    });
 }

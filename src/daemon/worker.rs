@@ -296,6 +296,18 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
     }
 }
 
+/// Plans `start` to `goal` and delivers it, for a goal that is not an inbox
+/// file (a MAVLink command, a replan): any failure, link trouble included,
+/// is its reason (nothing is claimed to be retried).
+async fn plan_and_deliver(st: &mut State, s: &Session<'_>, start: Cell, goal: Cell, id: &str) -> Result<Value, String> {
+    let planned = plan(st, start, goal).await?;
+    match deliver(st, s, &planned, id).await {
+        Ok(v) => Ok(v),
+        Err(DeliverError::Refused(r)) | Err(DeliverError::Link(r)) => Err(r),
+        Err(DeliverError::Cancelled) => Err("cancelled by shutdown".into()),
+    }
+}
+
 /// How long after a MAVLink goal the same command counts as a retransmission of it.
 const REPEAT_WINDOW: Duration = Duration::from_secs(10);
 
@@ -357,12 +369,7 @@ pub(crate) async fn mavlink_goal(
     let result = async {
         let start = start_cell(st, None).await?;
         let goal = resolve(&st.map, target, "goal")?;
-        let planned = plan(st, start, goal).await?;
-        match deliver(st, s, &planned, &id).await {
-            Ok(v) => Ok(v),
-            Err(DeliverError::Refused(r)) | Err(DeliverError::Link(r)) => Err(r),
-            Err(DeliverError::Cancelled) => Err("cancelled by shutdown".into()),
-        }
+        plan_and_deliver(st, s, start, goal, &id).await
     }
     .await;
     let ok = result.is_ok();
@@ -417,15 +424,7 @@ pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
         }
     };
     let id = format!("{}-replan", active.id);
-    let result = match plan(st, start, active.goal).await {
-        Ok(p) => match deliver(st, s, &p, &id).await {
-            Ok(v) => Ok(v),
-            Err(DeliverError::Refused(r)) | Err(DeliverError::Link(r)) => Err(r),
-            Err(DeliverError::Cancelled) => Err("cancelled by shutdown".into()),
-        },
-        Err(r) => Err(r),
-    };
-    match result {
+    match plan_and_deliver(st, s, start, active.goal, &id).await {
         Ok(v) => {
             info!(goal = %id, "replanned and uploaded after the map change");
             st.events.write("replanned", v);
@@ -460,11 +459,12 @@ pub(crate) async fn reverify_active(st: &mut State, s: &Session<'_>) {
         ),
         ..crate::mission::GateInput::mission(&active.items, s.ap.flavour)
     };
-    let limits = st.cfg.mission.limits();
-    let checked = match (fix, crate::mission::gate(&input, Some(&st.map), st.cfg.search.threshold().get(), limits)) {
-        (None, _) => Err("no fresh vehicle position to check it from".to_string()),
-        (Some(_), Err(e)) => Err(e.to_string()),
-        (Some(_), Ok(c)) => Ok(c),
+    let threshold = st.cfg.search.threshold().get();
+    let checked = match fix {
+        None => Err("no fresh vehicle position to check it from".to_string()),
+        Some(_) => {
+            crate::mission::gate(&input, Some(&st.map), threshold, st.cfg.mission.limits()).map_err(|e| e.to_string())
+        }
     };
     let lists = match checked {
         Ok(l) => l,

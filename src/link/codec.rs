@@ -169,17 +169,22 @@ pub fn legacy_item_from(d: &MISSION_ITEM_DATA) -> Option<MissionItem> {
     if !(x.abs() <= i32::MAX as f64 && y.abs() <= i32::MAX as f64) {
         return None;
     }
-    Some(MissionItem {
-        seq: d.seq,
-        frame: d.frame.to_u8()?,
-        command: d.command.to_u16()?,
-        current: d.current,
-        autocontinue: d.autocontinue,
-        params: [d.param1, d.param2, d.param3, d.param4],
+    item_from(&MISSION_ITEM_INT_DATA {
+        param1: d.param1,
+        param2: d.param2,
+        param3: d.param3,
+        param4: d.param4,
         x: x as i32,
         y: y as i32,
         z: d.z,
-        mission_type: MissionType::from_wire(wire_type(d.mission_type))?,
+        seq: d.seq,
+        command: d.command,
+        target_system: d.target_system,
+        target_component: d.target_component,
+        frame: d.frame,
+        current: d.current,
+        autocontinue: d.autocontinue,
+        mission_type: d.mission_type,
     })
 }
 

@@ -192,6 +192,32 @@ pub struct Autopilot {
     pub mavlink1: bool,
 }
 
+/// The first message on `rx` within `wait` that `pick` turns into a value
+/// (`None` when none does in time, or the link ends). Messages missed
+/// because the receiver fell behind are skipped.
+pub async fn first_of<T>(
+    rx: &mut broadcast::Receiver<Arc<Received>>,
+    wait: Duration,
+    mut pick: impl FnMut(&Received) -> Option<T>,
+) -> Option<T> {
+    tokio::time::timeout(wait, async {
+        loop {
+            match rx.recv().await {
+                Ok(m) => {
+                    if let Some(v) = pick(&m) {
+                        return Some(v);
+                    }
+                }
+                Err(broadcast::error::RecvError::Lagged(_)) => continue,
+                Err(_) => return None,
+            }
+        }
+    })
+    .await
+    .ok()
+    .flatten()
+}
+
 /// One message received.
 #[derive(Debug, Clone)]
 pub struct Received {

@@ -8,8 +8,8 @@
 //! the air only while the copter holds in BRAKE; PX4 swaps the list
 //! atomically and needs none of this.
 
-use super::codec::vehicle_fix;
-use super::conn::{Autopilot, Link};
+use super::conn::{first_of, Autopilot, Link};
+use super::ops::fix_from;
 use super::transfer::TransferConfig;
 use crate::mission::VehicleFix;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult, MavType, COMMAND_LONG_DATA};
@@ -70,31 +70,23 @@ fn is_multicopter(t: MavType) -> bool {
 /// The mode in the next HEARTBEAT from the autopilot within `wait`.
 pub async fn current(link: &Link, ap: &Autopilot, wait: Duration) -> Option<Mode> {
     let mut rx = link.subscribe();
-    tokio::time::timeout(wait, async {
-        loop {
-            match rx.recv().await {
-                Ok(m) if m.system == ap.endpoint.system && m.component == ap.endpoint.component => {
-                    if let MavMessage::HEARTBEAT(h) = &m.msg {
-                        return Some(Mode {
-                            custom_mode: h.custom_mode,
-                            armed: h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
-                            multicopter: is_multicopter(h.mavtype),
-                        });
-                    }
-                }
-                Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
-                Err(_) => return None,
-            }
+    first_of(&mut rx, wait, |m| match &m.msg {
+        MavMessage::HEARTBEAT(h) if m.system == ap.endpoint.system && m.component == ap.endpoint.component => {
+            Some(Mode {
+                custom_mode: h.custom_mode,
+                armed: h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+                multicopter: is_multicopter(h.mavtype),
+            })
         }
+        _ => None,
     })
     .await
-    .ok()
-    .flatten()
 }
 
 /// Sets the autopilot's mode to `mode` and waits until a HEARTBEAT shows
-/// it: the command is sent again after each of `cfg`'s timeouts, up to its
-/// retries; a refusal ends it at once.
+/// it (which is proof enough when the COMMAND_ACK was lost): the command is
+/// sent again after each of `cfg`'s timeouts, up to its retries; a refusal
+/// ends it at once.
 pub async fn set(link: &Link, ap: &Autopilot, mode: u32, cfg: TransferConfig) -> Result<(), ModeError> {
     let mut rx = link.subscribe();
     let cmd = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
@@ -114,36 +106,19 @@ pub async fn set(link: &Link, ap: &Autopilot, mode: u32, cfg: TransferConfig) ->
     let wait = cfg.timeout.max(Duration::from_millis(2500));
     for _ in 0..=cfg.retries {
         let _ = link.send(&cmd).await;
-        let deadline = tokio::time::Instant::now() + wait;
-        let (mut accepted, mut shown) = (false, false);
-        while !(accepted && shown) {
-            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
-            let Ok(got) = tokio::time::timeout(left, rx.recv()).await else { break };
-            let m = match got {
-                Ok(m) => m,
-                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
-                Err(_) => break,
-            };
-            if m.system != ap.endpoint.system {
-                continue;
+        let answer = first_of(&mut rx, wait, |m| match &m.msg {
+            _ if m.system != ap.endpoint.system => None,
+            MavMessage::COMMAND_ACK(a)
+                if a.command == MavCmd::MAV_CMD_DO_SET_MODE && a.result != MavResult::MAV_RESULT_ACCEPTED =>
+            {
+                Some(Err(ModeError::Refused { mode, result: a.result }))
             }
-            match &m.msg {
-                MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_DO_SET_MODE => {
-                    if a.result != MavResult::MAV_RESULT_ACCEPTED {
-                        return Err(ModeError::Refused { mode, result: a.result });
-                    }
-                    accepted = true;
-                }
-                MavMessage::HEARTBEAT(h) if m.component == ap.endpoint.component && h.custom_mode == mode => {
-                    shown = true;
-                    // A heartbeat in the mode is proof enough when the ACK was lost.
-                    accepted = true;
-                }
-                _ => {}
-            }
-        }
-        if shown {
-            return Ok(());
+            MavMessage::HEARTBEAT(h) if m.component == ap.endpoint.component && h.custom_mode == mode => Some(Ok(())),
+            _ => None,
+        })
+        .await;
+        if let Some(r) = answer {
+            return r;
         }
     }
     Err(ModeError::NoConfirmation { mode, waited_ms: (wait * (cfg.retries + 1)).as_millis() as u64 })
@@ -156,28 +131,8 @@ const STILL_MPS: f64 = 0.3;
 /// or `None` when that does not happen within `wait`.
 pub async fn wait_still(link: &Link, ap: &Autopilot, wait: Duration) -> Option<VehicleFix> {
     let mut rx = link.subscribe();
-    tokio::time::timeout(wait, async {
-        loop {
-            match rx.recv().await {
-                Ok(m) if m.system == ap.endpoint.system => {
-                    if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
-                        if let Some(fix) = vehicle_fix(p) {
-                            if fix.velocity_ne.0.hypot(fix.velocity_ne.1) < STILL_MPS {
-                                return Some(fix);
-                            }
-                        }
-                    }
-                }
-                Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
-                Err(_) => return None,
-            }
-        }
-    })
-    .await
-    .ok()
-    .flatten()
+    first_of(&mut rx, wait, |m| fix_from(ap, m).filter(|f| f.velocity_ne.0.hypot(f.velocity_ne.1) < STILL_MPS)).await
 }
-
 /// Whether a mission must be replaced with the vehicle held first: an
 /// ArduPilot multicopter flying in AUTO. `Err` when it flies in AUTO but
 /// cannot be held (not a multicopter: no BRAKE mode).

@@ -275,30 +275,20 @@ pub const POSITION_STREAM: (u32, u32) = (33, 200_000);
 /// the autopilot that arrives within `wait` of this call (so never one from
 /// before it, nor from before a reconnect), after asking for the stream.
 pub async fn vehicle_fix(link: &Link, ap: &Autopilot, wait: Duration) -> Option<crate::mission::VehicleFix> {
-    use mavlink::dialects::ardupilotmega::MavMessage;
     let mut rx = link.subscribe();
     let (id, us) = POSITION_STREAM;
     let _ = link.request_interval(ap, id, us).await;
-    tokio::time::timeout(wait, async {
-        loop {
-            match rx.recv().await {
-                Ok(m) => {
-                    if let MavMessage::GLOBAL_POSITION_INT(p) = &m.msg {
-                        if m.system == ap.endpoint.system {
-                            if let Some(fix) = super::codec::vehicle_fix(p) {
-                                return Some(fix);
-                            }
-                        }
-                    }
-                }
-                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
-                Err(_) => return None,
-            }
+    super::conn::first_of(&mut rx, wait, |m| fix_from(ap, m)).await
+}
+
+/// The vehicle fix in `m` if it is a GLOBAL_POSITION_INT with a fix from the autopilot.
+pub(crate) fn fix_from(ap: &Autopilot, m: &super::conn::Received) -> Option<crate::mission::VehicleFix> {
+    match &m.msg {
+        mavlink::dialects::ardupilotmega::MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
+            super::codec::vehicle_fix(p)
         }
-    })
-    .await
-    .ok()
-    .flatten()
+        _ => None,
+    }
 }
 
 /// Compares what was sent with what came back, allowing exactly what the
