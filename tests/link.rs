@@ -3,7 +3,7 @@
 //! faults, and against MAVSDK's MissionRawServer.
 
 use crate::util::sitl::Sitl;
-use crate::util::{autopilot_heartbeat, home_on, riskplan, root};
+use crate::util::{autopilot_heartbeat, frame_of, home_on, riskplan, root};
 use riskplan::link::readback::expected_readback;
 use riskplan::link::{ops, Link, LinkConfig, TransferConfig};
 use riskplan::mission::{
@@ -473,6 +473,56 @@ async fn a_udpin_link_with_an_allow_list_takes_only_the_listed_peers() {
     let mut buf = [0u8; 512];
     let (_, from) = tokio::time::timeout(Duration::from_secs(5), ap.recv_from(&mut buf)).await.unwrap().unwrap();
     assert_eq!(from.port(), port);
+}
+
+#[tokio::test]
+async fn a_udpin_link_takes_commands_only_from_the_address_the_autopilot_speaks_from() {
+    use mavlink::dialects::ardupilotmega::{MavCmd, MavFrame, MavMessage, COMMAND_INT_DATA};
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ap = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let stranger = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let mut cfg = LinkConfig::new(&format!("udpin:127.0.0.1:{port}"));
+    cfg.discover_timeout = Duration::from_secs(10);
+    let connecting = tokio::spawn(async move { Link::connect(&cfg).await });
+    let target = format!("127.0.0.1:{port}");
+    // Before the autopilot is heard, the stranger's chatter is not an autopilot's heartbeat.
+    stranger.send_to(b"not mavlink", &target).await.unwrap();
+    let hb = autopilot_heartbeat(1);
+    while !connecting.is_finished() {
+        ap.send_to(&hb, &target).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let (link, found) = connecting.await.unwrap().unwrap();
+    assert_eq!(found.endpoint.system, 1);
+    let mut commands = link.subscribe_commands();
+    // The same DO_REPOSITION, claiming system 1, from the stranger and then from the autopilot's address.
+    let reposition = |lat: i32| {
+        frame_of(
+            1,
+            &MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+                target_system: 245,
+                target_component: 191,
+                frame: MavFrame::MAV_FRAME_GLOBAL,
+                command: MavCmd::MAV_CMD_DO_REPOSITION,
+                x: lat,
+                y: -1_171_605_667,
+                ..Default::default()
+            }),
+        )
+    };
+    for _ in 0..5 {
+        stranger.send_to(&reposition(1), &target).await.unwrap();
+        stranger.send_to(&autopilot_heartbeat(1), &target).await.unwrap();
+    }
+    ap.send_to(&reposition(2), &target).await.unwrap();
+    let got = tokio::time::timeout(Duration::from_secs(5), commands.recv()).await.unwrap().unwrap();
+    let MavMessage::COMMAND_INT(c) = &got.msg else { panic!("{:?}", got.msg) };
+    assert_eq!(c.x, 2, "the first command taken is the autopilot's, not the stranger's");
+    // And our traffic still goes to the autopilot, not to the stranger who spoke last.
+    let mut buf = [0u8; 512];
+    let (_, from) = tokio::time::timeout(Duration::from_secs(5), ap.recv_from(&mut buf)).await.unwrap().unwrap();
+    assert_eq!(from.port(), port);
+    assert!(tokio::time::timeout(Duration::from_millis(1500), stranger.recv_from(&mut buf)).await.is_err());
 }
 
 /// Uploads `items` to `ap` with the default transfer settings but short

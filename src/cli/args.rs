@@ -547,7 +547,8 @@ pub struct LinkArgs {
     #[arg(long, value_name = "FILE")]
     pub signing_key: Option<PathBuf>,
     /// udpin only: take datagrams only from this peer, IP or IP:PORT (repeat
-    /// for several). Without it a udpin link answers whoever sent last.
+    /// for several). Without it a udpin link takes only the address the
+    /// autopilot's first heartbeat came from.
     /// (A udpout link always takes datagrams only from the address it sends to.)
     #[arg(long, value_name = "IP[:PORT]", value_parser = parse_peer)]
     pub allow_peer: Vec<crate::link::Peer>,

@@ -73,7 +73,8 @@ pub struct LinkSection {
     #[serde(default)]
     pub goal_systems: Vec<u8>,
     /// `udpin` only: peers (`IP` or `IP:PORT`) whose datagrams are taken;
-    /// empty takes any. A `udpout` link takes only its destination's.
+    /// empty takes only the address the autopilot's first heartbeat came
+    /// from. A `udpout` link takes only its destination's.
     #[serde(default)]
     pub allow_peers: Vec<String>,
 }

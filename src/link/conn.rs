@@ -107,7 +107,8 @@ pub struct LinkConfig {
     /// Sign outgoing frames and accept only signed ones.
     pub signing: Option<SigningKey>,
     /// `udpin` only: the peers whose datagrams are taken (others are dropped
-    /// and logged once); empty takes any peer, as rust-mavlink does.
+    /// and logged once); empty takes only the address the autopilot's first
+    /// heartbeat came from (any address when signing, which then decides).
     pub allow_peers: Vec<Peer>,
 }
 
@@ -310,10 +311,21 @@ impl Drop for Link {
     }
 }
 
+/// Whom a `udpin` relay takes datagrams from.
+#[derive(Debug, Clone)]
+enum Trust {
+    /// Only these peers (`allow_peers`).
+    Listed(Vec<Peer>),
+    /// The first address an autopilot's heartbeat comes from, and from then
+    /// on only that address, whatever system id a frame claims.
+    FirstAutopilot,
+}
+
 /// Opens the transport. `udpout` sockets are connected to the autopilot's
 /// address, so the kernel drops datagrams from anyone else; a `udpin` link
-/// with an allow-list is fed through a relay that drops everyone else's.
-/// Everything else is rust-mavlink's own.
+/// is fed through a relay that takes datagrams only from the listed peers
+/// or, without a list and without signing, only from the address the
+/// autopilot's first heartbeat came from. Everything else is rust-mavlink's own.
 async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>, Option<JoinHandle<()>>)> {
     use mavlink::{AsyncConnectable, ConnectionAddress, UdpConfig, UdpMode};
     let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
@@ -321,8 +333,13 @@ async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>,
     if !cfg.allow_peers.is_empty() && scheme != "udpin" {
         return Err(invalid(format!("an allow-list of peers applies to udpin links only, not {scheme}")));
     }
-    match scheme {
-        "udpout" => {
+    let trust = match (cfg.allow_peers.is_empty(), &cfg.signing) {
+        (false, _) => Some(Trust::Listed(cfg.allow_peers.clone())),
+        (true, None) => Some(Trust::FirstAutopilot),
+        (true, Some(_)) => None,
+    };
+    match (scheme, trust) {
+        ("udpout", _) => {
             let dest = tokio::net::lookup_host(rest)
                 .await?
                 .next()
@@ -333,23 +350,23 @@ async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>,
             let c = ConnectionAddress::Udp(UdpConfig::from_socket(socket, UdpMode::Udpout)?);
             Ok((c.connect_async::<MavMessage>().await?, None))
         }
-        "udpin" if !cfg.allow_peers.is_empty() => {
+        ("udpin", Some(trust)) => {
             let public = tokio::net::UdpSocket::bind(rest).await?;
             let inner = std::net::UdpSocket::bind("127.0.0.1:0")?;
             let relay = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
             relay.connect(inner.local_addr()?).await?;
             let c = ConnectionAddress::Udp(UdpConfig::from_socket(inner, UdpMode::Udpin)?);
             let conn = c.connect_async::<MavMessage>().await?;
-            let task = tokio::spawn(relay_allowed(public, relay, cfg.allow_peers.clone()));
+            let task = tokio::spawn(relay_trusted(public, relay, trust));
             Ok((conn, Some(task)))
         }
         _ => Ok((mavlink::connect_async::<MavMessage>(&cfg.address).await?, None)),
     }
 }
 
-/// Passes datagrams from allowed peers to the link and its replies back to
-/// the last allowed peer; drops the rest, logging each stranger once.
-async fn relay_allowed(public: tokio::net::UdpSocket, relay: tokio::net::UdpSocket, allow: Vec<Peer>) {
+/// Passes datagrams from trusted peers to the link and its replies back to
+/// the last trusted peer; drops the rest, logging each stranger once.
+async fn relay_trusted(public: tokio::net::UdpSocket, relay: tokio::net::UdpSocket, trust: Trust) {
     let (mut up, mut down) = (vec![0u8; 65_536], vec![0u8; 65_536]);
     let mut peer: Option<SocketAddr> = None;
     let mut strangers = std::collections::HashSet::new();
@@ -357,11 +374,25 @@ async fn relay_allowed(public: tokio::net::UdpSocket, relay: tokio::net::UdpSock
         tokio::select! {
             r = public.recv_from(&mut up) => {
                 let Ok((n, from)) = r else { continue };
-                if allow.iter().any(|p| p.admits(from)) {
+                let datagram = &up[..n];
+                let trusted = match &trust {
+                    Trust::Listed(allow) => allow.iter().any(|p| p.admits(from)),
+                    Trust::FirstAutopilot => match peer {
+                        Some(latched) => latched == from,
+                        None => super::frame::frames_in(datagram).any(|f| super::frame::is_autopilot_heartbeat(&f)),
+                    },
+                };
+                if trusted {
+                    if peer.is_none() && matches!(trust, Trust::FirstAutopilot) {
+                        tracing::info!(peer = %from, "the autopilot speaks from {from}: taking MAVLink from there only");
+                    }
                     peer = Some(from);
-                    let _ = relay.send(&up[..n]).await;
-                } else if strangers.insert(from) {
-                    tracing::warn!(peer = %from, "dropping MAVLink from a peer not in the allow-list");
+                    let _ = relay.send(datagram).await;
+                } else if (peer.is_some() || matches!(trust, Trust::Listed(_))) && strangers.insert(from) {
+                    match trust {
+                        Trust::Listed(_) => tracing::warn!(peer = %from, "dropping MAVLink from a peer not in the allow-list"),
+                        Trust::FirstAutopilot => tracing::warn!(peer = %from, "dropping MAVLink from a peer that is not the autopilot's address"),
+                    }
                 }
             }
             r = relay.recv(&mut down) => {

@@ -5,11 +5,12 @@
 //! built on them ([`ops`]), flight modes for replacing a mission in the air
 //! ([`modes`]), what each autopilot may change in a
 //! read-back ([`readback`]), and the `.tlog` recordings of a link's traffic
-//! ([`tlog`]).
+//! ([`tlog`]) and raw frames as bytes ([`frame`]).
 
 pub mod codec;
 pub mod conn;
 pub mod driver;
+pub mod frame;
 pub mod modes;
 pub mod ops;
 pub mod readback;

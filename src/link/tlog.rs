@@ -44,18 +44,7 @@ pub struct TlogRecord {
     pub frame: Vec<u8>,
 }
 
-/// The length of the frame starting at `buf[0]`, if it is a MAVLink frame.
-pub fn frame_len(buf: &[u8]) -> Option<usize> {
-    match buf.first()? {
-        0xFE => Some(6 + *buf.get(1)? as usize + 2),
-        0xFD => {
-            let payload = *buf.get(1)? as usize;
-            let incompat = *buf.get(2)?;
-            Some(10 + payload + 2 + if incompat & 0x01 != 0 { 13 } else { 0 })
-        }
-        _ => None,
-    }
-}
+pub use super::frame::frame_len;
 
 /// What a tlog held.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]

@@ -12,6 +12,7 @@
 
 use crate::grid::{Cell, LatLon, RiskMap};
 use crate::link::codec::{decode, item_from, legacy_item_from, position_fix};
+use crate::link::frame::split;
 use crate::link::tlog::TlogRecord;
 use crate::link::transfer::{Endpoint, Incoming};
 use crate::mission::footprint::{flown_path, start_item};
@@ -21,7 +22,6 @@ use crate::mission::{
 use crate::planner::Planner;
 use crate::request::{PlanRequest, SearchSettings, Threshold};
 use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage};
-use mavlink::{MavlinkVersion, Message};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -83,36 +83,6 @@ pub struct Recording {
 /// An upload in a recording: (sender, target system, mission type).
 type UploadKey = (u8, u8, u8);
 
-/// MAVLink's X.25 checksum (CRC-16/MCRF4XX) of `bytes` and the message's CRC_EXTRA.
-fn checksum(bytes: &[u8], extra: u8) -> u16 {
-    let mut crc: u16 = 0xFFFF;
-    for &b in bytes.iter().chain(std::iter::once(&extra)) {
-        let mut t = b ^ (crc as u8);
-        t ^= t << 4;
-        crc = (crc >> 8) ^ ((t as u16) << 8) ^ ((t as u16) << 3) ^ ((t as u16) >> 4);
-    }
-    crc
-}
-
-/// Splits a raw frame into (version, system, component, message id,
-/// payload), or `None` when it is not a whole frame or its checksum is wrong.
-fn split(frame: &[u8]) -> Option<(MavlinkVersion, u8, u8, u32, &[u8])> {
-    let (version, header, sys, comp, id) = match frame.first()? {
-        0xFE => (MavlinkVersion::V1, 6, *frame.get(3)?, *frame.get(4)?, *frame.get(5)? as u32),
-        0xFD => {
-            let id = u32::from_le_bytes([*frame.get(7)?, *frame.get(8)?, *frame.get(9)?, 0]);
-            (MavlinkVersion::V2, 10, *frame.get(5)?, *frame.get(6)?, id)
-        }
-        _ => return None,
-    };
-    let n = *frame.get(1)? as usize;
-    let crc = u16::from_le_bytes([*frame.get(header + n)?, *frame.get(header + n + 1)?]);
-    if checksum(frame.get(1..header + n)?, MavMessage::extra_crc(id)) != crc {
-        return None;
-    }
-    Some((version, sys, comp, id, frame.get(header..header + n)?))
-}
-
 /// Reconstructs uploads and the track from tlog records.
 /// Takes the records by value or by reference, so a [`crate::link::tlog::TlogReader`]
 /// can stream a recording of any length through it.
@@ -128,11 +98,12 @@ pub fn reconstruct(records: impl IntoIterator<Item = impl std::borrow::Borrow<Tl
     let mut answered: BTreeMap<UploadKey, usize> = BTreeMap::new();
     for r in records {
         let r = r.borrow();
-        let Some((version, sys, comp, id, payload)) = split(&r.frame) else {
+        let Some(frame) = split(&r.frame) else {
             rec.skipped += 1;
             continue;
         };
-        let Ok(msg) = MavMessage::parse(version, id, payload) else {
+        let (sys, comp) = (frame.system, frame.component);
+        let Some(msg) = frame.message() else {
             rec.skipped += 1;
             continue;
         };
@@ -459,7 +430,7 @@ mod tests {
     /// A frame of `msg` from `system` (component 1).
     fn frame(system: u8, msg: &MavMessage, micros: u64) -> TlogRecord {
         let header = mavlink::MavHeader { system_id: system as u32, component_id: 1, sequence: 0 };
-        TlogRecord { micros, frame: crate::link::conn::frame_bytes(MavlinkVersion::V2, header, msg) }
+        TlogRecord { micros, frame: crate::link::conn::frame_bytes(mavlink::MavlinkVersion::V2, header, msg) }
     }
 
     #[test]

@@ -37,16 +37,23 @@ pub fn home_on(map: &std::path::Path, cell: &str, options: &riskplan::grid::Load
 /// An autopilot heartbeat from `system`, as bytes on the wire.
 pub fn autopilot_heartbeat(system: u8) -> Vec<u8> {
     use mavlink::dialects::ardupilotmega::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
-    let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: 0,
-        mavtype: MavType::MAV_TYPE_QUADROTOR,
-        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode: MavModeFlag::empty(),
-        system_status: MavState::MAV_STATE_STANDBY,
-        mavlink_version: 3,
-    });
+    frame_of(
+        system,
+        &MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_STANDBY,
+            mavlink_version: 3,
+        }),
+    )
+}
+
+/// A MAVLink 2 frame of `msg` from `system`, component 1.
+pub fn frame_of(system: u8, msg: &mavlink::dialects::ardupilotmega::MavMessage) -> Vec<u8> {
     let header = mavlink::MavHeader { system_id: system.into(), component_id: 1, sequence: 0 };
     let mut out = Vec::new();
-    mavlink::write_versioned_msg(&mut out, mavlink::MavlinkVersion::V2, header, &msg).unwrap();
+    mavlink::write_versioned_msg(&mut out, mavlink::MavlinkVersion::V2, header, msg).unwrap();
     out
 }
