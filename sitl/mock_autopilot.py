@@ -121,6 +121,8 @@ def parse_args():
     p.add_argument("--rerequest-ms", type=float, help="re-request interval (default: 250 PX4, 1000 ArduPilot)")
     p.add_argument("--reposition-sysid", type=int, help="send --reposition as this system (a ground station) instead of the autopilot's")
     p.add_argument("--reposition", help="lat,lon: send COMMAND_INT MAV_CMD_DO_REPOSITION to system 245 component 191 once, 1 s after first contact")
+    p.add_argument("--reposition-then", metavar="LAT,LON",
+                   help="after the --reposition copies, send a different DO_REPOSITION to LAT,LON 0.3 s later")
     p.add_argument("--reposition-copies", type=int, default=1,
                    help="send the --reposition command this many times, 0.2 s apart (a ground station retransmitting)")
     return p.parse_args()
@@ -440,7 +442,9 @@ class Autopilot:
             self.t.send(msg.pack(sender))
             args.reposition_copies -= 1
             if args.reposition_copies <= 0:
-                args.reposition = None
+                args.reposition, args.reposition_then = args.reposition_then, None
+                args.reposition_copies = 1
+                self.first_contact = now - 0.7  # the next command, if any, in 0.3 s
             else:
                 self.first_contact = now - 0.8  # the next copy in 0.2 s
         if self.t.peer is not None or args.pty:

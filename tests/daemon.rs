@@ -486,12 +486,40 @@ fn a_retransmitted_reposition_is_one_goal_answered_each_time() {
         "3",
     ]);
     Daemon::config(dir.path(), &ap.link, &demo_map(), "goal_systems = [77]");
-    let mut d = Daemon::start(dir.path(), &[]);
-    wait_for("three answers", 30, || final_acks(&ap).len() >= 3);
-    assert_eq!(final_acks(&ap), vec![0, 0, 0], "every copy answered ACCEPTED");
-    let acks = ap.stored()["command_acks"].clone();
-    assert_eq!(acks[0]["result"], 5, "IN_PROGRESS first: {acks}");
+    // Planning takes 2 s: the copies arrive while the first is flown.
+    let mut d = Daemon::start(dir.path(), &[("RISKPLAN_TEST_PLAN_DELAY_MS", "2000")]);
+    wait_for("the goal's answer", 30, || !final_acks(&ap).is_empty());
+    assert_eq!(final_acks(&ap), vec![0], "one ACCEPTED, for the goal flown");
+    let acks: Vec<i64> =
+        ap.stored()["command_acks"].as_array().unwrap().iter().map(|a| a["result"].as_i64().unwrap()).collect();
+    assert_eq!(acks, vec![5, 5, 5, 0], "each copy answered IN_PROGRESS at once, then ACCEPTED");
     assert_eq!(d.count("done"), 1, "one command, one goal");
     assert_eq!(ap.stored()["uploads"].as_u64(), Some(2), "one fence and one mission upload");
+    d.stop();
+}
+
+#[test]
+fn a_command_that_arrives_while_a_goal_runs_is_answered_temporarily_rejected_and_not_flown() {
+    let map = load_map(&demo_map(), &LoadOptions::default()).unwrap();
+    let (first, second) = (map.georef.cell_center(Cell::new(11, 7)), map.georef.cell_center(Cell::new(3, 3)));
+    let dir = tempfile::tempdir().unwrap();
+    let ap = Sitl::mock(&[
+        "--home",
+        &home_at(Cell::new(2, 15)),
+        "--reposition",
+        &format!("{},{}", first.lat, first.lon),
+        "--reposition-then",
+        &format!("{},{}", second.lat, second.lon),
+        "--reposition-sysid",
+        "77",
+    ]);
+    Daemon::config(dir.path(), &ap.link, &demo_map(), "goal_systems = [77]");
+    let mut d = Daemon::start(dir.path(), &[("RISKPLAN_TEST_PLAN_DELAY_MS", "2000")]);
+    wait_for("the first goal's answer", 30, || final_acks(&ap).contains(&0));
+    let acks: Vec<i64> =
+        ap.stored()["command_acks"].as_array().unwrap().iter().map(|a| a["result"].as_i64().unwrap()).collect();
+    assert_eq!(acks, vec![5, 1, 0], "IN_PROGRESS, the second TEMPORARILY_REJECTED at once, the first ACCEPTED");
+    assert_eq!(d.count("goal"), 1, "the rejected command is never flown");
+    assert_eq!(ap.stored()["uploads"].as_u64(), Some(2));
     d.stop();
 }

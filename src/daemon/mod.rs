@@ -10,6 +10,7 @@
 //! leaves its goal in `processing/` for the next start.
 
 pub mod config;
+mod desk;
 pub mod inbox;
 pub mod streams;
 mod worker;
@@ -336,7 +337,8 @@ async fn supervise(
         info!(system = ap.endpoint.system, flavour = ?ap.flavour, mavlink1 = ap.mavlink1, "autopilot connected");
         st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": format!("{:?}", ap.flavour)}));
         let mut rx = link.subscribe();
-        let mut commands = link.subscribe_commands();
+        let allowed = std::iter::once(ap.endpoint.system).chain(st.cfg.link.goal_systems.iter().copied()).collect();
+        let mut desk = desk::CommandDesk::open(&link, allowed);
         let mut tick = tokio::time::interval(poll);
         let mut streams = Streams::new(tokio::time::Instant::now(), STREAM_GRACE);
         // A position from before this connection (a reboot, a moved vehicle) is never used.
@@ -361,7 +363,9 @@ async fn supervise(
                                 warn!(system = m.system, "the autopilot rebooted");
                                 st.events.write("autopilot_rebooted", json!({"system": m.system}));
                                 streams.reset(tokio::time::Instant::now());
+                                desk.begin(None).await;
                                 worker::reverify_active(&mut st, &session).await;
+                                desk.end();
                             }
                         }
                         MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {
@@ -378,19 +382,11 @@ async fn supervise(
                     Err(_) => break,
                 }
             }
-            // Commands, on their own channel: one that came while a goal was busy is still here.
-            loop {
-                match commands.try_recv() {
-                    Ok(m) => {
-                        if let MavMessage::COMMAND_INT(c) = &m.msg {
-                            worker::mavlink_goal(&mut st, &session, m.system, m.component, c).await;
-                        }
-                    }
-                    Err(TryRecvError::Lagged(n)) => {
-                        warn!(missed = n, "more commands came than the daemon could keep; some were lost");
-                    }
-                    Err(_) => break,
-                }
+            // Commands the desk queued since the last tick; while each runs, others are answered at once.
+            while let Some(cmd) = desk.next() {
+                desk.begin(Some(desk::key_of(cmd.system, cmd.component, &cmd.command))).await;
+                worker::mavlink_goal(&mut st, &session, &cmd).await;
+                desk.end();
             }
             for (id, us) in streams.due(tokio::time::Instant::now()) {
                 info!(message = id, interval_us = us, "asking the autopilot for a telemetry stream it does not send");
@@ -409,9 +405,16 @@ async fn supervise(
                 link.flush_recording();
                 continue 'connect;
             }
-            worker::check_map(&mut st, &session).await;
+            if map_stamp(&st.cfg.planner.map) != st.map_stamp {
+                desk.begin(None).await;
+                worker::check_map(&mut st, &session).await;
+                desk.end();
+            }
             if let Some(claimed) = st.inbox.claim_next() {
-                match worker::handle_goal(&mut st, &session, &claimed).await {
+                desk.begin(None).await;
+                let outcome = worker::handle_goal(&mut st, &session, &claimed).await;
+                desk.end();
+                match outcome {
                     Outcome::Finished => {}
                     Outcome::Retry => {
                         link.flush_recording();

@@ -3,6 +3,7 @@
 //! the mission and fence, upload, verify, set the current item, record the
 //! result. Also the reactions to a changed map and a rebooted autopilot.
 
+use super::desk::{ack, key_of, Command, CommandKey};
 use super::inbox::{Claimed, Target};
 use super::State;
 use crate::delivery::{self, Order, Source};
@@ -15,7 +16,7 @@ use crate::mission::{trace_mission, Flavour, FlightParams, MissionItem, MissionT
 use crate::planner::CheckedRoute;
 use crate::request::PlanRequest;
 use crate::search::SearchStats;
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult, COMMAND_ACK_DATA, COMMAND_INT_DATA};
+use mavlink::dialects::ardupilotmega::MavResult;
 use serde_json::{json, Value};
 use std::sync::Arc;
 use std::time::Duration;
@@ -311,38 +312,19 @@ async fn plan_and_deliver(st: &mut State, s: &Session<'_>, start: Cell, goal: Ce
 /// How long after a MAVLink goal the same command counts as a retransmission of it.
 const REPEAT_WINDOW: Duration = Duration::from_secs(10);
 
-/// A MAVLink goal as it finished: (system, component, x, y, z bits), when, and the answer.
+/// A MAVLink goal as it finished: its command's key, when, and the answer.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct LastCommand {
-    key: (u8, u8, i32, i32, u32),
+    key: CommandKey,
     at: tokio::time::Instant,
     result: MavResult,
 }
 
-/// A COMMAND_INT MAV_CMD_DO_REPOSITION addressed to us: plan from the
-/// vehicle's position to that point, upload, and answer with COMMAND_ACK.
-pub(crate) async fn mavlink_goal(
-    st: &mut State,
-    s: &Session<'_>,
-    from_system: u8,
-    from_component: u8,
-    c: &COMMAND_INT_DATA,
-) {
-    let me = s.link.me();
-    if c.command != MavCmd::MAV_CMD_DO_REPOSITION || c.target_system != me.system || c.target_component != me.component
-    {
-        return;
-    }
-    let ack = |result| {
-        MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-            command: MavCmd::MAV_CMD_DO_REPOSITION,
-            result,
-            progress: 0,
-            result_param2: 0,
-            target_system: from_system,
-            target_component: from_component,
-        })
-    };
+/// A COMMAND_INT MAV_CMD_DO_REPOSITION addressed to us (the desk took it):
+/// plan from the vehicle's position to that point, upload, and answer with COMMAND_ACK.
+pub(crate) async fn mavlink_goal(st: &mut State, s: &Session<'_>, cmd: &Command) {
+    let (from_system, from_component, c) = (cmd.system, cmd.component, &cmd.command);
+    let ack = |result| ack(from_system, from_component, result);
     if from_system != s.ap.endpoint.system && !st.cfg.link.goal_systems.contains(&from_system) {
         warn!(
             system = from_system,
@@ -353,7 +335,7 @@ pub(crate) async fn mavlink_goal(
         return;
     }
     // A ground station sends a command again when its ACK is slow: one command is one goal.
-    let key = (from_system, from_component, c.x, c.y, c.z.to_bits());
+    let key = key_of(from_system, from_component, c);
     if let Some(last) = st.last_mavlink_goal.filter(|l| l.key == key && l.at.elapsed() < REPEAT_WINDOW) {
         info!(system = from_system, "DO_REPOSITION repeated; answering it again, not flying it twice");
         let _ = s.link.send(&ack(last.result)).await;

@@ -563,10 +563,37 @@ impl Link {
 
     /// Sends a message from us.
     pub async fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
+        self.sender().send(msg).await
+    }
+
+    /// A handle that sends on this link from another task (recorded as
+    /// [`Link::send`] is); it stops working when the link is dropped.
+    pub fn sender(&self) -> LinkSender {
+        LinkSender { conn: Arc::clone(&self.conn), me: self.me, version: self.version, recorder: self.recorder.clone() }
+    }
+}
+
+/// Sends on a [`Link`] from another task: see [`Link::sender`].
+#[derive(Clone)]
+pub struct LinkSender {
+    conn: Arc<AsyncConnection<MavMessage>>,
+    me: Endpoint,
+    version: MavlinkVersion,
+    recorder: Option<Recorder>,
+}
+
+impl LinkSender {
+    /// Sends one message as us, recording it.
+    pub async fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
         let header = MavHeader { system_id: self.me.system as u32, component_id: self.me.component, sequence: 0 };
         if self.recorder.is_some() {
             record(&self.recorder, &frame_bytes(self.version, header, msg));
         }
         self.conn.send(&header, msg).await.map(|_| ()).map_err(|e| LinkError::Send(e.to_string()))
+    }
+
+    /// Who we are on the link.
+    pub fn me(&self) -> Endpoint {
+        self.me
     }
 }
