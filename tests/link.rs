@@ -2,6 +2,7 @@
 //! pymavlink mock autopilots over UDP and a serial pty, under loss and
 //! faults, and against MAVSDK's MissionRawServer.
 
+use crate::util::faulty::{Faults, FaultyLink, Upstream};
 use crate::util::sitl::Sitl;
 use crate::util::{autopilot_heartbeat, frame_of, home_on, riskplan, root};
 use riskplan::link::readback::expected_readback;
@@ -570,36 +571,100 @@ fn ardupilot_answering_a_duplicate_with_invalid_sequence_does_not_end_the_upload
 /// default transfer settings: (verified, wrong "verified", median s, worst s).
 fn fault_run(faults: &[&str], n: usize) -> (usize, usize, f64, f64) {
     let ap = Sitl::mock(faults);
+    uploads_through(&ap.link, n, 50, |items| stored_xs(&ap) == xs(items))
+}
+
+/// The items' `x`, as the mock stores them.
+fn xs(items: &[MissionItem]) -> Vec<i64> {
+    items.iter().map(|i| i.x as i64).collect()
+}
+
+fn stored_xs(ap: &Sitl) -> Vec<i64> {
+    ap.stored()["mission"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect()
+}
+
+/// `n` uploads of `len` items over `link` with the default transfer
+/// settings, each verified one checked by `holds` (does the autopilot hold
+/// exactly these items?): (verified, wrong "verified", median s, worst s).
+pub(crate) fn uploads_through(
+    link: &str,
+    n: usize,
+    len: usize,
+    holds: impl Fn(&[MissionItem]) -> bool,
+) -> (usize, usize, f64, f64) {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     rt.block_on(async {
-        let mut cfg = LinkConfig::new(&ap.link);
+        let mut cfg = LinkConfig::new(link);
         cfg.discover_timeout = Duration::from_secs(30);
         let (link, autopilot) = Link::connect(&cfg).await.expect("autopilot found");
         let (mut verified, mut wrong, mut times) = (0, 0, Vec::new());
         for k in 0..n {
-            let items = fifty_items(k);
+            let items = &fifty_items(k)[..len];
             let t0 = std::time::Instant::now();
             let r = ops::upload(
                 &link,
                 &autopilot,
-                ops::Lists::mission(&items),
+                ops::Lists::mission(items),
                 true,
                 TransferConfig::default(),
                 &ops::Cancel::never(),
             )
             .await;
             times.push(t0.elapsed().as_secs_f64());
-            if r.is_ok_and(|rep| rep.verified) {
-                verified += 1;
-                let stored = ap.stored();
-                let xs: Vec<i64> =
-                    stored["mission"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect();
-                wrong += usize::from(xs != items.iter().map(|i| i.x as i64).collect::<Vec<_>>());
+            match r {
+                Ok(rep) if rep.verified => {
+                    verified += 1;
+                    wrong += usize::from(!holds(items));
+                }
+                Ok(_) => eprintln!("upload {k}: not verified"),
+                Err(e) => eprintln!("upload {k}: {e}"),
             }
         }
         times.sort_by(f64::total_cmp);
         (verified, wrong, times[times.len() / 2], *times.last().unwrap())
     })
+}
+
+/// `n` uploads of `len` items through the faulty link in front of a mock.
+fn proxied_run(faults: Faults, n: usize, len: usize) -> (usize, usize, f64, f64, String) {
+    let ap = Sitl::mock(&[]);
+    let port = ap.link.rsplit(':').next().unwrap().parse::<u16>().unwrap();
+    let radio = FaultyLink::start(Upstream::Udp(([127, 0, 0, 1], port).into()), faults);
+    let (v, w, m, x) = uploads_through(&radio.link, n, len, |items| stored_xs(&ap) == xs(items));
+    (v, w, m, x, radio.summary())
+}
+
+/// The faulty link's models of the README's table: (name, faults, items
+/// per upload, uploads in `make test`). Every item costs a round trip each
+/// way (the upload, then the read-back): 2 s round trips make them few.
+pub(crate) fn radio_faults() -> [(&'static str, Faults, usize, usize); 2] {
+    [
+        (
+            "2 s round trip, 57600-baud half-duplex radio shared with telemetry (2 KB buffer), 5% loss",
+            Faults {
+                one_way: Duration::from_secs(1),
+                baud: Some(57_600),
+                buffer: 2048,
+                loss: 0.05,
+                seed: 21,
+                ..Faults::default()
+            },
+            5,
+            1,
+        ),
+        (
+            "late copies: 20% of frames arrive again 3 s later (in the next transfer), 10% loss, 100 ms round trip",
+            Faults {
+                late: Some((0.2, Duration::from_secs(3))),
+                loss: 0.1,
+                one_way: Duration::from_millis(50),
+                seed: 22,
+                ..Faults::default()
+            },
+            20,
+            2,
+        ),
+    ]
 }
 
 /// The fault models of the README's table (the mock's delay is on what it sends).
@@ -640,11 +705,25 @@ fn uploads_verify_through_heavy_loss_bursts_duplicates_and_delay() {
 }
 
 #[test]
+fn uploads_verify_over_a_slow_shared_radio_and_with_late_frames_of_earlier_transfers() {
+    for (name, faults, len, n) in radio_faults() {
+        let (verified, wrong, median, worst, what) = proxied_run(faults, n, len);
+        eprintln!("{name}: {verified}/{n} verified, {wrong} wrong, median {median:.1} s, worst {worst:.1} s ({what})");
+        assert_eq!(wrong, 0, "{name}: never a wrong \"verified\"");
+        assert_eq!(verified, n, "{name}");
+    }
+}
+
+#[test]
 #[ignore = "the README's fault table, 20 uploads per model (several minutes): cargo test --release --features test-hooks --test tests fault_table -- --ignored --nocapture"]
 fn fault_table() {
-    println!("| fault model | uploads of 50 items | verified | wrong \"verified\" | median s | worst s |\n|---|---|---|---|---|---|");
+    println!("| fault model | uploads x items | verified | wrong \"verified\" | median s | worst s |\n|---|---|---|---|---|---|");
     for (name, faults) in FAULTS {
         let (verified, wrong, median, worst) = fault_run(faults, 20);
-        println!("| {name} | 20 | {verified} | {wrong} | {median:.1} | {worst:.1} |");
+        println!("| {name} | 20 x 50 | {verified} | {wrong} | {median:.1} | {worst:.1} |");
+    }
+    for (name, faults, len, _) in radio_faults() {
+        let (verified, wrong, median, worst, what) = proxied_run(faults, 20, len);
+        println!("| {name} ({what}) | 20 x {len} | {verified} | {wrong} | {median:.1} | {worst:.1} |");
     }
 }

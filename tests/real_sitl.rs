@@ -15,6 +15,7 @@
 //! a map update arriving mid-flight keep the whole track in checked cells.
 
 use crate::daemon::{wait_for, Daemon};
+use crate::util::faulty::{Faults, FaultyLink};
 use crate::util::real::{runtime, Kind, RealSitl, HOME};
 use crate::util::sitl::{python, Sitl};
 use crate::util::{cells_of, riskplan, root};
@@ -822,4 +823,61 @@ fn px4_flies_an_acceptance_radius_inside_its_footprint_and_a_loiter_is_refused()
         unflyable_says: "PX4 refuses NAV_LOITER_TURNS",
         min_off_m: 20.0,
     });
+}
+
+/// What the autopilot at `addr` holds as its mission, compared with `sent` as riskplan verifies.
+fn holds_over(addr: &str, sent: &[MissionItem]) -> bool {
+    let (addr, sent) = (addr.to_string(), sent.to_vec());
+    std::thread::spawn(move || {
+        runtime().block_on(async {
+            let (link, ap) = Link::connect(&LinkConfig::new(&addr)).await.unwrap();
+            let back = ops::download(&link, &ap, MissionType::Mission, TransferConfig::default()).await.unwrap();
+            ops::compare(&sent, &back, MissionType::Mission, ap.flavour).is_ok()
+        })
+    })
+    .join()
+    .unwrap()
+}
+
+/// The fault harness between riskplan and a real autopilot: `n` uploads of
+/// `len` items through `faults`, each checked over a clean port where the
+/// autopilot has one (ArduPilot's SERIAL1), the last one over the companion
+/// port itself once the faulty link is gone.
+fn real_fault_run(kind: Kind, name: &str, faults: Faults, n: usize, len: usize) {
+    let s = RealSitl::start(kind, 1);
+    let last = std::sync::Mutex::new(Vec::new());
+    let radio = FaultyLink::start(s.upstream(), faults);
+    let (verified, wrong, median, worst) = crate::link::uploads_through(&radio.link, n, len, |items| {
+        *last.lock().unwrap() = items.to_vec();
+        s.second_link().map_or(true, |clean| holds_over(&clean, items))
+    });
+    let what = radio.summary();
+    drop(radio);
+    let last = last.into_inner().unwrap();
+    let last_held = last.is_empty() || holds_over(&s.link, &last);
+    eprintln!(
+        "{kind:?}, {name}: {verified}/{n} verified, {wrong} wrong, median {median:.1} s, worst {worst:.1} s ({what})"
+    );
+    assert_eq!(wrong, 0, "never a wrong \"verified\"");
+    assert!(last_held, "the last verified upload is what the autopilot holds");
+    assert_eq!(verified, n, "{name}");
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn ardupilot_uploads_verify_through_outages_on_a_faulty_link() {
+    let faults = Faults {
+        burst: Some((8.0, 2.0)),
+        one_way: std::time::Duration::from_millis(25),
+        seed: 31,
+        ..Faults::default()
+    };
+    real_fault_run(Kind::ArduPilot, "outages of mean 2 s every 10 s (20%), 50 ms round trip", faults, 3, 50);
+}
+
+#[test]
+#[ignore = "needs the real SITLs: make test-sitl"]
+fn px4_uploads_verify_over_a_slow_radio_shared_with_its_telemetry() {
+    let (name, faults, len, n) = crate::link::radio_faults()[0];
+    real_fault_run(Kind::Px4, name, faults, n, len);
 }

@@ -1,6 +1,7 @@
 //! Shared helpers for the integration tests: the independent oracle, the
 //! mock autopilots, and a runner for the real `riskplan` executable.
 
+pub mod faulty;
 pub mod oracle;
 pub mod real;
 pub mod sitl;

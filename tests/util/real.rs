@@ -169,6 +169,20 @@ impl RealSitl {
         }
     }
 
+    /// Where a proxy in front of the companion port finds the autopilot
+    /// (the port riskplan's `link` would use, free while riskplan is not connected).
+    pub fn upstream(&self) -> super::faulty::Upstream {
+        match self.kind {
+            Kind::ArduPilot => super::faulty::Upstream::Tcp(([127, 0, 0, 1], 5760 + 10 * self.instance).into()),
+            Kind::Px4 => super::faulty::Upstream::UdpIn(14540 + self.instance),
+        }
+    }
+
+    /// ArduPilot only: riskplan's address of SERIAL1, a second clean port to read the vehicle from.
+    pub fn second_link(&self) -> Option<String> {
+        (self.kind == Kind::ArduPilot).then(|| format!("tcpout:127.0.0.1:{}", 5762 + 10 * self.instance))
+    }
+
     /// Starts PX4 (SIH), its simulation `speedup` times faster than real time.
     pub fn px4_at(speedup: u32) -> RealSitl {
         let dir = tempfile::tempdir().unwrap();
