@@ -849,7 +849,7 @@ fn real_fault_run(kind: Kind, name: &str, faults: Faults, n: usize, len: usize) 
     let radio = FaultyLink::start(s.upstream(), faults);
     let (verified, wrong, median, worst) = crate::link::uploads_through(&radio.link, n, len, |items| {
         *last.lock().unwrap() = items.to_vec();
-        s.second_link().map_or(true, |clean| holds_over(&clean, items))
+        s.second_link().is_none_or(|clean| holds_over(&clean, items))
     });
     let what = radio.summary();
     drop(radio);

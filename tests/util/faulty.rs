@@ -179,6 +179,9 @@ impl FaultyLink {
     }
 }
 
+/// A frame on its way: (arrival, order sent, which way, bytes).
+type Due = (Instant, u64, Way, Vec<u8>);
+
 /// The autopilot's side of the proxy.
 enum Up {
     Udp(tokio::net::UdpSocket, Option<SocketAddr>),
@@ -209,7 +212,7 @@ async fn run(
         ch.switch_at = now + ch.exp(good);
     }
     let mut riskplan: Option<SocketAddr> = None;
-    let mut queue: BinaryHeap<std::cmp::Reverse<(Instant, u64, Way, Vec<u8>)>> = BinaryHeap::new();
+    let mut queue: BinaryHeap<std::cmp::Reverse<Due>> = BinaryHeap::new();
     let mut order = 0u64;
     let (mut buf_down, mut buf_up) = (vec![0u8; 65_536], vec![0u8; 65_536]);
     while !stop.load(Ordering::SeqCst) {
