@@ -25,3 +25,4 @@ pub mod replay;
 pub mod request;
 pub mod rng;
 pub mod search;
+pub mod strict_json;

@@ -52,6 +52,10 @@ mapcase("cell size zero", lambda d: d.update(cell_size_m=0), ["m.json","cell_siz
 mapcase("cell size negative", lambda d: d.update(cell_size_m=-5), ["m.json","cell_size_m"])
 mapcase("cell size 1e9 m", lambda d: d.update(cell_size_m=1e9), ["m.json","cell_size_m","1000"])
 mapcase("latitude 91", lambda d: d["origin"].update(lat=91), ["m.json","origin"])
+mapcase("latitude 86 (polar: one policy for every format, GeoTIFF's too)", lambda d: d["origin"].update(lat=86), ["m.json","origin","85"])
+mapcase("reaches past 85 S at its corner", lambda d: d.update(cell_size_m=1000.0, origin=dict(lat=-84.995,lon=8.0)), ["m.json","origin","corner","85"])
+case("map: a key given twice", P("{tmp}/m.json","--from","0,0","--to","2,0"), 2, ["m.json","line 1","cell_size_m","twice"],
+     files={"m.json":m(base)[:-1]+', "cell_size_m": 1000.0}'})
 mapcase("longitude a string", lambda d: d["origin"].update(lon="8E"), ["m.json","origin"])
 mapcase("unknown field", lambda d: d.update(colour="red"), ["m.json","colour"])
 mapcase("flight altitude negative", lambda d: d.update(flight_alt_m=-10), ["m.json","flight_alt_m"])
@@ -83,6 +87,8 @@ sq=lambda x0,y0,x1,y1: [(x0,y0),(x1,y0),(x1,y1),(x0,y1)]
 def fencecase(name, fence, words, exit=2, args=None):
     case("fence: "+name, args or P("{tmp}/m.json","--from","0,0","--to","5,5"), exit, words, files={"m.json":fence_map(fence)})
 fencecase("self-intersecting inclusion", gj("inclusion",[[(0,0),(6,6),(6,0),(0,6)]]), ["m.json","geofence","self-intersection","crosses edge"])
+case("fence: a key given twice in a GeoJSON feature", P("{tmp}/m.json","--from","0,0","--to","5,5"), 2, ["m.json","fence","twice"],
+     files={"m.json":fence_map(gj("inclusion",[sq(-0.5,-0.5,6.5,6.5)])).replace('"fence": "inclusion"','"fence": "inclusion", "fence": "exclusion"')})
 fencecase("foreign crs", gj("inclusion",[sq(0,0,6,6)],{"crs":{"type":"name","properties":{"name":"urn:ogc:def:crs:EPSG::3857"}}}), ["m.json","crs","WGS84"])
 fencecase("vertex far off the map", gj("exclusion",[sq(2,2,40,3)]), ["m.json","outside the map"])
 fencecase("hole outside its polygon", gj("exclusion",[sq(1,1,2,2),sq(4,4,5,5)]), ["m.json","not a valid polygon"])
@@ -118,6 +124,7 @@ case("valid: plan on the demo map", P(D,"--from","2,15","--to","11,7"), 0, ["rou
 case("valid: infeasible at threshold 1", P(D,"--from","2,15","--to","11,7","--threshold","1"), 3, [])
 case("valid: asd-paper with manhattan", P(D,"--from","2,15","--to","11,7","--search","asd-paper","--heuristic","manhattan"), 0, ["route:"])
 case("eval: task file not JSON", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","line 1","not JSON"], files={"t.jsonl":"start=1\n"})
+case("eval: a key given twice", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","line 1","start","twice"], files={"t.jsonl":'{"start": [0, 0], "start": [1, 0], "goal": [1, 0]}\n'})
 case("eval: task without its map", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","line 1","map"], files={"t.jsonl":'{"start": [0, 0], "goal": [1, 0]}\n'})
 case("eval: task start not a cell", ["eval","--task-file","{tmp}/t.jsonl"], 2, ["t.jsonl","start","[x, y]"], files={"t.jsonl":'{"map": "{demo}", "start": "2,15", "goal": [11, 7]}\n'})
 case("eval: repeat 0", ["eval","--maps",D,"--repeat","0"], 2, ["--repeat"])
@@ -196,6 +203,7 @@ plancase("inclusion polygon at 10N 10E", plan(good_items(), fence=[{"inclusion":
 plancase("exclusion over the whole mission", plan(good_items(), fence=[{"inclusion":False,"version":1,"polygon":[c(-1,-1),c(17,-1),c(17,17),c(-1,17)]}]), ["fence item 0","exclusion zone"], extra=["--fence"])
 plancase("exclusion circle of 1e30 m", plan(good_items(), fence=[], circles=[{"circle":{"center":c(14,2),"radius":1e30},"inclusion":False,"version":1}]), ["fence item 0","radius"], extra=["--fence"])
 plancase("a fence left off silently", plan(good_items(), fence=[{"inclusion":True,"version":1,"polygon":[c(-1,-1),c(17,-1),c(17,17),c(-1,17)]}]), ["fence of 4 items","--skip-plan-fence"])
+plancase("a key given twice (fileType)", plan(good_items()).replace('"fileType": "Plan"','"fileType": "Plan", "fileType": "Plan"'), ["p.plan","fileType","twice"])
 plancase("valid plan along the route (must upload)", plan(good_items()), [], exit=0)
 # ---- configs ----
 def cfgcase(name, text, words, extra_files=None):
@@ -240,6 +248,7 @@ goalcase("goal blocked", '{"id": "a", "goal": {"cell": [14, 2]}}', ["g.json","bl
 goalcase("lat without lon", '{"id": "a", "goal": {"lat": 32.71}}', ["g.json","goal"])
 goalcase("latitude 200", '{"id": "a", "goal": {"lat": 200, "lon": 8}}', ["g.json","latitude"])
 goalcase("position far from the map", '{"id": "a", "goal": {"lat": 10, "lon": 8}}', ["g.json","outside the map"])
+goalcase("a key given twice", '{"id": "a", "goal": {"cell": [11, 7], "cell": [3, 3]}}', ["g.json","cell","twice"])
 goalcase("unknown field", '{"id": "a", "goal": {"cell": [11, 7]}, "priority": 1}', ["g.json","priority"])
 goalcase("valid: a goal with a start is planned", '{"id": "a", "start": {"cell": [2, 15]}, "goal": {"cell": [11, 7]}}', ["21 moves"], exit=0)
 # ---- tlogs ----

@@ -65,6 +65,8 @@ fn every_cell_of_gdal_written_geotiffs_matches_gdals_own_transforms() {
         // nodata 1e30 in a float32 band: GDAL compares it as a float32 (so must riskplan).
         ("density_f32", &["--risk-model", DENSITY]),
         ("utm", &["--cell-size", "25"]),
+        // Past 180°E: the pixels east of the antimeridian are read, not blocked.
+        ("antimeridian", &[]),
     ];
     for (k, (name, extra)) in cases.iter().enumerate() {
         let tif = dir.path().join(format!("{name}.tif"));

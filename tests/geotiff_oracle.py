@@ -6,7 +6,8 @@ riskplan's resampling of them.
         writes wgs84.tif (EPSG:4326, float32 risks, nodata), utm.tif
         (EPSG:32632, float32 risks, nodata), utm_south.tif (EPSG:32756,
         PixelIsPoint, float64), density.tif (EPSG:32632, uint16 people per
-        km², nodata), density_f32.tif (float32 people per km², nodata 1e30), rgb.tif (3 bands), mercator.tif (EPSG:3857): all seeded.
+        km², nodata), density_f32.tif (float32 people per km², nodata 1e30), antimeridian.tif
+        (EPSG:4326 from 179.995°E past 180°E), rgb.tif (3 bands), mercator.tif (EPSG:3857): all seeded.
 
     geotiff_oracle.py check TIF MAP.json [--risk-model density:area=A,failure=P,shelter=S]
         recomputes every grid cell of MAP.json from TIF with GDAL/PROJ's
@@ -64,6 +65,8 @@ def write(d):
     densf = rng.uniform(0, 3000, (32, 32)).astype(np.float32)
     densf[10:13, 10:13] = np.float32(1e30)
     save("density_f32.tif", densf, "EPSG:32632", from_origin(466000.0, 5246000.0, 25.0, 25.0), nodata=1e30)
+    # Fiji: EPSG:4326 past 180°E (x from 179.995 to 180.005), read there rather than blocked.
+    save("antimeridian.tif", risky(40, 50), "EPSG:4326", from_origin(179.995, -17.0, 0.0002, 0.0002))
     save("rgb.tif", np.zeros((3, 8, 8), np.uint8), "EPSG:4326", from_origin(8.54, 47.38, 0.0002, 0.0002))
     save("mercator.tif", np.zeros((8, 8), np.float32), "EPSG:3857", from_origin(950000.0, 6000000.0, 10.0, 10.0))
 
@@ -101,6 +104,10 @@ def check(tif, map_path, model):
     xs = [x * c for y in range(gh + 1) for x in range(gw + 1)]
     ys = [-y * c for y in range(gh + 1) for x in range(gw + 1)]
     mx, my = warp(plane, crs, xs, ys)
+    if crs.is_geographic:
+        # Longitudes within half a turn of the raster's west edge (a raster may run past 180°E).
+        x0 = src.transform.c
+        mx = [x0 + ((a - x0 + 180.0) % 360.0) - 180.0 for a in mx]
     px = np.empty((gh + 1, gw + 1))
     py = np.empty((gh + 1, gw + 1))
     for k, (a, b) in enumerate(zip(mx, my)):

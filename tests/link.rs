@@ -727,3 +727,39 @@ fn fault_table() {
         println!("| {name} ({what}) | 20 x {len} | {verified} | {wrong} | {median:.1} | {worst:.1} |");
     }
 }
+
+#[test]
+fn a_route_across_a_400_km_map_of_1000_m_cells_passes_the_gate_and_uploads() {
+    // The gate converts the items' lat/lon back to cells: on a map this
+    // large that must be the exact inverse of the planner's cell centres.
+    let (w, h) = (400usize, 400usize);
+    let mut risk = vec![vec![0.0f64; w]; h];
+    for row in risk.iter_mut().take(390) {
+        row[200] = 1.0; // a wall with a gap at the bottom
+    }
+    let map = serde_json::json!({
+        "width": w, "height": h, "cell_size_m": 1000.0,
+        "origin": {"lat": 47.0, "lon": 6.0}, "flight_alt_m": 30.0, "risk": risk,
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("big.json");
+    std::fs::write(&path, map.to_string()).unwrap();
+    let home = home_on(&path, "0,0", &riskplan::grid::LoadOptions::default());
+    let ap = Sitl::mock(&["--home", &home]);
+    let out = riskplan(&[
+        "upload",
+        "--link",
+        &ap.link,
+        "--map",
+        path.to_str().unwrap(),
+        "--from",
+        "0,0",
+        "--to",
+        "399,0",
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["verified"], true, "{err}");
+}

@@ -69,6 +69,7 @@ fn target(t: TargetJson, field: &str) -> Result<Target, String> {
 
 /// Parses goal file text; the error says, in words, what is wrong.
 pub fn parse_goal(text: &str) -> Result<Goal, String> {
+    crate::strict_json::check_unique_keys(text).map_err(|e| format!("not a valid goal file: {e}"))?;
     let g: GoalJson = serde_json::from_str(text).map_err(|e| format!("not a valid goal file: {e}"))?;
     let id = GoalId::new(&g.id).map_err(|e| format!("`id` {}", e.reason))?;
     Ok(Goal { id, goal: target(g.goal, "goal")?, start: g.start.map(|s| target(s, "start")).transpose()? })

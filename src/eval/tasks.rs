@@ -39,6 +39,7 @@ pub fn read_task_files(files: &[PathBuf], opts: &LoadOptions) -> Result<TaskSet,
             .map_err(|e| bad(0, e.to_string()))?;
         for (k, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
             let n = k + 1;
+            crate::strict_json::check_unique_keys(line).map_err(|e| bad(n, e.to_string()))?;
             let v: Value = serde_json::from_str(line).map_err(|e| bad(n, format!("not JSON: {e}")))?;
             let map_path = match v.get("map").and_then(Value::as_str) {
                 Some(m) => file.parent().unwrap_or(Path::new(".")).join(m),

@@ -65,6 +65,12 @@ impl Geofence {
         let text = crate::bounded::read_bounded_text(path, crate::bounded::MAX_MAP_BYTES)
             .map_err(|cause| GridError::Io { path: path.into(), cause })?;
         let name = path.display().to_string();
+        crate::strict_json::check_unique_keys(&text).map_err(|e| GridError::Json {
+            file: name.clone(),
+            line: e.line,
+            column: e.column,
+            message: e.to_string(),
+        })?;
         let v: Value = serde_json::from_str(&text).map_err(|e| GridError::Json {
             file: name.clone(),
             line: e.line(),
@@ -303,26 +309,35 @@ fn validated(zone: Zone, file: &str, field: &str) -> Result<Zone, GridError> {
     Ok(zone)
 }
 
-/// The first two non-adjacent edges of `ring` that intersect.
+/// An edge of a ring, with its index, for the sweep.
+#[derive(Debug, Clone, Copy)]
+struct Edge(usize, geo::Line<f64>);
+
+impl geo::algorithm::sweep::Cross for Edge {
+    type Scalar = f64;
+    fn line(&self) -> geo::Line<f64> {
+        self.1
+    }
+}
+
+/// Two non-adjacent edges of `ring` that intersect (the pair with the
+/// lowest indices), found by a Bentley-Ottmann sweep: O((n + k) log n) for
+/// n edges and k intersections, so a 32k-vertex ring is answered at once.
 fn crossing(ring: &[LatLon]) -> Option<(usize, usize)> {
     let n = ring.len();
-    let edge = |k: usize| {
+    let edges = (0..n).map(|k| {
         let (a, b) = (ring[k], ring[(k + 1) % n]);
-        geo::Line::new((a.lon, a.lat), (b.lon, b.lat))
-    };
-    for a in 0..n {
-        for b in a + 2..n {
-            if a == 0 && b == n - 1 {
-                continue; // neighbours through the closing vertex
-            }
-            if let Some(LineIntersection::SinglePoint { .. } | LineIntersection::Collinear { .. }) =
-                geo::algorithm::line_intersection::line_intersection(edge(a), edge(b))
-            {
-                return Some((a, b));
-            }
-        }
-    }
-    None
+        Edge(k, geo::Line::new((a.lon, a.lat), (b.lon, b.lat)))
+    });
+    geo::algorithm::sweep::Intersections::from_iter(edges)
+        .filter_map(|(a, b, x)| {
+            let (a, b) = (a.0.min(b.0), a.0.max(b.0));
+            // Neighbours meet at their shared vertex, and only there.
+            let neighbours = b == a + 1 || (a == 0 && b == n - 1);
+            let at_shared_vertex = matches!(x, LineIntersection::SinglePoint { is_proper: false, .. });
+            (!(neighbours && at_shared_vertex)).then_some((a, b))
+        })
+        .min()
 }
 
 fn parse_zone(v: &Value, file: &str, field: &str) -> Result<Zone, GridError> {
@@ -585,6 +600,17 @@ mod tests {
         let bow = serde_json::json!({"inclusion": [p(0.0, 0.0), p(5.0, 5.0), p(5.0, 0.0), p(0.0, 5.0)]});
         let e = Geofence::from_json(&bow, "f").unwrap_err().to_string();
         assert!(e.contains("self-intersection") && e.contains("edge 0") && e.contains("crosses edge 2"), "{e}");
+        // 32k vertices on a circle, two of them swapped: edges k and k + 2 cross (found by the sweep).
+        let (n, k) = (32_768usize, 20_000usize);
+        let mut ring: Vec<LatLon> = (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64 * std::f64::consts::TAU;
+                LatLon { lat: 47.0 + 0.01 * t.sin(), lon: 8.0 + 0.01 * t.cos() }
+            })
+            .collect();
+        ring.swap(k + 1, k + 2);
+        let e = Geofence::from_json(&serde_json::json!({ "inclusion": ring }), "f").unwrap_err().to_string();
+        assert!(e.contains(&format!("edge {k} ")) && e.contains(&format!("crosses edge {}", k + 2)), "{e}");
         // A hole outside its outer ring.
         let v = geojson_zone(&g, "exclusion", [0.0, 0.0, 2.0, 2.0], Some([5.0, 5.0, 6.0, 6.0]), "");
         assert!(Geofence::from_json(&v, "f").unwrap_err().to_string().contains("not a valid polygon"));

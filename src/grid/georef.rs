@@ -4,13 +4,20 @@
 //! the north-west corner of cell (0, 0), with square cells of
 //! `cell_size_m`. Cell (x, y) spans east [x, x+1] * size and north
 //! [-(y+1), -y] * size. Conversions go through WGS84 Earth-centred
-//! coordinates exactly (no flat-Earth approximation), so a point maps to
-//! the geodetic position below it on the tangent plane: round trips are
-//! exact to well under a millimetre at city scale.
+//! coordinates exactly (no flat-Earth approximation): a point of the plane
+//! maps to the point of the ellipsoid straight below it and back (PROJ's
+//! ellipsoidal orthographic projection), so round trips are exact to well
+//! under a millimetre on the largest maps (4096 cells of 1000 m).
 
 use super::Cell;
 
 const WGS84_A: f64 = 6_378_137.0;
+
+/// The highest latitude a map may reach, north or south: nearer the poles
+/// meridians converge so fast that a cell's lat/lon box and the autopilots'
+/// own lat/lon geometry (fences, Web Mercator tiles) no longer agree with
+/// the tangent plane the grid lies on.
+pub const MAX_ABS_LAT: f64 = 85.0;
 const WGS84_F: f64 = 1.0 / 298.257_223_563;
 
 /// A geodetic position in degrees.
@@ -64,25 +71,48 @@ fn from_ecef(p: [f64; 3]) -> LatLon {
 }
 
 impl GeoRef {
-    /// Geodetic position of a point given in metres east and north of the origin.
+    /// Geodetic position of a point given in metres east and north of the
+    /// origin: the point of the ellipsoid straight below it (along the
+    /// origin's vertical), the inverse of [`GeoRef::latlon_to_enu`], as
+    /// PROJ's ellipsoidal orthographic projection centred on the origin
+    /// does. A point beyond the Earth's limb (over 6,000 km out) has none: NaN.
     pub fn enu_to_latlon(&self, east: f64, north: f64) -> LatLon {
         let (lat0, lon0) = (self.origin.lat.to_radians(), self.origin.lon.to_radians());
         let o = to_ecef(self.origin, 0.0);
         let (sl, cl, so, co) = (lat0.sin(), lat0.cos(), lon0.sin(), lon0.cos());
         // ENU basis vectors in ECEF.
-        let dx = -so * east - sl * co * north;
-        let dy = co * east - sl * so * north;
-        let dz = cl * north;
-        from_ecef([o[0] + dx, o[1] + dy, o[2] + dz])
+        let p = [o[0] - so * east - sl * co * north, o[1] + co * east - sl * so * north, o[2] + cl * north];
+        let up = [cl * co, cl * so, sl];
+        // p + t * up on the ellipsoid (x² + y²)/a² + z²/b² = 1: the root nearest the plane.
+        let b2 = (WGS84_A * (1.0 - WGS84_F)).powi(2);
+        let a2 = WGS84_A * WGS84_A;
+        let qa = (up[0] * up[0] + up[1] * up[1]) / a2 + up[2] * up[2] / b2;
+        let qb = 2.0 * ((p[0] * up[0] + p[1] * up[1]) / a2 + p[2] * up[2] / b2);
+        let qc = (p[0] * p[0] + p[1] * p[1]) / a2 + p[2] * p[2] / b2 - 1.0;
+        let disc = qb * qb - 4.0 * qa * qc;
+        if !(disc >= 0.0) {
+            return LatLon { lat: f64::NAN, lon: f64::NAN };
+        }
+        let t = -2.0 * qc / (qb + disc.sqrt());
+        from_ecef([p[0] + t * up[0], p[1] + t * up[1], p[2] + t * up[2]])
     }
 
-    /// Metres east and north of the origin of a geodetic position (on the ellipsoid).
+    /// Metres east and north of the origin of a geodetic position (on the
+    /// ellipsoid), projected straight onto the tangent plane (PROJ's
+    /// ellipsoidal orthographic projection). A position on the far side of
+    /// the Earth has no place there: it lies infinitely far east and south,
+    /// off every map (its projection would fall back onto the map).
     pub fn latlon_to_enu(&self, p: LatLon) -> (f64, f64) {
         let (lat0, lon0) = (self.origin.lat.to_radians(), self.origin.lon.to_radians());
         let o = to_ecef(self.origin, 0.0);
         let q = to_ecef(p, 0.0);
-        let d = [q[0] - o[0], q[1] - o[1], q[2] - o[2]];
         let (sl, cl, so, co) = (lat0.sin(), lat0.cos(), lon0.sin(), lon0.cos());
+        let (lat, lon) = (p.lat.to_radians(), p.lon.to_radians());
+        let facing = lat.cos() * lon.cos() * cl * co + lat.cos() * lon.sin() * cl * so + lat.sin() * sl;
+        if !(facing > 0.0) {
+            return (f64::INFINITY, f64::NEG_INFINITY);
+        }
+        let d = [q[0] - o[0], q[1] - o[1], q[2] - o[2]];
         let east = -so * d[0] + co * d[1];
         let north = -sl * co * d[0] - sl * so * d[1] + cl * d[2];
         (east, north)
@@ -112,6 +142,29 @@ impl GeoRef {
         (ae - be).hypot(an - bn)
     }
 
+    /// Whether a `width` x `height` grid placed here is somewhere riskplan
+    /// flies: a finite origin with longitude in [-180, 180], every corner of
+    /// the grid within [`MAX_ABS_LAT`] of the equator. One policy for every
+    /// map format; the reason names what is wrong.
+    pub fn check_place(&self, width: usize, height: usize) -> Result<(), String> {
+        let LatLon { lat, lon } = self.origin;
+        if !(lat.is_finite() && lon.is_finite() && lat.abs() < MAX_ABS_LAT && lon.abs() <= 180.0) {
+            return Err(format!(
+                "the origin {lat}, {lon} is not a place riskplan flies (latitude within ±{MAX_ABS_LAT}°, longitude within ±180°)"
+            ));
+        }
+        for (x, y) in [(width, 0), (0, height), (width, height)] {
+            let c = self.grid_to_latlon(x as f64, y as f64);
+            if !(c.lat.abs() < MAX_ABS_LAT) {
+                return Err(format!(
+                    "the map reaches latitude {:.4} at its corner ({x}, {y}); riskplan flies within ±{MAX_ABS_LAT}°",
+                    c.lat
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The cell a position lies in, if it lies on a `width` x `height` grid.
     pub fn cell_of(&self, p: LatLon, width: usize, height: usize) -> Option<Cell> {
         let (gx, gy) = self.latlon_to_grid(p);
@@ -123,6 +176,22 @@ impl GeoRef {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_cell_centre_and_corner_converts_back_to_itself_on_the_largest_maps() {
+        for (lat, cell) in [(32.7, 10.0), (32.7, 1000.0), (-60.0, 1000.0), (0.0, 250.0)] {
+            let g = GeoRef { origin: LatLon { lat, lon: 179.0 }, cell_size_m: cell };
+            for (x, y) in [(0, 0), (4095, 0), (0, 4095), (4095, 4095), (2048, 1000)] {
+                let c = Cell::new(x, y);
+                assert_eq!(g.cell_of(g.cell_center(c), 4096, 4096), Some(c), "{lat} {cell} {c}");
+                let (gx, gy) = g.latlon_to_grid(g.grid_to_latlon(x as f64, y as f64));
+                assert!((gx - x as f64).abs() < 1e-6 && (gy - y as f64).abs() < 1e-6, "{gx} {gy}");
+            }
+        }
+        // The far side of the Earth is on no map.
+        let g = GeoRef { origin: LatLon { lat: 10.0, lon: 10.0 }, cell_size_m: 10.0 };
+        assert_eq!(g.cell_of(LatLon { lat: -10.0, lon: -170.0 }, 4096, 4096), None);
+    }
 
     #[test]
     fn one_kilometre_north_and_east_matches_known_values() {

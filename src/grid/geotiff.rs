@@ -308,7 +308,7 @@ impl Projection {
 
     fn to_latlon(&self, x: f64, y: f64) -> Option<LatLon> {
         match &self.utm {
-            None => Some(LatLon { lat: y, lon: x }),
+            None => Some(LatLon { lat: y, lon: (x + 180.0).rem_euclid(360.0) - 180.0 }),
             Some((utm, ll)) => {
                 let mut pt = (x, y, 0.0);
                 proj4rs::transform::transform(utm, ll, &mut pt).ok()?;
@@ -339,7 +339,7 @@ pub fn resample(raster: &Raster, file: &str, cell_size_m: Option<f64>, model: Ri
         proj.to_latlon(x, y).ok_or_else(|| bad(file, format!("pixel corner ({i}, {j}) cannot be projected to WGS84")))
     };
     let nw = latlon_at(0.0, 0.0)?;
-    if !(nw.lat.abs() < 85.0 && nw.lon.abs() <= 180.0) {
+    if !(nw.lat.abs() < super::georef::MAX_ABS_LAT && nw.lon.abs() <= 180.0) {
         return Err(bad(
             file,
             format!("its north-west corner {:.6}, {:.6} is not a place riskplan can fly", nw.lat, nw.lon),
@@ -382,7 +382,12 @@ pub fn resample(raster: &Raster, file: &str, cell_size_m: Option<f64>, model: Ri
     for y in 0..=gh {
         for x in 0..=gw {
             let p = georef.grid_to_latlon(x as f64, y as f64);
-            let (mx, my) = proj.to_model(p).unwrap_or((f64::NAN, f64::NAN));
+            let (mut mx, my) = proj.to_model(p).unwrap_or((f64::NAN, f64::NAN));
+            if proj.utm.is_none() {
+                // Longitudes within half a turn of the raster's west edge: a
+                // raster past 180°E (x up to 540) is read there, not blocked.
+                mx = raster.x0 + (mx - raster.x0 + 180.0).rem_euclid(360.0) - 180.0;
+            }
             corners.push(((mx - raster.x0) / raster.sx, (raster.y0 - my) / raster.sy));
         }
     }

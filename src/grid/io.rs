@@ -81,8 +81,7 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
             }
             let raster = geotiff::read(&bytes, &file)?;
             drop(bytes);
-            let map = geotiff::resample(&raster, &file, opts.cell_size_m, opts.risk_model)?;
-            return Ok(map);
+            geotiff::resample(&raster, &file, opts.cell_size_m, opts.risk_model)?
         }
         _ => return Err(GridError::UnknownFormat { file }),
     };
@@ -92,6 +91,15 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
     }
     if let Some(c) = opts.cell_size_m {
         map.georef.cell_size_m = c;
+    }
+    // One policy for where a map may lie, whatever its format and overrides.
+    if map.georeferenced {
+        let (w, h) = (map.grid.width(), map.grid.height());
+        map.georef.check_place(w, h).map_err(|reason| GridError::Field {
+            file: file.clone(),
+            field: if opts.origin.is_some() { "--origin" } else { "origin" }.into(),
+            reason,
+        })?;
     }
     if let Some(f) = map.geofence.take() {
         map.apply_geofence(f)?;
@@ -194,6 +202,12 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
     let field = |name: &str, reason: String| GridError::Field { file: file.into(), field: name.into(), reason };
     // The risk rows stay raw text here and are streamed row by row into one
     // flat vector below: a 4096 x 4096 map never becomes a tree of 16 M values.
+    crate::strict_json::check_unique_keys(text).map_err(|e| GridError::Json {
+        file: file.into(),
+        line: e.line,
+        column: e.column,
+        message: e.to_string(),
+    })?;
     let raw: std::collections::BTreeMap<String, &serde_json::value::RawValue> = match serde_json::from_str(text) {
         Ok(m) => m,
         Err(e) if e.is_data() => return Err(field("(top level)", "must be a JSON object".into())),
@@ -237,12 +251,6 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
         obj.get("origin").ok_or_else(|| field("origin", "is missing (give {\"lat\": .., \"lon\": ..})".into()))?;
     let lat = num("origin.lat", origin.get("lat"))?;
     let lon = num("origin.lon", origin.get("lon"))?;
-    if !(-90.0..=90.0).contains(&lat) {
-        return Err(field("origin.lat", format!("is {lat}; latitude must be in [-90, 90]")));
-    }
-    if !(-180.0..=180.0).contains(&lon) {
-        return Err(field("origin.lon", format!("is {lon}; longitude must be in [-180, 180]")));
-    }
     let flight_alt_m = num("flight_alt_m", obj.get("flight_alt_m"))?;
     if !(flight_alt_m > 0.0 && flight_alt_m <= 10_000.0) {
         return Err(field(

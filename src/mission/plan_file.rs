@@ -189,6 +189,7 @@ fn to_qgc_plan(plan: &PlanFile, flavour: Flavour) -> String {
 
 fn from_qgc_plan(text: &str, file: &str) -> Result<PlanFile, MissionError> {
     let bad = |reason: String| MissionError::Format { file: file.into(), reason };
+    crate::strict_json::check_unique_keys(text).map_err(|e| bad(e.to_string()))?;
     let v: Value = serde_json::from_str(text)
         .map_err(|e| bad(format!("invalid JSON at line {}, column {}: {e}", e.line(), e.column())))?;
     if v["fileType"] != "Plan" {
