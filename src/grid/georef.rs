@@ -90,7 +90,7 @@ impl GeoRef {
         let qb = 2.0 * ((p[0] * up[0] + p[1] * up[1]) / a2 + p[2] * up[2] / b2);
         let qc = (p[0] * p[0] + p[1] * p[1]) / a2 + p[2] * p[2] / b2 - 1.0;
         let disc = qb * qb - 4.0 * qa * qc;
-        if !(disc >= 0.0) {
+        if disc.is_nan() || disc < 0.0 {
             return LatLon { lat: f64::NAN, lon: f64::NAN };
         }
         let t = -2.0 * qc / (qb + disc.sqrt());
@@ -109,7 +109,7 @@ impl GeoRef {
         let (sl, cl, so, co) = (lat0.sin(), lat0.cos(), lon0.sin(), lon0.cos());
         let (lat, lon) = (p.lat.to_radians(), p.lon.to_radians());
         let facing = lat.cos() * lon.cos() * cl * co + lat.cos() * lon.sin() * cl * so + lat.sin() * sl;
-        if !(facing > 0.0) {
+        if facing.is_nan() || facing <= 0.0 {
             return (f64::INFINITY, f64::NEG_INFINITY);
         }
         let d = [q[0] - o[0], q[1] - o[1], q[2] - o[2]];
@@ -155,7 +155,7 @@ impl GeoRef {
         }
         for (x, y) in [(width, 0), (0, height), (width, height)] {
             let c = self.grid_to_latlon(x as f64, y as f64);
-            if !(c.lat.abs() < MAX_ABS_LAT) {
+            if c.lat.is_nan() || c.lat.abs() >= MAX_ABS_LAT {
                 return Err(format!(
                     "the map reaches latitude {:.4} at its corner ({x}, {y}); riskplan flies within ±{MAX_ABS_LAT}°",
                     c.lat
