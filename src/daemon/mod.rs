@@ -349,6 +349,7 @@ async fn supervise(
                 _ = stop.cancelled() => break 'connect,
                 _ = tick.tick() => {}
             }
+            let mut worked = false;
             // Telemetry and MAVLink goals that arrived meanwhile.
             loop {
                 match rx.try_recv() {
@@ -366,6 +367,7 @@ async fn supervise(
                                 desk.begin(None).await;
                                 worker::reverify_active(&mut st, &session).await;
                                 desk.end();
+                                worked = true;
                             }
                         }
                         MavMessage::HOME_POSITION(_) if m.system == ap.endpoint.system => {
@@ -387,6 +389,7 @@ async fn supervise(
                 desk.begin(Some(desk::key_of(cmd.system, cmd.component, &cmd.command))).await;
                 worker::mavlink_goal(&mut st, &session, &cmd).await;
                 desk.end();
+                worked = true;
             }
             for (id, us) in streams.due(tokio::time::Instant::now()) {
                 info!(message = id, interval_us = us, "asking the autopilot for a telemetry stream it does not send");
@@ -409,11 +412,13 @@ async fn supervise(
                 desk.begin(None).await;
                 worker::check_map(&mut st, &session).await;
                 desk.end();
+                worked = true;
             }
             if let Some(claimed) = st.inbox.claim_next() {
                 desk.begin(None).await;
                 let outcome = worker::handle_goal(&mut st, &session, &claimed).await;
                 desk.end();
+                worked = true;
                 match outcome {
                     Outcome::Finished => {}
                     Outcome::Retry => {
@@ -422,6 +427,11 @@ async fn supervise(
                     }
                     Outcome::Stopped => break 'connect,
                 }
+            }
+            if worked {
+                // Telemetry that piled up during a job is stale: read on from now, not from
+                // a backlog the channel had to cut (the commands have their own channel).
+                rx = rx.resubscribe();
             }
             link.flush_recording();
             if !recording_reported && crate::link::conn::recording_failed() {
