@@ -10,8 +10,9 @@
 use criterion::{black_box, Criterion};
 use riskplan::eval::{sample_tasks, Task};
 use riskplan::grid::{GeoRef, RiskMap};
-use riskplan::heuristic::{by_name, Heuristic};
+use riskplan::heuristic::Heuristic;
 use riskplan::mapgen::{city_map, map_seed, random_map, CityParams, RandomParams};
+use riskplan::search::by_name;
 use riskplan::search::{Algorithm, SearchOptions, Solver};
 use std::time::{Duration, Instant};
 

@@ -5,10 +5,11 @@
 
 use crate::check::{check_legs, check_route};
 use crate::grid::{Cell, RiskGrid};
-use crate::heuristic::{by_name, Heuristic, HeuristicError};
+use crate::heuristic::{Heuristic, HeuristicError};
 use crate::mission::legs::{flown_length, straighten, Legs};
 use crate::mission::waypoints::turning_points;
 use crate::request::{PlanRequest, SearchSettings};
+use crate::search::by_name;
 use crate::search::{guarantee, SearchError, SearchStats, Solver};
 
 /// Why planning failed (not "no route": that is a [`Planned`] without one).
@@ -215,6 +216,17 @@ fn straight_legs(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, thresh
     match checked_straight_legs(grid, &route.cells, &route.points, threshold, req.margin()) {
         Some((points, safety)) => CheckedRoute { points, legs: Legs::Straight, safety, ..route },
         None => route,
+    }
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for PlanError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            Self::Heuristic(e) => crate::error::Kind::kind(e),
+            Self::Search(e) => crate::error::Kind::kind(e),
+            Self::Unchecked { .. } => crate::error::ErrorKind::Failure,
+        }
     }
 }
 

@@ -193,3 +193,10 @@ pub fn render_png(pic: &Picture, path: &Path) -> Result<(), RenderError> {
     w.write_image_data(&cv.px).map_err(png_err)?;
     w.finish().map_err(png_err)
 }
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for RenderError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Failure
+    }
+}

@@ -7,7 +7,6 @@
 //! point spells it (`--threshold` or `planner.threshold`).
 
 use crate::grid::{Cell, GridError, RiskMap};
-use crate::heuristic;
 use crate::mission::legs::{self, Legs};
 use crate::mission::{EndAction, GateLimits};
 use crate::search::{Algorithm, SearchOptions};
@@ -80,7 +79,7 @@ impl Default for Threshold {
 /// Raw search settings, as an entry point read them.
 #[derive(Debug, Clone)]
 pub struct RawSearch {
-    /// Heuristic name (see [`heuristic::NAMES`]).
+    /// Heuristic name (see [`crate::search::HEURISTIC_NAMES`]).
     pub heuristic: String,
     /// `asd` or `asd-paper`.
     pub search: String,
@@ -125,10 +124,14 @@ pub struct SearchSettings {
 impl SearchSettings {
     /// Validates `raw`.
     pub fn new(raw: &RawSearch, names: Names) -> Result<Self, RequestError> {
-        let Some(&heuristic) = heuristic::NAMES.iter().find(|n| **n == raw.heuristic) else {
+        let Some(&heuristic) = crate::search::HEURISTIC_NAMES.iter().find(|n| **n == raw.heuristic) else {
             return names.bad(
                 "heuristic",
-                format!("unknown heuristic `{}`; use one of {}", raw.heuristic, heuristic::NAMES.join(", ")),
+                format!(
+                    "unknown heuristic `{}`; use one of {}",
+                    raw.heuristic,
+                    crate::search::HEURISTIC_NAMES.join(", ")
+                ),
             );
         };
         let Some(algorithm) = Algorithm::from_name(&raw.search) else {
@@ -175,12 +178,6 @@ impl SearchSettings {
     /// How routes are flown.
     pub fn legs(&self) -> Legs {
         self.legs
-    }
-
-    /// The same settings, routes flown as `legs`.
-    pub fn with_legs(mut self, legs: Legs) -> Self {
-        self.legs = legs;
-        self
     }
 
     /// The FOCAL bound w.
@@ -374,6 +371,13 @@ impl GoalId {
 impl std::fmt::Display for GoalId {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.0)
+    }
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for RequestError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Input
     }
 }
 

@@ -6,9 +6,9 @@
 use crate::util::{riskplan, root};
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
-use riskplan::heuristic::by_name;
 use riskplan::heuristic::learned::{riskmap2_file, Riskmap2Model, StateModel};
 use riskplan::mapgen::{map_seed, random_map, RandomParams};
+use riskplan::search::by_name;
 use riskplan::search::{solve, Algorithm, SearchOptions};
 use serde_json::Value;
 

@@ -8,10 +8,8 @@ use crate::util::oracle::optimal_length;
 use proptest::prelude::*;
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
-use riskplan::heuristic::{
-    by_name, DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query,
-};
-use riskplan::search::{solve, Algorithm, RiskTable, SearchOptions};
+use riskplan::heuristic::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
+use riskplan::search::{by_name, solve, Algorithm, RiskTable, SearchOptions};
 
 /// How the cells of a test map are drawn.
 #[derive(Debug, Clone, Copy)]

@@ -32,8 +32,8 @@ pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
         say!("{}", daemon::check(&cfg, a.goal.as_deref())?);
         return Ok(EXIT_OK);
     }
-    let current = crate::heuristic::learned::settings();
-    crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
+    let current = crate::heuristic::onnx::settings();
+    crate::heuristic::onnx::configure(crate::heuristic::onnx::RuntimeSettings {
         models: cfg.planner.models.clone().or(current.models.clone()),
         model: cfg.planner.model.clone().or(current.model.clone()),
         ..current

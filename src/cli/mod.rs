@@ -41,6 +41,20 @@ pub const EXIT_VEHICLE_CHANGED: u8 = 5;
 pub const EXIT_VIOLATIONS: u8 = 6;
 
 /// Standard output could not be written (`riskplan ... | head`, a full disk).
+// The command line's own errors know their kind here, so that `error`
+// need not know the command line.
+impl Kind for OutputError {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::Failure
+    }
+}
+
+impl Kind for InputError {
+    fn kind(&self) -> ErrorKind {
+        ErrorKind::Input
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write the output: {0}")]
 pub struct OutputError(pub std::io::Error);
@@ -65,7 +79,7 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
     if let Some(m) = cli.model.as_ref().filter(|m| !m.is_file()) {
         return Err(InputError(format!("--model {}: no such ONNX model file", m.display())).into());
     }
-    crate::heuristic::learned::configure(crate::heuristic::learned::RuntimeSettings {
+    crate::heuristic::onnx::configure(crate::heuristic::onnx::RuntimeSettings {
         library: cli.ort_lib.clone(),
         models: cli.models.clone(),
         intra_threads: Some(cli.ort_threads),

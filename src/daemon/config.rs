@@ -379,6 +379,13 @@ impl Config {
     }
 }
 
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for ConfigError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Input
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -446,3 +446,15 @@ async fn supervise(
     st.events.write("stop", json!({}));
     info!("daemon stopped");
 }
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for DaemonError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        use crate::daemon::DaemonError as D;
+        match self {
+            D::Config(_) | D::Map(_) | D::Key(_) | D::Goal { .. } => crate::error::ErrorKind::Input,
+            D::Inbox(crate::daemon::inbox::OpenError::Locked { .. }) => crate::error::ErrorKind::Input,
+            _ => crate::error::ErrorKind::Failure,
+        }
+    }
+}

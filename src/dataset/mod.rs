@@ -152,31 +152,7 @@ pub struct Riskmap2Data {
     pub penalty: u32,
 }
 
-/// The class of every cell for one task.
-pub fn riskmap2_labels(g: &RiskGrid, goal: usize, route: &[usize], penalty: u32, blocked_class: u8) -> Vec<u8> {
-    let w = g.width();
-    let (gx, gy) = (goal % w, goal / w);
-    let mut on = vec![false; g.len()];
-    for &c in route {
-        on[c] = true;
-    }
-    (0..g.len())
-        .map(|i| {
-            if g.is_blocked(i) {
-                blocked_class
-            } else {
-                let d = ((i % w).abs_diff(gx) + (i / w).abs_diff(gy)) as u32;
-                (d + if on[i] { 0 } else { penalty }) as u8
-            }
-        })
-        .collect()
-}
-
-/// The number of Riskmap2.0 classes on an `n` x `n` map: every Manhattan
-/// distance, with and without `penalty`, and the blocked class (the last).
-pub fn riskmap2_classes(n: usize, penalty: u32) -> u32 {
-    (2 * (n as u32 - 1) + penalty + 2).min(256)
-}
+pub use crate::heuristic::labels::{riskmap2_classes, riskmap2_labels};
 
 /// Generates a Riskmap2.0 dataset.
 pub fn riskmap2(p: &Riskmap2Params, threads: usize, tick: &(dyn Fn() + Sync)) -> Riskmap2Data {

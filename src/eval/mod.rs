@@ -17,8 +17,9 @@ pub use report::{format_table, HeuristicSummary, Report, SubsetSummary};
 
 use crate::check::check_route;
 use crate::grid::RiskMap;
-use crate::heuristic::{by_name, DistanceTable, ExactDistance, Heuristic, HeuristicError};
+use crate::heuristic::{DistanceTable, ExactDistance, Heuristic, HeuristicError};
 use crate::rng::Rng;
+use crate::search::by_name;
 use crate::search::{Algorithm, SearchError, SearchOptions, Solver};
 
 /// Errors from an evaluation.
@@ -298,4 +299,16 @@ pub fn evaluate_tasks(
     let guarantees: Vec<String> =
         heuristics.iter().map(|h| crate::search::guarantee(h.properties(), cfg.algorithm, &cfg.options)).collect();
     Ok(Report::build(cfg, &guarantees, &models, &refs, &runs))
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for EvalError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            Self::NoMaps | Self::NoTask { .. } | Self::TaskFile { .. } => crate::error::ErrorKind::Input,
+            Self::Map(e) => crate::error::Kind::kind(e),
+            Self::Heuristic(e) => crate::error::Kind::kind(e),
+            Self::Search(e) => crate::error::Kind::kind(e),
+        }
+    }
 }

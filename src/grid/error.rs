@@ -130,3 +130,10 @@ pub enum GridError {
         cell: Cell,
     },
 }
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for GridError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Input
+    }
+}

@@ -17,8 +17,8 @@
 //! [`RiskModel::Density`].
 
 use super::error::GridError;
-use super::io::{DEFAULT_FLIGHT_ALT_M, MAX_CELL_M};
 use super::{GeoRef, LatLon, RiskGrid, RiskMap, MAX_SIDE};
+use super::{DEFAULT_FLIGHT_ALT_M, MAX_CELL_M};
 use std::io::Cursor;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;

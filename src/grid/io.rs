@@ -2,7 +2,9 @@
 //! in `maps/README.md`) and NumPy `.npy` arrays.
 
 use super::geotiff::{self, RiskModel};
-use super::{check_risk, npy, GeoRef, Geofence, GridError, LatLon, RiskGrid, RiskMap, MAX_SIDE};
+use super::{
+    check_risk, npy, GeoRef, Geofence, GridError, LatLon, RiskGrid, RiskMap, DEFAULT_FLIGHT_ALT_M, MAX_CELL_M, MAX_SIDE,
+};
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -20,13 +22,6 @@ const KNOWN_KEYS: &[&str] = &[
     "description",
     "generator",
 ];
-
-/// Largest cell, metres: 4096 cells of 1 km span 4096 km, where the local
-/// tangent plane the georeference uses is already far off the ellipsoid.
-pub const MAX_CELL_M: f64 = 1000.0;
-
-/// Default flight altitude for maps that do not give one (`.npy`), metres.
-pub const DEFAULT_FLIGHT_ALT_M: f64 = 30.0;
 
 /// Overrides applied when loading.
 #[derive(Debug, Clone, Default)]

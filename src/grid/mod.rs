@@ -18,11 +18,19 @@ mod stamps;
 pub use error::GridError;
 pub use geofence::Geofence;
 pub use georef::{GeoRef, LatLon};
-pub use io::{check_cell_size, load_map, save_map_json, LoadOptions, DEFAULT_FLIGHT_ALT_M, MAX_CELL_M};
+pub use io::{check_cell_size, load_map, save_map_json, LoadOptions};
 pub use stamps::Stamps;
 
 /// Largest accepted side length (cells).
 pub const MAX_SIDE: usize = 4096;
+
+/// Largest cell, metres: 4096 cells of 1 km span 4096 km, where the local
+/// tangent plane the georeference uses is already far off the ellipsoid
+/// (the conversions stay exact; distances on the plane no longer are).
+pub const MAX_CELL_M: f64 = 1000.0;
+
+/// Default flight altitude for maps that do not give one (`.npy`), metres.
+pub const DEFAULT_FLIGHT_ALT_M: f64 = 30.0;
 
 /// A grid cell by column and row.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]

@@ -168,8 +168,8 @@ pub struct LambdaModel {
 impl LambdaModel {
     /// Loads `lagrange-lambda.onnx` from the model directory.
     pub fn load() -> Result<Self, HeuristicError> {
-        let path = super::learned::model_dir().join("lagrange-lambda.onnx");
-        let session = super::learned::session(&path, "lagrange-learned")?;
+        let path = super::onnx::model_dir().join("lagrange-lambda.onnx");
+        let session = super::onnx::session(&path, "lagrange-learned")?;
         Ok(LambdaModel { session, path })
     }
 

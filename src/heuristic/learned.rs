@@ -1,10 +1,7 @@
 //! Learned heuristics through ONNX Runtime (`ort`, loaded dynamically).
 //!
-//! The runtime library is looked up from [`configure`] (the `--ort-lib`
-//! flag), then `RISKPLAN_ORT_LIB`, then `ORT_DYLIB_PATH`, then the
-//! project's `.venv` (the PyPI `onnxruntime` wheel that `make setup`
-//! installs). One session per model, created on first use and reused;
-//! intra-op threads from [`configure`] (`--ort-threads`), default 1.
+//! The runtime and the model directory are found by [`super::onnx`]. One
+//! session per model, created on first use and reused.
 //!
 //! `riskmap2`: the Riskmap2.0 model's expected class value per cell (the
 //! mean of its class distribution over the free classes), used as the A*
@@ -15,7 +12,7 @@
 //! with an admissible f (the `lagrange` bound: the exact distance tightened
 //! by the label's remaining budget), the model only ordering the labels of
 //! equal f (a FOCAL list with bound w = 1). The model is chosen by the
-//! map's size and kind from `$RISKPLAN_MODELS` (default `models/`):
+//! map's size and kind from the model directory:
 //! `riskmap2-city<size>.onnx` for city maps when there is one, else
 //! `riskmap2-<size>.onnx`.
 //!
@@ -26,11 +23,11 @@
 //! (`riskmap-state.step.onnx`) that attends to the cached encoding.
 
 use super::lagrange::Lagrange;
+use super::onnx::{model_dir, session, settings};
 use super::{DistanceTable, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::{HasSelectedOutputs, OutputSelector, RunOptions, Session};
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 fn failed(reason: String) -> HeuristicError {
     failed_as("riskmap2", reason)
@@ -44,76 +41,6 @@ fn failed_as(name: &str, reason: String) -> HeuristicError {
     HeuristicError::Failed { name: name.into(), reason }
 }
 
-/// Where the learned heuristics find their runtime and models, and how
-/// many threads each inference uses. Unset fields fall back to the
-/// environment and the defaults.
-#[derive(Debug, Clone, Default)]
-pub struct RuntimeSettings {
-    /// `libonnxruntime.so` to load.
-    pub library: Option<PathBuf>,
-    /// The model directory (else `$RISKPLAN_MODELS`, else `models/`).
-    pub models: Option<PathBuf>,
-    /// Intra-op threads per session (default 1).
-    pub intra_threads: Option<usize>,
-    /// The Riskmap2.0 model for every map (`--model`), instead of the one
-    /// picked from the model directory by the map's size and kind.
-    pub model: Option<PathBuf>,
-}
-
-static SETTINGS: std::sync::Mutex<RuntimeSettings> =
-    std::sync::Mutex::new(RuntimeSettings { library: None, models: None, intra_threads: None, model: None });
-
-/// Sets the runtime settings; call before the first learned heuristic is used.
-pub fn configure(settings: RuntimeSettings) {
-    *SETTINGS.lock().unwrap_or_else(|e| e.into_inner()) = settings;
-}
-
-/// The settings in force.
-pub fn settings() -> RuntimeSettings {
-    SETTINGS.lock().unwrap_or_else(|e| e.into_inner()).clone()
-}
-
-/// Finds `libonnxruntime` (see the module docs for the order; an empty
-/// variable counts as unset).
-pub fn find_runtime() -> Result<PathBuf, HeuristicError> {
-    runtime_path().map_err(failed)
-}
-
-fn runtime_path() -> Result<PathBuf, String> {
-    if let Some(p) = settings().library {
-        return Ok(p);
-    }
-    for var in ["RISKPLAN_ORT_LIB", "ORT_DYLIB_PATH"] {
-        if let Some(p) = std::env::var_os(var).filter(|p| !p.is_empty()) {
-            return Ok(PathBuf::from(p));
-        }
-    }
-    let roots = [PathBuf::from(".venv"), Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv")];
-    for root in roots {
-        let pattern = format!("{}/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so*", root.display());
-        if let Some(p) = glob::glob(&pattern).ok().and_then(|mut g| g.find_map(Result::ok)) {
-            return Ok(p);
-        }
-    }
-    Err("the ONNX Runtime library was not found: run `make setup` (it installs the PyPI wheel onnxruntime==1.31.1 into .venv), \
-         or pass --ort-lib / set ORT_DYLIB_PATH to libonnxruntime.so.1.31.1"
-        .into())
-}
-
-static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
-
-/// The runtime, loaded once; the error is the reason, for the caller to name.
-fn environment() -> Result<&'static ort::environment::Environment, String> {
-    let env = ENV.get_or_init(|| {
-        let lib = runtime_path()?;
-        ort::init_from(&lib)
-            .map_err(|e| format!("cannot load {}: {e}", lib.display()))?
-            .build()
-            .map_err(|e| format!("cannot start ONNX Runtime: {e}"))
-    });
-    env.as_ref().map_err(Clone::clone)
-}
-
 /// One Riskmap2.0 model session.
 pub struct Riskmap2Model {
     session: Session,
@@ -123,21 +50,6 @@ pub struct Riskmap2Model {
     only_logits: RunOptions<HasSelectedOutputs>,
     size: usize,
     path: PathBuf,
-}
-
-/// One ONNX Runtime session on `path` (intra-op threads from the settings);
-/// errors name the heuristic `name`.
-pub(crate) fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
-    let failed = |reason: String| failed_as(name, reason);
-    let env = environment().map_err(failed)?;
-    if !path.exists() {
-        return Err(failed(format!("{} does not exist (see models/README.md to train it)", path.display())));
-    }
-    let threads = settings().intra_threads.unwrap_or(1).max(1);
-    Session::builder(env)
-        .and_then(|b| Ok(b.with_intra_threads(threads)?))
-        .and_then(|mut b| b.commit_from_file(path))
-        .map_err(|e| failed(format!("{}: {e}", path.display())))
 }
 
 impl Riskmap2Model {
@@ -241,14 +153,6 @@ pub enum Decode {
     Expected,
     /// The most likely class, as the paper decodes (`riskmap2-argmax`).
     Argmax,
-}
-
-/// The models there are, by size.
-pub(crate) fn model_dir() -> PathBuf {
-    settings()
-        .models
-        .or_else(|| std::env::var_os("RISKPLAN_MODELS").map(PathBuf::from))
-        .unwrap_or_else(|| PathBuf::from("models"))
 }
 
 /// The Riskmap2.0 file for `n` x `n` maps of generator `kind` in `dir`:

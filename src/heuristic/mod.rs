@@ -8,10 +8,11 @@
 //! that for its optimality guarantee and its dominance test.
 
 pub mod exact;
+pub mod labels;
 pub mod lagrange;
 pub mod learned;
 mod manhattan;
-pub mod oracle;
+pub mod onnx;
 
 pub use exact::{DistanceTable, ExactDistance};
 pub use manhattan::Manhattan;
@@ -135,31 +136,12 @@ pub trait Heuristic: Send {
     }
 }
 
-/// Names accepted by [`by_name`].
-pub const NAMES: &[&str] = &[
-    "exact",
-    "manhattan",
-    "riskmap2",
-    "riskmap2-argmax",
-    "state",
-    "focal",
-    "lagrange",
-    "lagrange-learned",
-    "riskmap2-oracle",
-];
-
-/// Builds a heuristic from its command-line name.
-pub fn by_name(name: &str) -> Result<Box<dyn Heuristic>, HeuristicError> {
-    match name {
-        "exact" => Ok(Box::new(ExactDistance::default())),
-        "manhattan" => Ok(Box::new(Manhattan::default())),
-        "riskmap2" => Ok(Box::new(learned::Riskmap2::default())),
-        "riskmap2-argmax" => Ok(Box::new(learned::Riskmap2::with_decode(learned::Decode::Argmax))),
-        "state" => Ok(Box::new(learned::State::default())),
-        "focal" => Ok(Box::new(learned::Focal::default())),
-        "lagrange" => Ok(Box::new(lagrange::Lagrange::default())),
-        "lagrange-learned" => Ok(Box::new(lagrange::Lagrange::learned())),
-        "riskmap2-oracle" => Ok(Box::new(oracle::Riskmap2Oracle::default())),
-        _ => Err(HeuristicError::Unknown { name: name.into(), available: NAMES.join(", ") }),
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for HeuristicError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            Self::Unknown { .. } => crate::error::ErrorKind::Input,
+            Self::Failed { .. } => crate::error::ErrorKind::Failure,
+        }
     }
 }

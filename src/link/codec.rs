@@ -216,6 +216,13 @@ pub fn decode(system: u8, component: u8, msg: &MavMessage) -> Option<Envelope> {
     Some(Envelope { from, to, msg })
 }
 
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for CodecError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Input
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -597,3 +597,24 @@ impl LinkSender {
         self.me
     }
 }
+
+/// The vehicle fix in `m` if it is a GLOBAL_POSITION_INT with a fix from the autopilot.
+pub(crate) fn fix_from(ap: &Autopilot, m: &Received) -> Option<crate::mission::VehicleFix> {
+    match &m.msg {
+        mavlink::dialects::ardupilotmega::MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
+            super::codec::vehicle_fix(p)
+        }
+        _ => None,
+    }
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for LinkError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            // The address itself: a typo, a missing device.
+            Self::Open { .. } => crate::error::ErrorKind::Input,
+            _ => crate::error::ErrorKind::Link,
+        }
+    }
+}

@@ -8,8 +8,8 @@
 //! the air only while the copter holds in BRAKE; PX4 swaps the list
 //! atomically and needs none of this.
 
+use super::conn::fix_from;
 use super::conn::{first_of, Autopilot, Link};
-use super::ops::fix_from;
 use super::transfer::TransferConfig;
 use crate::mission::VehicleFix;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavModeFlag, MavResult, MavType, COMMAND_LONG_DATA};

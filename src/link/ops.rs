@@ -278,17 +278,7 @@ pub async fn vehicle_fix(link: &Link, ap: &Autopilot, wait: Duration) -> Option<
     let mut rx = link.subscribe();
     let (id, us) = POSITION_STREAM;
     let _ = link.request_interval(ap, id, us).await;
-    super::conn::first_of(&mut rx, wait, |m| fix_from(ap, m)).await
-}
-
-/// The vehicle fix in `m` if it is a GLOBAL_POSITION_INT with a fix from the autopilot.
-pub(crate) fn fix_from(ap: &Autopilot, m: &super::conn::Received) -> Option<crate::mission::VehicleFix> {
-    match &m.msg {
-        mavlink::dialects::ardupilotmega::MavMessage::GLOBAL_POSITION_INT(p) if m.system == ap.endpoint.system => {
-            super::codec::vehicle_fix(p)
-        }
-        _ => None,
-    }
+    super::conn::first_of(&mut rx, wait, |m| super::conn::fix_from(ap, m)).await
 }
 
 /// Compares what was sent with what came back, allowing exactly what the
@@ -453,6 +443,28 @@ pub async fn upload(
         notes,
         duration: t0.elapsed(),
     })
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for OpsError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            // Refused before anything was sent: the request does not suit the list or the vehicle.
+            Self::Codec(_) | Self::Unsupported(_) => crate::error::ErrorKind::Input,
+            _ => crate::error::ErrorKind::Link,
+        }
+    }
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for UploadError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        if self.state.changed() {
+            crate::error::ErrorKind::VehicleChanged
+        } else {
+            crate::error::Kind::kind(&self.cause)
+        }
+    }
 }
 
 #[cfg(test)]

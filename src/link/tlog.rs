@@ -134,12 +134,8 @@ impl<R: Read> Iterator for TlogReader<R> {
     }
 }
 
-/// Reads every record of a tlog (see [`TlogReader`] to stream them).
-pub fn read_tlog(input: impl Read) -> io::Result<Vec<TlogRecord>> {
-    read_tlog_contents(input).map(|c| c.records)
-}
-
-/// Like [`read_tlog`], also saying whether the recording was cut.
+/// Reads every record of a tlog, and whether it was cut (see
+/// [`TlogReader`] to stream them, as replay does).
 pub fn read_tlog_contents(input: impl Read) -> io::Result<TlogContents> {
     let mut reader = TlogReader::new(input);
     let records = reader.by_ref().collect::<io::Result<Vec<_>>>()?;
@@ -161,8 +157,9 @@ mod tests {
             w.write_frame_at(2, &v2_signed).unwrap();
         }
         bytes.extend_from_slice(&[0x00, 0x13]); // a torn tail
-        assert_eq!(read_tlog_contents(&bytes[..]).unwrap().cut_bytes, 2);
-        let r = read_tlog(&bytes[..]).unwrap();
+        let c = read_tlog_contents(&bytes[..]).unwrap();
+        assert_eq!(c.cut_bytes, 2);
+        let r = c.records;
         assert_eq!(r, vec![TlogRecord { micros: 1, frame: v1.to_vec() }, TlogRecord { micros: 2, frame: v2_signed }]);
     }
 

@@ -32,21 +32,11 @@
 //!
 //! Pure: nothing here touches a link or a clock.
 
+use super::commands::*;
 use super::{
     Flavour, MissionItem, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, CMD_RALLY_POINT,
 };
 use crate::grid::{GeoRef, LatLon};
-
-/// MAV_CMD_DO_JUMP.
-pub const CMD_DO_JUMP: u16 = 177;
-/// MAV_CMD_NAV_LOITER_UNLIM.
-pub const CMD_NAV_LOITER_UNLIM: u16 = 17;
-/// MAV_CMD_NAV_LOITER_TURNS.
-pub const CMD_NAV_LOITER_TURNS: u16 = 18;
-/// MAV_CMD_NAV_LOITER_TIME.
-pub const CMD_NAV_LOITER_TIME: u16 = 19;
-/// MAV_CMD_NAV_SPLINE_WAYPOINT.
-pub const CMD_NAV_SPLINE_WAYPOINT: u16 = 82;
 
 /// The most items a mission's jumps may expand to before the gate gives up.
 pub const MAX_FLOWN_ITEMS: usize = 100_000;
@@ -370,9 +360,7 @@ pub fn flown_path(
                 turn_m,
                 circle_m,
             }),
-            Err(why) => {
-                problems.push(format!("mission item {} ({}): {why}", it.seq, super::gate::command_name(it.command)))
-            }
+            Err(why) => problems.push(format!("mission item {} ({}): {why}", it.seq, super::command_name(it.command))),
         }
     }
     if !problems.is_empty() {

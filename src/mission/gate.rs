@@ -19,6 +19,7 @@
 //! operator passes `--allow-unchecked`, which turns those refusals into
 //! warnings.
 
+use super::commands::*;
 use super::footprint::{flown_path, FlightParams, VehicleFix};
 use super::trace::trace_path;
 use super::zones::{breaks, zones};
@@ -29,13 +30,6 @@ use super::{
 };
 use crate::grid::{Cell, LatLon, RiskMap};
 
-pub use super::footprint::{
-    CMD_DO_JUMP, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_UNLIM, CMD_NAV_SPLINE_WAYPOINT,
-};
-/// MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION.
-pub const CMD_FENCE_CIRCLE_INCLUSION: u16 = 5003;
-/// MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION.
-pub const CMD_FENCE_CIRCLE_EXCLUSION: u16 = 5004;
 /// MAV_FRAME_GLOBAL_TERRAIN_ALT.
 pub const FRAME_GLOBAL_TERRAIN_ALT: u8 = 10;
 /// MAV_FRAME_GLOBAL_TERRAIN_ALT_INT.
@@ -190,28 +184,6 @@ impl CheckedLists {
     /// What could not be checked but was allowed, or is worth saying.
     pub fn warnings(&self) -> &[String] {
         &self.warnings
-    }
-}
-
-/// The command's MAVLink name, for messages.
-pub fn command_name(c: u16) -> &'static str {
-    match c {
-        CMD_NAV_WAYPOINT => "NAV_WAYPOINT",
-        CMD_NAV_LOITER_UNLIM => "NAV_LOITER_UNLIM",
-        CMD_NAV_LOITER_TURNS => "NAV_LOITER_TURNS",
-        CMD_NAV_LOITER_TIME => "NAV_LOITER_TIME",
-        CMD_NAV_RETURN_TO_LAUNCH => "NAV_RETURN_TO_LAUNCH",
-        CMD_NAV_LAND => "NAV_LAND",
-        CMD_NAV_TAKEOFF => "NAV_TAKEOFF",
-        CMD_NAV_SPLINE_WAYPOINT => "NAV_SPLINE_WAYPOINT",
-        CMD_DO_CHANGE_SPEED => "DO_CHANGE_SPEED",
-        CMD_DO_JUMP => "DO_JUMP",
-        CMD_FENCE_POLYGON_INCLUSION => "NAV_FENCE_POLYGON_VERTEX_INCLUSION",
-        CMD_FENCE_POLYGON_EXCLUSION => "NAV_FENCE_POLYGON_VERTEX_EXCLUSION",
-        CMD_FENCE_CIRCLE_INCLUSION => "NAV_FENCE_CIRCLE_INCLUSION",
-        CMD_FENCE_CIRCLE_EXCLUSION => "NAV_FENCE_CIRCLE_EXCLUSION",
-        CMD_RALLY_POINT => "NAV_RALLY_POINT",
-        _ => "a command riskplan does not know",
     }
 }
 
@@ -521,6 +493,13 @@ fn check_fence(fence: &[MissionItem], map: Option<&RiskMap>, f: &mut Findings) {
                 k += 1;
             }
         }
+    }
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for GateError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Input
     }
 }
 

@@ -6,6 +6,7 @@
 //! numbers (MAV_CMD, MAV_FRAME, lat/lon scaled by 1e7), so that this module
 //! needs no MAVLink library and the link only converts at its edge.
 
+pub mod commands;
 pub mod fence;
 pub mod footprint;
 pub mod gate;
@@ -15,6 +16,7 @@ pub mod trace;
 pub mod waypoints;
 pub mod zones;
 
+pub use commands::*;
 pub use fence::{fence_items, Fence, FenceCapacity, FenceOptions};
 pub use footprint::{FlightParams, VehicleFix};
 pub use gate::{gate, CheckedLists, GateError, GateInput, GateLimits};
@@ -22,23 +24,6 @@ pub use legs::Legs;
 pub use plan_file::{read_plan_file, write_plan_file, PlanFile};
 pub use trace::{trace_mission, trace_path, MissionTrace};
 pub use waypoints::{route_to_mission, EndAction, Flavour, MissionOptions};
-
-/// MAV_CMD_NAV_WAYPOINT.
-pub const CMD_NAV_WAYPOINT: u16 = 16;
-/// MAV_CMD_NAV_RETURN_TO_LAUNCH.
-pub const CMD_NAV_RETURN_TO_LAUNCH: u16 = 20;
-/// MAV_CMD_NAV_LAND.
-pub const CMD_NAV_LAND: u16 = 21;
-/// MAV_CMD_NAV_TAKEOFF.
-pub const CMD_NAV_TAKEOFF: u16 = 22;
-/// MAV_CMD_DO_CHANGE_SPEED.
-pub const CMD_DO_CHANGE_SPEED: u16 = 178;
-/// MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION.
-pub const CMD_FENCE_POLYGON_INCLUSION: u16 = 5001;
-/// MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION.
-pub const CMD_FENCE_POLYGON_EXCLUSION: u16 = 5002;
-/// MAV_CMD_NAV_RALLY_POINT.
-pub const CMD_RALLY_POINT: u16 = 5100;
 
 /// MAV_FRAME_GLOBAL (absolute altitude, float lat/lon in files).
 pub const FRAME_GLOBAL: u8 = 0;
@@ -210,4 +195,11 @@ pub enum MissionError {
         /// What is wrong, and where.
         reason: String,
     },
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for MissionError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        crate::error::ErrorKind::Input
+    }
 }

@@ -8,6 +8,7 @@
 //! apart from the mission items ([`PlanFile::home`]); ArduPilot's seq 0
 //! is made from it when uploading ([`PlanFile::mission_for`]).
 
+use super::commands::*;
 use super::gate::POSITIONAL;
 use super::{
     degrees_to_e7, renumber, Flavour, MissionError, MissionItem, MissionType, CMD_FENCE_POLYGON_EXCLUSION,
@@ -16,10 +17,6 @@ use super::{
 };
 use serde_json::{json, Value};
 use std::path::Path;
-
-/// MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION / _EXCLUSION.
-const CMD_FENCE_CIRCLE_INCLUSION: u16 = 5003;
-const CMD_FENCE_CIRCLE_EXCLUSION: u16 = 5004;
 
 /// The contents of a plan file.
 #[derive(Debug, Clone, PartialEq, Default)]

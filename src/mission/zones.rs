@@ -6,8 +6,8 @@
 //!
 //! Geometry in grid coordinates (cells); pure.
 
-use super::gate::{CMD_FENCE_CIRCLE_EXCLUSION, CMD_FENCE_CIRCLE_INCLUSION};
 use super::{MissionItem, CMD_FENCE_POLYGON_EXCLUSION, CMD_FENCE_POLYGON_INCLUSION};
+use super::{CMD_FENCE_CIRCLE_EXCLUSION, CMD_FENCE_CIRCLE_INCLUSION};
 use crate::grid::{GeoRef, LatLon};
 
 type P = (f64, f64);

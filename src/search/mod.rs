@@ -14,9 +14,12 @@
 
 mod asd;
 mod bound;
+pub mod oracle;
 mod paper;
+mod registry;
 
 pub use bound::RiskTable;
+pub use registry::{by_name, HEURISTIC_NAMES};
 
 use crate::grid::{Cell, RiskGrid};
 use crate::heuristic::{Heuristic, HeuristicError, Properties};
@@ -220,4 +223,14 @@ fn trace_back(mut id: u32, node: impl Fn(u32) -> (u32, u32)) -> Vec<usize> {
 /// in the same order, so they agree to the last bit.
 pub fn route_risk(grid: &RiskGrid, cells: &[usize]) -> f64 {
     cells.iter().skip(1).map(|&c| grid.costs()[c]).sum()
+}
+
+// What kind of failure this is, for the exit code (`crate::error`).
+impl crate::error::Kind for SearchError {
+    fn kind(&self) -> crate::error::ErrorKind {
+        match self {
+            Self::BadThreshold(_) | Self::BadFocalW(_) => crate::error::ErrorKind::Input,
+            Self::Heuristic(e) => crate::error::Kind::kind(e),
+        }
+    }
 }

@@ -2,15 +2,15 @@
 //!
 //! It solves the query exactly first and gives every cell the class the
 //! dataset would (Manhattan distance, plus the penalty off the optimal
-//! route, as in [`crate::dataset::riskmap2_labels`]). No model can predict
+//! route, as in [`crate::heuristic::labels::riskmap2_labels`]). No model can predict
 //! better labels than these, so its labels expanded are the ceiling of
 //! what training Riskmap2.0 can reach under the paper's labelling: a
 //! research tool for `eval`, not a planner mode (it pays a full exact search
 //! per query). Not admissible, like the model it stands for.
 
-use super::{ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
-use crate::dataset::{riskmap2_classes, riskmap2_labels};
-use crate::search::{Algorithm, SearchOptions, Solver};
+use super::{Algorithm, SearchOptions, Solver};
+use crate::heuristic::labels::{riskmap2_classes, riskmap2_labels};
+use crate::heuristic::{ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 
 /// The penalty the bundled models were trained with.
 pub const PENALTY: u32 = 4;
@@ -44,7 +44,7 @@ impl Heuristic for Riskmap2Oracle {
         let n = g.width().max(g.height());
         let blocked = (riskmap2_classes(n, PENALTY) - 1) as u8;
         let classes = riskmap2_labels(g, q.goal, &route, PENALTY, blocked);
-        super::learned::class_values(g, |i| f64::from(classes[i]), &mut self.values);
+        crate::heuristic::learned::class_values(g, |i| f64::from(classes[i]), &mut self.values);
         Ok(())
     }
 

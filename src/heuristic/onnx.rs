@@ -1,0 +1,128 @@
+//! ONNX Runtime for the learned heuristics: where the runtime library and
+//! the models are, the runtime loaded once, and one session per model file.
+//!
+//! The runtime library (`libonnxruntime.so`, from the PyPI `onnxruntime`
+//! wheel) is looked for, in order: `--ort-lib`; `$RISKPLAN_ORT_LIB`;
+//! `$ORT_DYLIB_PATH`; the installed copy next to the binary
+//! (`<prefix>/share/riskplan/lib/`, which `make install` writes); the
+//! `.venv` of the current directory (a checkout after `make setup`).
+//!
+//! The model directory is, in order: `--models` (the daemon's
+//! `planner.models`, relative to its config file); `$RISKPLAN_MODELS`; the
+//! installed models next to the binary (`<prefix>/share/riskplan/models`);
+//! `models/` in the current directory (a checkout). Nothing is looked for in
+//! the build tree, so an installed binary works from any directory.
+
+use super::HeuristicError;
+use ort::session::Session;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// Where the learned heuristics find their runtime and models, and how
+/// many threads each inference uses. Unset fields fall back to the
+/// environment and the search order above.
+#[derive(Debug, Clone, Default)]
+pub struct RuntimeSettings {
+    /// `libonnxruntime.so` to load.
+    pub library: Option<PathBuf>,
+    /// The model directory.
+    pub models: Option<PathBuf>,
+    /// Intra-op threads per session (default 1).
+    pub intra_threads: Option<usize>,
+    /// The Riskmap2.0 model for every map (`--model`), instead of the one
+    /// picked from the model directory by the map's size and kind.
+    pub model: Option<PathBuf>,
+}
+
+static SETTINGS: std::sync::Mutex<RuntimeSettings> =
+    std::sync::Mutex::new(RuntimeSettings { library: None, models: None, intra_threads: None, model: None });
+
+/// Sets the runtime settings; call before the first learned heuristic is used.
+pub fn configure(settings: RuntimeSettings) {
+    *SETTINGS.lock().unwrap_or_else(|e| e.into_inner()) = settings;
+}
+
+/// The settings in force.
+pub fn settings() -> RuntimeSettings {
+    SETTINGS.lock().unwrap_or_else(|e| e.into_inner()).clone()
+}
+
+/// `<prefix>/share/riskplan` for a binary installed as `<prefix>/bin/riskplan`.
+pub fn installed_share() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?.canonicalize().ok()?;
+    Some(exe.parent()?.parent()?.join("share").join("riskplan"))
+}
+
+/// The runtime library, by the order of the module docs; an empty variable counts as unset.
+fn runtime_path() -> Result<PathBuf, String> {
+    if let Some(p) = settings().library {
+        return Ok(p);
+    }
+    for var in ["RISKPLAN_ORT_LIB", "ORT_DYLIB_PATH"] {
+        if let Some(p) = std::env::var_os(var).filter(|p| !p.is_empty()) {
+            return Ok(PathBuf::from(p));
+        }
+    }
+    let mut patterns = Vec::new();
+    if let Some(share) = installed_share() {
+        patterns.push(format!("{}/lib/libonnxruntime.so*", share.display()));
+    }
+    patterns.push(".venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so*".into());
+    for pattern in &patterns {
+        if let Some(p) = glob::glob(pattern).ok().and_then(|mut g| g.find_map(Result::ok)) {
+            return Ok(p);
+        }
+    }
+    Err(format!(
+        "the ONNX Runtime library was not found (looked in {}): run `make install` (or `make setup` in a checkout), \
+         or pass --ort-lib / set ORT_DYLIB_PATH to libonnxruntime.so.1.31.1",
+        patterns.join(", ")
+    ))
+}
+
+static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
+
+/// The runtime, loaded once; the error is the reason, for the caller to name.
+fn environment() -> Result<&'static ort::environment::Environment, String> {
+    let env = ENV.get_or_init(|| {
+        let lib = runtime_path()?;
+        ort::init_from(&lib)
+            .map_err(|e| format!("cannot load {}: {e}", lib.display()))?
+            .build()
+            .map_err(|e| format!("cannot start ONNX Runtime: {e}"))
+    });
+    env.as_ref().map_err(Clone::clone)
+}
+
+/// One ONNX Runtime session on `path` (intra-op threads from the settings);
+/// errors name the heuristic `name`.
+pub(crate) fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
+    let failed = |reason: String| HeuristicError::Failed { name: name.into(), reason };
+    let env = environment().map_err(failed)?;
+    if !path.exists() {
+        return Err(failed(format!(
+            "{} does not exist (models are looked for in --models, $RISKPLAN_MODELS, the installed share/riskplan/models, ./models; see models/README.md to train one)",
+            path.display()
+        )));
+    }
+    let threads = settings().intra_threads.unwrap_or(1).max(1);
+    Session::builder(env)
+        .and_then(|b| Ok(b.with_intra_threads(threads)?))
+        .and_then(|mut b| b.commit_from_file(path))
+        .map_err(|e| failed(format!("{}: {e}", path.display())))
+}
+
+/// The model directory, by the order of the module docs (the last, `models`,
+/// also when none exists, for the error to name).
+pub(crate) fn model_dir() -> PathBuf {
+    if let Some(d) = settings().models {
+        return d;
+    }
+    if let Some(d) = std::env::var_os("RISKPLAN_MODELS").filter(|p| !p.is_empty()) {
+        return PathBuf::from(d);
+    }
+    if let Some(d) = installed_share().map(|s| s.join("models")).filter(|d| d.is_dir()) {
+        return d;
+    }
+    PathBuf::from("models")
+}
