@@ -7,7 +7,9 @@ OUT := out
 VENV := .venv
 PYTHON ?= python3
 
-.PHONY: all build setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
+PREFIX ?= $(HOME)/.local
+
+.PHONY: all build install uninstall setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -16,6 +18,22 @@ all: build
 
 build:
 	$(CARGO) build --release
+
+## Installs riskplan for use outside the checkout: the binary in $(PREFIX)/bin, the trained
+## models in $(PREFIX)/share/riskplan/models and the ONNX Runtime library (from the PyPI wheel
+## that `make setup` fetches) in $(PREFIX)/share/riskplan/lib, where the binary looks for them.
+SHARE := $(PREFIX)/share/riskplan
+install: build setup
+	install -d $(PREFIX)/bin $(SHARE)/models $(SHARE)/lib $(SHARE)/maps
+	install -m 755 $(BIN) $(PREFIX)/bin/riskplan
+	install -m 644 models/*.onnx models/*.md $(SHARE)/models/
+	install -m 644 $(VENV)/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime*.so* $(SHARE)/lib/
+	cp -R maps/city $(SHARE)/maps/
+	@echo "installed $(PREFIX)/bin/riskplan (models and ONNX Runtime in $(SHARE)); make sure $(PREFIX)/bin is on PATH"
+
+uninstall:
+	rm -f $(PREFIX)/bin/riskplan
+	rm -rf $(SHARE)
 
 ## The Python side of the tests: pymavlink mock autopilots and MAVSDK (idempotent).
 setup: $(VENV)/.installed

@@ -499,3 +499,34 @@ fn the_demo_script_runs_to_a_verified_mission() {
     assert!(out.status.success(), "{said}{}", String::from_utf8_lossy(&out.stderr));
     assert!(said.contains("done: 21 moves") && said.contains("verified=True"), "{said}");
 }
+
+#[test]
+fn an_installed_binary_finds_its_models_and_runtime_from_any_directory() {
+    // The layout `make install` writes: PREFIX/bin/riskplan, PREFIX/share/riskplan/{models,lib}.
+    let prefix = tempfile::tempdir().unwrap();
+    let share = prefix.path().join("share/riskplan");
+    std::fs::create_dir_all(prefix.path().join("bin")).unwrap();
+    std::fs::create_dir_all(&share).unwrap();
+    let bin = prefix.path().join("bin/riskplan");
+    std::fs::copy(env!("CARGO_BIN_EXE_riskplan"), &bin).unwrap();
+    let root = crate::util::root();
+    std::os::unix::fs::symlink(root.join("models"), share.join("models")).unwrap();
+    let capi = glob::glob(&format!("{}/.venv/lib/python3*/site-packages/onnxruntime/capi", root.display()))
+        .unwrap()
+        .find_map(Result::ok)
+        .expect("make setup installs the onnxruntime wheel");
+    std::os::unix::fs::symlink(capi, share.join("lib")).unwrap();
+    let elsewhere = tempfile::tempdir().unwrap();
+    let map = root.join("maps/city/demo.json");
+    let out = std::process::Command::new(&bin)
+        .args(["plan", "--map", map.to_str().unwrap(), "--from", "2,15", "--to", "11,7", "--heuristic", "focal"])
+        .current_dir(elsewhere.path())
+        .env_remove("RISKPLAN_MODELS")
+        .env_remove("RISKPLAN_ORT_LIB")
+        .env_remove("ORT_DYLIB_PATH")
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{said}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(said.contains("route: 21 moves") && said.contains("length guarantee: optimal"), "{said}");
+}

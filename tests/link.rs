@@ -718,11 +718,13 @@ fn uploads_verify_over_a_slow_shared_radio_and_with_late_frames_of_earlier_trans
 #[ignore = "the README's fault table, 20 uploads per model (several minutes): cargo test --release --features test-hooks --test tests fault_table -- --ignored --nocapture"]
 fn fault_table() {
     println!("| fault model | uploads x items | verified | wrong \"verified\" | median s | worst s |\n|---|---|---|---|---|---|");
-    for (name, faults) in FAULTS {
+    // RISKPLAN_FAULTS=WORD runs only the models whose name holds WORD.
+    let only = std::env::var("RISKPLAN_FAULTS").unwrap_or_default();
+    for (name, faults) in FAULTS.into_iter().filter(|(n, _)| n.contains(&only)) {
         let (verified, wrong, median, worst) = fault_run(faults, 20);
         println!("| {name} | 20 x 50 | {verified} | {wrong} | {median:.1} | {worst:.1} |");
     }
-    for (name, faults, len, _) in radio_faults() {
+    for (name, faults, len, _) in radio_faults().into_iter().filter(|(n, ..)| n.contains(&only)) {
         let (verified, wrong, median, worst, what) = proxied_run(faults, 20, len);
         println!("| {name} ({what}) | 20 x {len} | {verified} | {wrong} | {median:.1} | {worst:.1} |");
     }

@@ -297,6 +297,10 @@ pub struct Transfer {
     requested: Vec<bool>,
     /// How often an upload may start again from its count after the autopilot stopped asking.
     restarts_left: u32,
+    /// An ACCEPTED that came before every item was asked for: believed only
+    /// if the autopilot then stops asking (a late ACK of an earlier transfer
+    /// is followed by this transfer's requests).
+    early_accept: Option<usize>,
     received: Vec<MissionItem>,
     count: u16,
 }
@@ -316,6 +320,7 @@ impl Transfer {
             last: None,
             requested: Vec::new(),
             restarts_left: UPLOAD_RESTARTS,
+            early_accept: None,
             received: Vec::new(),
             count: 0,
         }
@@ -438,6 +443,8 @@ impl Transfer {
                 }
                 let mut item = items[seq];
                 item.seq = seq as u16;
+                // Still asking: an ACCEPTED before this was not this transfer's.
+                self.early_accept = None;
                 if std::mem::replace(&mut self.requested[seq], true) {
                     // Asked again for an item it had: answer, but only a new item
                     // restarts the timer and the retries, so an autopilot that
@@ -459,12 +466,9 @@ impl Transfer {
                     return self.finish(Err(e));
                 }
                 if sent < self.requested.len() {
-                    let e = TransferError::EarlyAccept {
-                        list: self.mission_type.name(),
-                        requested: sent,
-                        count: self.requested.len(),
-                    };
-                    return self.finish(Err(e));
+                    // Believed only if no request follows within a timeout (see `early_accept`).
+                    self.early_accept = Some(sent);
+                    return vec![Action::StartTimer(self.cfg.timeout)];
                 }
                 self.finish(Ok(Outcome::Uploaded(sent)))
             }
@@ -521,6 +525,11 @@ impl Transfer {
     pub fn on_timeout(&mut self) -> Vec<Action> {
         if matches!(self.state, State::Done | State::Idle) {
             return Vec::new();
+        }
+        if let Some(requested) = self.early_accept {
+            let e =
+                TransferError::EarlyAccept { list: self.mission_type.name(), requested, count: self.requested.len() };
+            return self.finish(Err(e));
         }
         let Some((out, wait)) = self.last.clone() else { return Vec::new() };
         if self.retries_left == 0 && self.restarts_left > 0 && matches!(out, Outgoing::Item(_)) {

@@ -135,12 +135,31 @@ fn an_ack_before_every_item_was_requested_is_an_early_accept() {
     let mut t = upload(3);
     t.start();
     t.on_message(&req(0));
-    match finished(&t.on_message(&ack(0))) {
+    // Believed only once the autopilot stops asking for a timeout.
+    let a = t.on_message(&ack(0));
+    assert_eq!(finished(&a), None);
+    assert!(sent(&a).is_empty(), "nothing is resent for an ACK");
+    match finished(&t.on_timeout()) {
         Some(Err(e @ TransferError::EarlyAccept { requested: 1, count: 3, .. })) => {
             assert!(e.to_string().contains("only 1 of 3"), "{e}")
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn a_late_accept_of_an_earlier_transfer_followed_by_requests_does_not_end_the_upload() {
+    let mut t = upload(3);
+    t.start();
+    // The previous upload's ACCEPTED, delayed on the link, arrives first.
+    assert_eq!(finished(&t.on_message(&ack(0))), None);
+    for seq in 0..3 {
+        let a = t.on_message(&req(seq));
+        assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == seq));
+    }
+    // And a timeout now resends the last item: the early ACCEPTED was forgotten.
+    assert!(matches!(&sent(&t.on_timeout())[..], [Outgoing::Item(it)] if it.seq == 2));
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
 }
 
 #[test]
