@@ -38,6 +38,8 @@ impl Names<'_> {
                 "altitude_m" => "--alt".into(),
                 "speed_mps" => "--speed".into(),
                 "max_alt_m" => "--max-alt".into(),
+                "address" => "--link".into(),
+                "allow_peers" => "--allow-peer".into(),
                 _ => format!("--{}", key.replace('_', "-")),
             },
             Names::Section(s) => format!("{s}.{key}"),
@@ -378,6 +380,97 @@ impl std::fmt::Display for GoalId {
 impl crate::error::Kind for RequestError {
     fn kind(&self) -> crate::error::ErrorKind {
         crate::error::ErrorKind::Input
+    }
+}
+
+/// The link's raw values, as an entry point read them (peers already parsed).
+#[derive(Debug, Clone)]
+pub struct RawLink {
+    /// `scheme:...` address.
+    pub address: String,
+    /// Our system id.
+    pub system_id: u8,
+    /// Our component id.
+    pub component_id: u8,
+    /// How long to wait for the autopilot's heartbeat, ms.
+    pub discover_timeout_ms: u64,
+    /// Mission-protocol timeout, ms.
+    pub timeout_ms: u64,
+    /// A download's per-item timeout, ms.
+    pub item_timeout_ms: u64,
+    /// Retries per message.
+    pub retries: u32,
+    /// `udpin` only: the peers taken.
+    pub allow_peers: Vec<crate::link::Peer>,
+}
+
+/// The address schemes riskplan opens.
+pub const LINK_SCHEMES: [&str; 6] = ["udpin", "udpout", "udpbcast", "tcpin", "tcpout", "serial"];
+
+/// A link's settings, checked once for the command line and the daemon alike:
+/// an address of a known scheme, ids 1-255 (0 is broadcast), positive
+/// timeouts, peers only on `udpin`.
+#[derive(Debug, Clone)]
+pub struct LinkSettings {
+    link: crate::link::LinkConfig,
+    transfer: crate::link::TransferConfig,
+}
+
+impl LinkSettings {
+    /// Checks `raw`, naming fields as `names` spells them.
+    pub fn new(raw: &RawLink, names: Names) -> Result<Self, RequestError> {
+        let scheme = raw.address.split(':').next().unwrap_or("");
+        if raw.address.split(':').count() < 2 || !LINK_SCHEMES.contains(&scheme) {
+            return names.bad(
+                "address",
+                format!(
+                    "\"{}\" is not an address like udpout:HOST:PORT or serial:PORT:BAUD (schemes: {})",
+                    raw.address,
+                    LINK_SCHEMES.join(", ")
+                ),
+            );
+        }
+        for (key, id) in [("system_id", raw.system_id), ("component_id", raw.component_id)] {
+            if id == 0 {
+                return names.bad(key, "is 0, which MAVLink reserves for broadcast; use 1 to 255".into());
+            }
+        }
+        for (key, ms) in [
+            ("discover_timeout_ms", raw.discover_timeout_ms),
+            ("timeout_ms", raw.timeout_ms),
+            ("item_timeout_ms", raw.item_timeout_ms),
+        ] {
+            if ms == 0 {
+                return names.bad(key, "is 0; it must be positive".into());
+            }
+        }
+        if !raw.allow_peers.is_empty() && scheme != "udpin" {
+            return names.bad(
+                "allow_peers",
+                "applies to udpin links only (a udpout link takes only its destination's datagrams)".into(),
+            );
+        }
+        let mut link = crate::link::LinkConfig::new(&raw.address);
+        link.system_id = raw.system_id;
+        link.component_id = raw.component_id;
+        link.discover_timeout = std::time::Duration::from_millis(raw.discover_timeout_ms);
+        link.allow_peers = raw.allow_peers.clone();
+        let transfer = crate::link::TransferConfig {
+            timeout: std::time::Duration::from_millis(raw.timeout_ms),
+            item_timeout: std::time::Duration::from_millis(raw.item_timeout_ms),
+            retries: raw.retries,
+        };
+        Ok(LinkSettings { link, transfer })
+    }
+
+    /// The connection's settings (no signing key: that is a file, read where it is named).
+    pub fn link(&self) -> &crate::link::LinkConfig {
+        &self.link
+    }
+
+    /// The mission protocol's timeouts and retries.
+    pub fn transfer(&self) -> crate::link::TransferConfig {
+        self.transfer
     }
 }
 

@@ -526,6 +526,45 @@ async fn a_udpin_link_takes_commands_only_from_the_address_the_autopilot_speaks_
     assert!(tokio::time::timeout(Duration::from_millis(1500), stranger.recv_from(&mut buf)).await.is_err());
 }
 
+#[tokio::test]
+async fn what_a_udpin_link_sends_just_before_it_closes_still_goes_out() {
+    // A final ACK sent as the link closes must reach the autopilot (PX4 otherwise
+    // stays busy with the transfer and refuses the next upload with MAV_MISSION_ERROR).
+    use mavlink::dialects::ardupilotmega::{MavMessage, MISSION_ACK_DATA};
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let ap = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let mut cfg = LinkConfig::new(&format!("udpin:127.0.0.1:{port}"));
+    cfg.heartbeat = Duration::from_secs(3600); // nothing else from us but the ACK
+    let connecting = tokio::spawn(async move { Link::connect(&cfg).await });
+    let hb = autopilot_heartbeat(1);
+    while !connecting.is_finished() {
+        ap.send_to(&hb, ("127.0.0.1", port)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let (link, _) = connecting.await.unwrap().unwrap();
+    link.send(&MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    }))
+    .await
+    .unwrap();
+    drop(link);
+    // Heartbeats may come first; the ACK must come.
+    let mut buf = [0u8; 512];
+    let got_ack = tokio::time::timeout(Duration::from_secs(2), async {
+        loop {
+            let (n, _) = ap.recv_from(&mut buf).await.unwrap();
+            let msg = riskplan::link::frame::split(&buf[..n]).and_then(|f| f.message());
+            if matches!(msg, Some(MavMessage::MISSION_ACK(_))) {
+                return;
+            }
+        }
+    })
+    .await;
+    assert!(got_ack.is_ok(), "the ACK sent before the link closed never came");
+}
+
 /// Uploads `items` to `ap` with the default transfer settings but short
 /// timeouts (loopback), returning the result.
 fn upload_to(ap: &Sitl, items: &[MissionItem]) -> Result<ops::UploadReport, riskplan::link::UploadError> {

@@ -34,7 +34,7 @@ fn run_json(args: &[&str]) -> (i32, Value) {
     let text = String::from_utf8_lossy(&out.stdout);
     let v = serde_json::from_str(text.trim()).unwrap_or(Value::Null);
     assert!(out.status.code().is_some(), "riskplan {args:?} was killed: {}", String::from_utf8_lossy(&out.stderr));
-    if v.is_null() {
+    if v.is_null() || out.status.code() != Some(0) {
         eprintln!("riskplan {args:?}: stdout {text}, stderr {}", String::from_utf8_lossy(&out.stderr));
     }
     (out.status.code().unwrap(), v)
@@ -731,6 +731,14 @@ fn fly_footprint(s: &RealSitl, dir: &Path, plan: &Path, map: &Path, georef: &Geo
         map.to_str().unwrap(),
         "--json",
     ]);
+    if code != 0 {
+        eprintln!("PLAN {}", std::fs::read_to_string(plan).unwrap());
+        for f in ["px4.log", "sitl.log"] {
+            if let Ok(t) = std::fs::read_to_string(s.dir.path().join(f)) {
+                eprintln!("LOG {f}: {}", &t[t.len().saturating_sub(3000)..]);
+            }
+        }
+    }
     assert_eq!(code, 0, "{v}");
     assert_eq!(v["verified"], true);
     let flavour = if s.kind == Kind::ArduPilot { Flavour::ArduPilot } else { Flavour::Px4 };

@@ -10,28 +10,32 @@ use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
 use crate::mission::{read_plan_file, write_plan_file, FlightParams, MissionItem, MissionType, PlanFile, VehicleFix};
 use crate::planner::{CheckedRoute, Planner};
-use crate::request::{MissionSettings, Names, PlanRequest, RawMission, SearchSettings, Threshold};
+use crate::request::{
+    LinkSettings, MissionSettings, Names, PlanRequest, RawLink, RawMission, SearchSettings, Threshold,
+};
 use serde_json::json;
 use std::time::Duration;
 
 fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError> {
-    let mut cfg = LinkConfig::new(&a.link);
-    cfg.system_id = a.system_id;
-    cfg.component_id = a.component_id;
-    cfg.discover_timeout = Duration::from_millis(a.discover_timeout_ms);
-    cfg.allow_peers = a.allow_peer.clone();
+    let raw = RawLink {
+        address: a.link.clone(),
+        system_id: a.system_id,
+        component_id: a.component_id,
+        discover_timeout_ms: a.discover_timeout_ms,
+        timeout_ms: a.timeout_ms,
+        item_timeout_ms: a.item_timeout_ms,
+        retries: a.retries,
+        allow_peers: a.allow_peer.clone(),
+    };
+    let settings = LinkSettings::new(&raw, Names::Flags).map_err(|e| InputError(e.to_string()))?;
+    let mut cfg = settings.link().clone();
     if let Some(p) = &a.signing_key {
         cfg.signing = Some(SigningKey::from_file(p).map_err(InputError)?);
         if SigningKey::readable_by_others(p) {
             eprintln!("warning: the signing key {} is readable by other users; chmod 600 it", p.display());
         }
     }
-    let t = TransferConfig {
-        timeout: Duration::from_millis(a.timeout_ms),
-        item_timeout: Duration::from_millis(a.item_timeout_ms),
-        retries: a.retries,
-    };
-    Ok((cfg, t))
+    Ok((cfg, settings.transfer()))
 }
 
 fn runtime() -> tokio::runtime::Runtime {

@@ -1,7 +1,9 @@
 //! The daemon's TOML configuration, validated at start with errors that
 //! name the key and the reason. Every key is documented in the README.
 
-use crate::request::{MissionSettings, Names, RawMission, RawSearch, RequestError, SearchSettings};
+use crate::request::{
+    LinkSettings, MissionSettings, Names, RawLink, RawMission, RawSearch, RequestError, SearchSettings,
+};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -178,9 +180,12 @@ pub struct Config {
     /// `[planner]`'s mission settings, validated.
     #[serde(skip)]
     pub mission: MissionSettings,
-    /// `link.allow_peers`, validated.
+    /// `link.allow_peers`, parsed (then moved into `link_settings`).
     #[serde(skip)]
-    pub peers: Vec<crate::link::Peer>,
+    peers: Vec<crate::link::Peer>,
+    /// `[link]`, validated (set by [`Config::load`]).
+    #[serde(skip)]
+    link_settings: Option<LinkSettings>,
     /// How `planner.map` is read (`planner.cell_size_m`, `planner.risk_model`), validated.
     #[serde(skip)]
     pub load: crate::grid::LoadOptions,
@@ -250,10 +255,12 @@ fn d_attempts() -> u32 {
 /// The largest configuration file read, bytes.
 const MAX_CONFIG_BYTES: u64 = 1 << 20;
 
-/// The link address schemes rust-mavlink opens.
-const LINK_SCHEMES: [&str; 6] = ["udpin", "udpout", "udpbcast", "tcpin", "tcpout", "serial"];
-
 impl Config {
+    /// `[link]`, validated once by [`Config::load`].
+    pub fn link_settings(&self) -> &LinkSettings {
+        self.link_settings.as_ref().expect("Config::load validates [link]")
+    }
+
     /// Reads and validates `path`; relative paths in it are relative to the file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let file = path.display().to_string();
@@ -310,35 +317,24 @@ impl Config {
         let raw =
             RawMission { altitude_m: p.altitude_m, speed_mps: p.speed_mps, end: p.end.clone(), max_alt_m: p.max_alt_m };
         cfg.mission = MissionSettings::new(&raw, false, Names::Section("planner")).map_err(invalid)?;
-        let scheme = cfg.link.address.split(':').next().unwrap_or("");
-        if cfg.link.address.split(':').count() < 2 || !LINK_SCHEMES.contains(&scheme) {
-            return bad(
-                "link.address",
-                format!(
-                    "\"{}\" is not an address like udpout:HOST:PORT or serial:PORT:BAUD (schemes: {})",
-                    cfg.link.address,
-                    LINK_SCHEMES.join(", ")
-                ),
-            );
-        }
-        if cfg.link.system_id == 0 || cfg.link.component_id == 0 {
-            return bad(
-                if cfg.link.system_id == 0 { "link.system_id" } else { "link.component_id" },
-                "is 0, which MAVLink reserves for broadcast; use 1 to 255".into(),
-            );
-        }
         for (k, p) in cfg.link.allow_peers.iter().enumerate() {
             match crate::link::Peer::parse(p) {
                 Ok(peer) => cfg.peers.push(peer),
                 Err(reason) => return bad(&format!("link.allow_peers[{k}]"), reason),
             }
         }
-        if !cfg.link.allow_peers.is_empty() && !cfg.link.address.starts_with("udpin:") {
-            return bad(
-                "link.allow_peers",
-                "applies to udpin links only (a udpout link takes only its destination's datagrams)".into(),
-            );
-        }
+        let raw = RawLink {
+            address: cfg.link.address.clone(),
+            system_id: cfg.link.system_id,
+            component_id: cfg.link.component_id,
+            // The autopilot's heartbeat is awaited as long as its silence is tolerated.
+            discover_timeout_ms: cfg.link.silence_timeout_ms.max(1000),
+            timeout_ms: cfg.link.timeout_ms,
+            item_timeout_ms: cfg.link.item_timeout_ms,
+            retries: cfg.link.retries,
+            allow_peers: std::mem::take(&mut cfg.peers),
+        };
+        cfg.link_settings = Some(LinkSettings::new(&raw, Names::Section("link")).map_err(invalid)?);
         if cfg.link.reconnect_min_ms == 0 || cfg.link.reconnect_max_ms < cfg.link.reconnect_min_ms {
             return bad("link.reconnect_min_ms", "must be positive and at most link.reconnect_max_ms".into());
         }
@@ -346,8 +342,6 @@ impl Config {
             return bad("goals.attempts", "must be at least 1".into());
         }
         let positive = [
-            ("link.timeout_ms", cfg.link.timeout_ms),
-            ("link.item_timeout_ms", cfg.link.item_timeout_ms),
             ("link.silence_timeout_ms", cfg.link.silence_timeout_ms),
             ("goals.poll_ms", cfg.goals.poll_ms),
             ("goals.max_file_bytes", cfg.goals.max_file_bytes),

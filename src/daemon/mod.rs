@@ -205,11 +205,8 @@ fn map_stamp(p: &std::path::Path) -> Option<(SystemTime, u64)> {
 }
 
 fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError> {
-    let mut l = LinkConfig::new(&cfg.link.address);
-    l.system_id = cfg.link.system_id;
-    l.component_id = cfg.link.component_id;
-    l.discover_timeout = Duration::from_millis(cfg.link.silence_timeout_ms.max(1000));
-    l.allow_peers = cfg.peers.clone();
+    let settings = cfg.link_settings();
+    let mut l = settings.link().clone();
     if let Some(p) = &cfg.link.signing_key {
         let key = SigningKey::from_file(p).map_err(DaemonError::Key)?;
         if SigningKey::readable_by_others(p) {
@@ -217,12 +214,7 @@ fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError
         }
         l.signing = Some(key);
     }
-    let t = TransferConfig {
-        timeout: Duration::from_millis(cfg.link.timeout_ms),
-        item_timeout: Duration::from_millis(cfg.link.item_timeout_ms),
-        retries: cfg.link.retries,
-    };
-    Ok((l, t))
+    Ok((l, settings.transfer()))
 }
 
 /// Runs the daemon until `shutdown` resolves, as tasks (after mini-redis):

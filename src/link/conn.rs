@@ -4,6 +4,7 @@
 //! the autopilot from its heartbeat (PX4 or ArduPilot, MAVLink 1 or 2),
 //! and fanning every decoded message out to subscribers.
 
+use super::relay::{Relay, Trust};
 use super::tlog::TlogWriter;
 use super::transfer::Endpoint;
 use crate::mission::Flavour;
@@ -132,7 +133,7 @@ impl Peer {
             .map_err(|_| format!("\"{s}\" is not an IP address or IP:PORT (host names are not resolved)"))
     }
 
-    fn admits(&self, from: SocketAddr) -> bool {
+    pub(crate) fn admits(&self, from: SocketAddr) -> bool {
         match self {
             Peer::Host(ip) => *ip == from.ip(),
             Peer::Socket(a) => *a == from,
@@ -301,6 +302,8 @@ pub struct Link {
     last_heartbeat_ms: Arc<AtomicU64>,
     started: Instant,
     recorder: Option<Recorder>,
+    /// A `udpin` link's relay: dropped after the tasks, it forwards what was sent before it stops.
+    _relay: Option<Relay>,
 }
 
 impl Drop for Link {
@@ -311,22 +314,12 @@ impl Drop for Link {
     }
 }
 
-/// Whom a `udpin` relay takes datagrams from.
-#[derive(Debug, Clone)]
-enum Trust {
-    /// Only these peers (`allow_peers`).
-    Listed(Vec<Peer>),
-    /// The first address an autopilot's heartbeat comes from, and from then
-    /// on only that address, whatever system id a frame claims.
-    FirstAutopilot,
-}
-
 /// Opens the transport. `udpout` sockets are connected to the autopilot's
 /// address, so the kernel drops datagrams from anyone else; a `udpin` link
 /// is fed through a relay that takes datagrams only from the listed peers
 /// or, without a list and without signing, only from the address the
 /// autopilot's first heartbeat came from. Everything else is rust-mavlink's own.
-async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>, Option<JoinHandle<()>>)> {
+async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>, Option<Relay>)> {
     use mavlink::{AsyncConnectable, ConnectionAddress, UdpConfig, UdpMode};
     let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
     let (scheme, rest) = cfg.address.split_once(':').unwrap_or((&cfg.address, ""));
@@ -351,57 +344,13 @@ async fn open(cfg: &LinkConfig) -> std::io::Result<(AsyncConnection<MavMessage>,
             Ok((c.connect_async::<MavMessage>().await?, None))
         }
         ("udpin", Some(trust)) => {
-            let public = tokio::net::UdpSocket::bind(rest).await?;
+            let public = std::net::UdpSocket::bind(rest)?;
             let inner = std::net::UdpSocket::bind("127.0.0.1:0")?;
-            let relay = tokio::net::UdpSocket::bind("127.0.0.1:0").await?;
-            relay.connect(inner.local_addr()?).await?;
+            let relay = Relay::start(public, inner.local_addr()?, trust)?;
             let c = ConnectionAddress::Udp(UdpConfig::from_socket(inner, UdpMode::Udpin)?);
-            let conn = c.connect_async::<MavMessage>().await?;
-            let task = tokio::spawn(relay_trusted(public, relay, trust));
-            Ok((conn, Some(task)))
+            Ok((c.connect_async::<MavMessage>().await?, Some(relay)))
         }
         _ => Ok((mavlink::connect_async::<MavMessage>(&cfg.address).await?, None)),
-    }
-}
-
-/// Passes datagrams from trusted peers to the link and its replies back to
-/// the last trusted peer; drops the rest, logging each stranger once.
-async fn relay_trusted(public: tokio::net::UdpSocket, relay: tokio::net::UdpSocket, trust: Trust) {
-    let (mut up, mut down) = (vec![0u8; 65_536], vec![0u8; 65_536]);
-    let mut peer: Option<SocketAddr> = None;
-    let mut strangers = std::collections::HashSet::new();
-    loop {
-        tokio::select! {
-            r = public.recv_from(&mut up) => {
-                let Ok((n, from)) = r else { continue };
-                let datagram = &up[..n];
-                let trusted = match &trust {
-                    Trust::Listed(allow) => allow.iter().any(|p| p.admits(from)),
-                    Trust::FirstAutopilot => match peer {
-                        Some(latched) => latched == from,
-                        None => super::frame::frames_in(datagram).any(|f| super::frame::is_autopilot_heartbeat(&f)),
-                    },
-                };
-                if trusted {
-                    if peer.is_none() && matches!(trust, Trust::FirstAutopilot) {
-                        tracing::info!(peer = %from, "the autopilot speaks from {from}: taking MAVLink from there only");
-                    }
-                    peer = Some(from);
-                    let _ = relay.send(datagram).await;
-                } else if (peer.is_some() || matches!(trust, Trust::Listed(_))) && strangers.insert(from) {
-                    match trust {
-                        Trust::Listed(_) => tracing::warn!(peer = %from, "dropping MAVLink from a peer not in the allow-list"),
-                        Trust::FirstAutopilot => tracing::warn!(peer = %from, "dropping MAVLink from a peer that is not the autopilot's address"),
-                    }
-                }
-            }
-            r = relay.recv(&mut down) => {
-                let Ok(n) = r else { continue };
-                if let Some(to) = peer {
-                    let _ = public.send_to(&down[..n], to).await;
-                }
-            }
-        }
     }
 }
 
@@ -499,8 +448,9 @@ impl Link {
             })
         };
         last_heartbeat_ms.store(0, Ordering::Relaxed);
-        let tasks = [reader, beat].into_iter().chain(relay).collect();
-        let link = Link { conn, me, version, tx, commands, tasks, alive, last_heartbeat_ms, started, recorder };
+        let tasks = vec![reader, beat];
+        let link =
+            Link { conn, me, version, tx, commands, tasks, alive, last_heartbeat_ms, started, recorder, _relay: relay };
         Ok((link, autopilot))
     }
 

@@ -14,6 +14,7 @@ pub mod frame;
 pub mod modes;
 pub mod ops;
 pub mod readback;
+mod relay;
 pub mod tlog;
 pub mod transfer;
 
