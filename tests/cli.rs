@@ -423,7 +423,8 @@ fn a_file_that_is_not_a_tlog_and_a_bad_link_address_are_input_errors() {
     let o =
         riskplan(&["upload", "--link", "bogus:xx", "--map", map.to_str().unwrap(), "--from", "2,15", "--to", "11,7"]);
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot open MAVLink link `bogus:xx`"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--link") && err.contains("bogus:xx") && err.contains("schemes"), "{err}");
 }
 
 #[test]

@@ -16,8 +16,10 @@ use std::path::PathBuf;
 /// and city maps; `import` turns a GeoTIFF (risk or population density) into
 /// a map; `render` draws a map. Maps: .json, .npy, or GeoTIFF .tif.
 ///
-/// Exit codes: 0 done, 1 failure, 2 invalid input, 3 no feasible route,
-/// 4 link or autopilot failure.
+/// Exit codes: 0 done, 1 failure, 2 invalid input (nothing sent), 3 no
+/// feasible route, 4 link or autopilot failure (the vehicle holds what it
+/// held), 5 failure after the vehicle accepted a change (the message says
+/// what it now holds), 6 replay found violations.
 #[derive(Debug, Parser)]
 #[command(
     name = "riskplan",

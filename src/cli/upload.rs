@@ -1,5 +1,7 @@
-//! `riskplan upload`, `download` and `clear`: everything is validated
-//! before the link is opened, so bad input never reaches the autopilot.
+//! `riskplan upload`, `download` and `clear`: flags and files are validated
+//! before the link is opened; the lists are built and pass the mission gate
+//! once the vehicle's position is known, before anything is sent, so bad
+//! input never reaches the autopilot.
 
 use super::args::{ClearArgs, DownloadArgs, LinkArgs, StartArg, TypeName, UploadArgs};
 use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};

@@ -60,10 +60,9 @@ struct Planned {
 pub(crate) fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Cell, String> {
     let cell = match t {
         Target::Cell(c) => c,
-        Target::LatLon(p) => map
-            .georef
-            .cell_of(p, map.grid.width(), map.grid.height())
-            .ok_or_else(|| format!("the {what} ({}, {}) is outside the map", p.lat, p.lon))?,
+        Target::LatLon(p) => {
+            map.cell_on(p).ok_or_else(|| format!("the {what} ({}, {}) is outside the map", p.lat, p.lon))?
+        }
     };
     map.grid.check_endpoint(what, cell, &map.source).map_err(|e| e.to_string())?;
     Ok(cell)

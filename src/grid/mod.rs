@@ -324,13 +324,16 @@ pub struct RiskMap {
 }
 
 impl RiskMap {
+    /// The cell a position lies in, free or not, if it lies on the map: the
+    /// one lat/lon-to-cell conversion every part uses (exact on any cell size).
+    pub fn cell_on(&self, p: LatLon) -> Option<Cell> {
+        self.georef.cell_of(p, self.grid.width(), self.grid.height())
+    }
+
     /// The free cell a position lies in, or why it is not one (off the map,
     /// blocked, geofenced), in words that name the map.
     pub fn cell_at(&self, p: LatLon) -> Result<Cell, String> {
-        let c = self
-            .georef
-            .cell_of(p, self.grid.width(), self.grid.height())
-            .ok_or_else(|| format!("({}, {}) is outside the map {}", p.lat, p.lon, self.source))?;
+        let c = self.cell_on(p).ok_or_else(|| format!("({}, {}) is outside the map {}", p.lat, p.lon, self.source))?;
         let i = self.grid.index(c);
         if self.grid.is_blocked(i) || self.fenced[i] {
             return Err(format!(

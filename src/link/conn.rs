@@ -4,6 +4,7 @@
 //! the autopilot from its heartbeat (PX4 or ArduPilot, MAVLink 1 or 2),
 //! and fanning every decoded message out to subscribers.
 
+pub use super::relay::Peer;
 use super::relay::{Relay, Trust};
 use super::tlog::TlogWriter;
 use super::transfer::Endpoint;
@@ -111,34 +112,6 @@ pub struct LinkConfig {
     /// and logged once); empty takes only the address the autopilot's first
     /// heartbeat came from (any address when signing, which then decides).
     pub allow_peers: Vec<Peer>,
-}
-
-/// A peer allowed to talk to a `udpin` link: an IP address, with or without a port.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Peer {
-    /// Any port of this address.
-    Host(std::net::IpAddr),
-    /// Exactly this address and port.
-    Socket(SocketAddr),
-}
-
-impl Peer {
-    /// Parses `IP` or `IP:PORT` (`[v6]:PORT` for IPv6).
-    pub fn parse(s: &str) -> Result<Peer, String> {
-        if let Ok(a) = s.parse::<SocketAddr>() {
-            return Ok(Peer::Socket(a));
-        }
-        s.parse::<std::net::IpAddr>()
-            .map(Peer::Host)
-            .map_err(|_| format!("\"{s}\" is not an IP address or IP:PORT (host names are not resolved)"))
-    }
-
-    pub(crate) fn admits(&self, from: SocketAddr) -> bool {
-        match self {
-            Peer::Host(ip) => *ip == from.ip(),
-            Peer::Socket(a) => *a == from,
-        }
-    }
 }
 
 impl LinkConfig {

@@ -7,13 +7,40 @@
 //! what the link sent just before it closed (a final ACK) still goes out:
 //! closing drains the replies before the threads stop.
 
-use super::conn::Peer;
 use super::frame::{frames_in, is_autopilot_heartbeat};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
+
+/// A peer allowed to talk to a `udpin` link: an IP address, with or without a port.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Peer {
+    /// Any port of this address.
+    Host(std::net::IpAddr),
+    /// Exactly this address and port.
+    Socket(SocketAddr),
+}
+
+impl Peer {
+    /// Parses `IP` or `IP:PORT` (`[v6]:PORT` for IPv6).
+    pub fn parse(s: &str) -> Result<Peer, String> {
+        if let Ok(a) = s.parse::<SocketAddr>() {
+            return Ok(Peer::Socket(a));
+        }
+        s.parse::<std::net::IpAddr>()
+            .map(Peer::Host)
+            .map_err(|_| format!("\"{s}\" is not an IP address or IP:PORT (host names are not resolved)"))
+    }
+
+    pub(crate) fn admits(&self, from: SocketAddr) -> bool {
+        match self {
+            Peer::Host(ip) => *ip == from.ip(),
+            Peer::Socket(a) => *a == from,
+        }
+    }
+}
 
 /// Whom the relay takes datagrams from.
 #[derive(Debug, Clone)]

@@ -170,6 +170,9 @@ pub struct MissionResult(pub u8);
 
 /// MAV_MISSION_ACCEPTED.
 pub const MISSION_ACCEPTED: u8 = 0;
+/// MAV_MISSION_ERROR: the generic refusal, also PX4's answer to a repeated
+/// MISSION_COUNT while it is already receiving ("IGN MISSION_COUNT: Busy").
+pub const MISSION_ERROR: u8 = 1;
 /// MAV_MISSION_INVALID_SEQUENCE.
 pub const MISSION_INVALID_SEQUENCE: u8 = 13;
 /// MAV_MISSION_OPERATION_CANCELLED.
@@ -301,6 +304,9 @@ pub struct Transfer {
     /// if the autopilot then stops asking (a late ACK of an earlier transfer
     /// is followed by this transfer's requests).
     early_accept: Option<usize>,
+    /// A MAV_MISSION_ERROR during an upload: believed only if the autopilot
+    /// then stops asking (PX4 answers our repeated count so, and goes on).
+    suspect_error: bool,
     received: Vec<MissionItem>,
     count: u16,
 }
@@ -321,6 +327,7 @@ impl Transfer {
             requested: Vec::new(),
             restarts_left: UPLOAD_RESTARTS,
             early_accept: None,
+            suspect_error: false,
             received: Vec::new(),
             count: 0,
         }
@@ -443,8 +450,9 @@ impl Transfer {
                 }
                 let mut item = items[seq];
                 item.seq = seq as u16;
-                // Still asking: an ACCEPTED before this was not this transfer's.
+                // Still asking: an ACCEPTED or an ERROR before this did not end the transfer.
                 self.early_accept = None;
+                self.suspect_error = false;
                 if std::mem::replace(&mut self.requested[seq], true) {
                     // Asked again for an item it had: answer, but only a new item
                     // restarts the timer and the retries, so an autopilot that
@@ -461,6 +469,11 @@ impl Transfer {
             }
             (State::Sending, Incoming::Ack { result, .. }) => {
                 let sent = self.items_requested();
+                if *result == MISSION_ERROR && !self.suspect_error {
+                    // Believed only if no request follows within a timeout (see `suspect_error`).
+                    self.suspect_error = true;
+                    return vec![Action::StartTimer(self.cfg.timeout)];
+                }
                 if *result != MISSION_ACCEPTED {
                     let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(*result) };
                     return self.finish(Err(e));
@@ -525,6 +538,10 @@ impl Transfer {
     pub fn on_timeout(&mut self) -> Vec<Action> {
         if matches!(self.state, State::Done | State::Idle) {
             return Vec::new();
+        }
+        if self.suspect_error {
+            let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(MISSION_ERROR) };
+            return self.finish(Err(e));
         }
         if let Some(requested) = self.early_accept {
             let e =

@@ -200,7 +200,11 @@ fn every_nack_code_is_a_typed_error_a_person_understands() {
         let mut t = upload(2);
         t.start();
         t.on_message(&req(0));
-        match finished(&t.on_message(&ack(code))) {
+        let mut a = t.on_message(&ack(code));
+        if code == MISSION_ERROR {
+            a = t.on_timeout(); // believed once nothing more is asked for
+        }
+        match finished(&a) {
             Some(Err(e @ TransferError::Rejected { result, .. })) => {
                 assert_eq!(result, MissionResult(code));
                 let msg = e.to_string();
@@ -366,4 +370,24 @@ fn an_upload_the_autopilot_gave_up_midway_starts_again_from_the_count() {
         assert!(matches!(&sent(&t.on_message(&req(seq)))[..], [Outgoing::Item(it)] if it.seq == seq));
     }
     assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
+}
+
+#[test]
+fn a_generic_error_is_believed_only_when_the_autopilot_then_stops_asking() {
+    // PX4 answers a repeated MISSION_COUNT (ours, resent on a slow link) with
+    // MAV_MISSION_ERROR while it goes on receiving the upload.
+    let mut t = upload(2);
+    t.start();
+    t.on_message(&req(0));
+    assert_eq!(finished(&t.on_message(&ack(MISSION_ERROR))), None);
+    t.on_message(&req(1));
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(2))));
+    // A real refusal: nothing is asked for after it.
+    let mut t = upload(2);
+    t.start();
+    assert_eq!(finished(&t.on_message(&ack(MISSION_ERROR))), None);
+    assert!(matches!(
+        finished(&t.on_timeout()),
+        Some(Err(TransferError::Rejected { result: MissionResult(MISSION_ERROR), .. }))
+    ));
 }

@@ -135,7 +135,7 @@ pub fn trace_path(path: &FlownPath, map: &RiskMap, threshold: f64) -> MissionTra
     if log_sum > -threshold.ln() {
         violations.push(format!("the mission's safety {safety:.6} is below the threshold {threshold}"));
     }
-    let on_map = |p: LatLon| map.georef.cell_of(p, g.width(), g.height());
+    let on_map = |p: LatLon| map.cell_on(p);
     let ends = match (path.points.first(), path.points.last()) {
         (Some(a), Some(b)) => on_map(a.at).zip(on_map(b.at)),
         _ => None,
