@@ -305,7 +305,8 @@ pub struct Transfer {
     /// is followed by this transfer's requests).
     early_accept: Option<usize>,
     /// A MAV_MISSION_ERROR during an upload: believed only if the autopilot
-    /// then stops asking (PX4 answers our repeated count so, and goes on).
+    /// then stops asking until the retries run out (PX4 answers our repeated
+    /// count so while it goes on receiving).
     suspect_error: bool,
     received: Vec<MissionItem>,
     count: u16,
@@ -469,10 +470,11 @@ impl Transfer {
             }
             (State::Sending, Incoming::Ack { result, .. }) => {
                 let sent = self.items_requested();
-                if *result == MISSION_ERROR && !self.suspect_error {
-                    // Believed only if no request follows within a timeout (see `suspect_error`).
+                if *result == MISSION_ERROR {
+                    // Believed only if the autopilot stops asking: the transfer goes on
+                    // as before, and ends with this error if its retries run out.
                     self.suspect_error = true;
-                    return vec![Action::StartTimer(self.cfg.timeout)];
+                    return Vec::new();
                 }
                 if *result != MISSION_ACCEPTED {
                     let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(*result) };
@@ -539,10 +541,6 @@ impl Transfer {
         if matches!(self.state, State::Done | State::Idle) {
             return Vec::new();
         }
-        if self.suspect_error {
-            let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(MISSION_ERROR) };
-            return self.finish(Err(e));
-        }
         if let Some(requested) = self.early_accept {
             let e =
                 TransferError::EarlyAccept { list: self.mission_type.name(), requested, count: self.requested.len() };
@@ -561,6 +559,10 @@ impl Transfer {
                     return self.send(Outgoing::Count(n as u16), self.cfg.timeout);
                 }
             }
+        }
+        if self.retries_left == 0 && self.suspect_error {
+            let e = TransferError::Rejected { stage: self.stage(), result: MissionResult(MISSION_ERROR) };
+            return self.finish(Err(e));
         }
         if self.retries_left == 0 {
             let e = TransferError::Timeout {

@@ -201,7 +201,7 @@ fn every_nack_code_is_a_typed_error_a_person_understands() {
         t.start();
         t.on_message(&req(0));
         let mut a = t.on_message(&ack(code));
-        if code == MISSION_ERROR {
+        while code == MISSION_ERROR && finished(&a).is_none() {
             a = t.on_timeout(); // believed once nothing more is asked for
         }
         match finished(&a) {
@@ -386,8 +386,12 @@ fn a_generic_error_is_believed_only_when_the_autopilot_then_stops_asking() {
     let mut t = upload(2);
     t.start();
     assert_eq!(finished(&t.on_message(&ack(MISSION_ERROR))), None);
-    assert!(matches!(
-        finished(&t.on_timeout()),
-        Some(Err(TransferError::Rejected { result: MissionResult(MISSION_ERROR), .. }))
-    ));
+    let mut a = Vec::new();
+    for _ in 0..1000 {
+        a = t.on_timeout();
+        if finished(&a).is_some() {
+            break;
+        }
+    }
+    assert!(matches!(finished(&a), Some(Err(TransferError::Rejected { result: MissionResult(MISSION_ERROR), .. }))));
 }
