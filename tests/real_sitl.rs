@@ -12,7 +12,8 @@
 //! first missions); each footprint row that the autopilots fly differently
 //! from the straight legs (ArduCopter's loiter circle, PX4's acceptance
 //! radius) holds the track, and what they cannot fly is refused; goals and
-//! a map update arriving mid-flight keep the whole track in checked cells.
+//! a map update arriving mid-flight keep the whole track in checked cells;
+//! uploads through a faulty radio (`util/faulty.rs`) verify on both.
 
 use crate::daemon::{wait_for, Daemon};
 use crate::util::faulty::{Faults, FaultyLink};
