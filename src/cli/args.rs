@@ -514,10 +514,7 @@ fn parse_latlon(s: &str) -> Result<LatLon, String> {
     let err = || format!("`{s}` is not a position: write latitude,longitude in degrees, e.g. 32.7157,-117.1611");
     let (a, b) = parse_pair(s).ok_or_else(err)?;
     let (lat, lon): (f64, f64) = (a.parse().map_err(|_| err())?, b.parse().map_err(|_| err())?);
-    if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
-        return Err(format!("`{s}`: latitude must be in [-90, 90] and longitude in [-180, 180]"));
-    }
-    Ok(LatLon { lat, lon })
+    LatLon::new(lat, lon).map_err(|reason| format!("`{s}`: {reason}"))
 }
 
 /// How to reach the autopilot.

@@ -57,10 +57,7 @@ pub struct Goal {
 fn target(t: TargetJson, field: &str) -> Result<Target, String> {
     match (t.lat, t.lon, t.cell) {
         (Some(lat), Some(lon), None) => {
-            if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
-                return Err(format!("`{field}` ({lat}, {lon}) is not a valid latitude/longitude"));
-            }
-            Ok(Target::LatLon(LatLon { lat, lon }))
+            LatLon::new(lat, lon).map(Target::LatLon).map_err(|reason| format!("`{field}` {reason}"))
         }
         (None, None, Some([x, y])) => Ok(Target::Cell(Cell::new(x, y))),
         _ => Err(format!("`{field}` must be {{\"lat\": .., \"lon\": ..}} or {{\"cell\": [x, y]}}")),
@@ -302,7 +299,7 @@ mod tests {
         for (text, needle) in [
             (r#"{"id": "../x", "goal": {"cell": [1, 1]}}"#, "`id`"),
             (r#"{"id": "a", "goal": {"cell": [1, 1], "lat": 3}}"#, "`goal` must be"),
-            (r#"{"id": "a", "goal": {"lat": 95, "lon": 0}}"#, "not a valid latitude"),
+            (r#"{"id": "a", "goal": {"lat": 95, "lon": 0}}"#, "`goal` (95, 0) is not a latitude in [-90, 90]"),
             (r#"{"id": "a", "goal": {"cell": [1, 1]}, "extra": 1}"#, "unknown field"),
             (r#"{"id": "a"#, "not a valid goal file"),
         ] {

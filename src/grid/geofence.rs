@@ -387,13 +387,8 @@ fn parse_latlon_ring(v: &Value, file: &str, field: &str) -> Result<Vec<LatLon>, 
 }
 
 fn check_point(lat: f64, lon: f64, file: &str, field: &str) -> Result<LatLon, GridError> {
-    if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
-        return Err(GridError::Geofence {
-            file: file.into(),
-            reason: format!("`{field}` ({lat}, {lon}) is not a valid latitude/longitude"),
-        });
-    }
-    Ok(LatLon { lat, lon })
+    LatLon::new(lat, lon)
+        .map_err(|reason| GridError::Geofence { file: file.into(), reason: format!("`{field}` {reason}") })
 }
 
 fn close_and_check(mut ring: Vec<LatLon>, file: &str, field: &str) -> Result<Vec<LatLon>, GridError> {

@@ -29,6 +29,20 @@ pub struct LatLon {
     pub lon: f64,
 }
 
+impl LatLon {
+    /// A position from degrees, checked once for every input that gives one
+    /// (flags, goal files, plan and waypoint files, geofences): finite, the
+    /// latitude in [-90, 90] and the longitude in [-180, 180]. The reason
+    /// names the values; the caller names the field.
+    pub fn new(lat: f64, lon: f64) -> Result<LatLon, String> {
+        if (-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon) {
+            Ok(LatLon { lat, lon })
+        } else {
+            Err(format!("({lat}, {lon}) is not a latitude in [-90, 90] and a longitude in [-180, 180]"))
+        }
+    }
+}
+
 /// The grid's placement: origin (north-west corner of cell (0, 0)) and cell size.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GeoRef {

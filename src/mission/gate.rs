@@ -195,10 +195,7 @@ fn position(it: &MissionItem) -> Result<LatLon, String> {
     if it.x == 0 && it.y == 0 {
         return Err("its position is 0°, 0° (a missing or NaN coordinate)".into());
     }
-    if it.x.unsigned_abs() > 900_000_000 || it.y.unsigned_abs() > 1_800_000_000 {
-        return Err(format!("its position ({}, {}) is not a latitude and longitude", it.lat(), it.lon()));
-    }
-    Ok(LatLon { lat: it.lat(), lon: it.lon() })
+    LatLon::new(it.lat(), it.lon()).map_err(|reason| format!("its position {reason}"))
 }
 
 /// An item's altitude in metres above home, by its frame.

@@ -218,12 +218,14 @@ fn from_qgc_plan(text: &str, file: &str) -> Result<PlanFile, MissionError> {
         })?;
         let degrees = |j: usize, what: &str| -> Result<f64, MissionError> {
             match p[j].as_f64() {
-                Some(d) if d.abs() <= if j == 4 { 90.0 } else { 180.0 } => Ok(d),
+                Some(d) if d.is_finite() => Ok(d),
                 None if !POSITIONAL.contains(&command) => Ok(0.0),
                 _ => Err(bad(format!("mission.items[{k}].params[{j}] ({what}) is {}, not a {what} in degrees", p[j]))),
             }
         };
         let (lat, lon) = (degrees(4, "latitude")?, degrees(5, "longitude")?);
+        crate::grid::LatLon::new(lat, lon)
+            .map_err(|reason| bad(format!("mission.items[{k}].params[4..6] (latitude, longitude) {reason}")))?;
         plan.mission.push(MissionItem {
             seq: k as u16,
             frame: wire_frame(frame),
@@ -341,9 +343,7 @@ fn from_wpl(text: &str, file: &str) -> Result<PlanFile, MissionError> {
         };
         let (frame, command) = (int(2, 255.0, "MAV_FRAME")? as u8, int(3, 65535.0, "MAV_CMD")? as u16);
         let (lat, lon, alt) = (num(8)?, num(9)?, num(10)?);
-        if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) {
-            return Err(bad(line_no, format!("position ({lat}, {lon}) is not a latitude and longitude in degrees")));
-        }
+        crate::grid::LatLon::new(lat, lon).map_err(|reason| bad(line_no, format!("position {reason}")))?;
         if plan.home.is_none() && plan.mission.is_empty() && num(0)? == 0.0 {
             plan.home = Some([lat, lon, alt]);
             continue;
