@@ -82,11 +82,8 @@ pub enum DeliveryError {
     Input(String),
 }
 
-impl crate::error::Kind for DeliveryError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+// What kind of failure this is, for the exit code (`crate::error`).
+crate::error::always_kind!(Input: DeliveryError);
 
 /// Lists ready to send, with what is worth telling the operator about how
 /// they were built (a fence merged to fit).

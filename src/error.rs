@@ -23,14 +23,17 @@ pub trait Kind {
     fn kind(&self) -> ErrorKind;
 }
 
-macro_rules! always {
+/// `always_kind!(Input: SomeError, OtherError)`: errors that are always of one kind.
+/// Each module invokes it beside its own error types.
+macro_rules! always_kind {
     ($kind:ident: $($t:ty),+) => {
-        $(impl Kind for $t {
-            fn kind(&self) -> ErrorKind {
-                ErrorKind::$kind
+        $(impl $crate::error::Kind for $t {
+            fn kind(&self) -> $crate::error::ErrorKind {
+                $crate::error::ErrorKind::$kind
             }
         })+
     };
 }
+pub(crate) use always_kind;
 
-always!(Failure: std::io::Error, serde_json::Error);
+always_kind!(Failure: std::io::Error, serde_json::Error);

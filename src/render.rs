@@ -195,8 +195,4 @@ pub fn render_png(pic: &Picture, path: &Path) -> Result<(), RenderError> {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for RenderError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Failure
-    }
-}
+crate::error::always_kind!(Failure: RenderError);

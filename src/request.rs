@@ -377,11 +377,7 @@ impl std::fmt::Display for GoalId {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for RequestError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+crate::error::always_kind!(Input: RequestError);
 
 /// The link's raw values, as an entry point read them (peers already parsed).
 #[derive(Debug, Clone)]

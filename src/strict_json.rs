@@ -33,6 +33,74 @@ pub fn check_unique_keys(text: &str) -> Result<(), DuplicateKey> {
     }
 }
 
+/// Why [`object_entries`] refused a text.
+#[derive(Debug)]
+pub enum ObjectError {
+    /// Not JSON, or not an object (`is_data()` for the latter).
+    Json(serde_json::Error),
+    /// A key given twice.
+    Duplicate(DuplicateKey),
+}
+
+/// The entries of the JSON object `text` in order, each value kept as raw
+/// text for the caller to parse (or stream) itself, refusing a key given
+/// twice at the top and inside every value except those named in
+/// `streamed` (large values the caller reads with a parser of its own, so
+/// that they are not walked twice).
+pub fn object_entries<'a>(
+    text: &'a str,
+    streamed: &[&str],
+) -> Result<Vec<(String, &'a serde_json::value::RawValue)>, ObjectError> {
+    let Entries(entries) = serde_json::from_str(text).map_err(ObjectError::Json)?;
+    // Line and column (1-based) where `part`, a slice of `text`, begins.
+    let place = |part: &str| {
+        let before = &text[..part.as_ptr() as usize - text.as_ptr() as usize];
+        let line = before.matches('\n').count() + 1;
+        (line, before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1)
+    };
+    let mut seen = std::collections::HashSet::new();
+    for (key, value) in &entries {
+        if !seen.insert(key.as_str()) {
+            let (line, column) = place(value.get());
+            return Err(ObjectError::Duplicate(DuplicateKey { key: key.clone(), line, column }));
+        }
+        if !streamed.contains(&key.as_str()) {
+            check_unique_keys(value.get()).map_err(|e| {
+                let (line, column) = place(value.get());
+                ObjectError::Duplicate(DuplicateKey {
+                    key: e.key,
+                    line: line + e.line - 1,
+                    column: if e.line == 1 { column + e.column - 1 } else { e.column },
+                })
+            })?;
+        }
+    }
+    Ok(entries)
+}
+
+/// A JSON object's entries, values raw.
+struct Entries<'a>(Vec<(String, &'a serde_json::value::RawValue)>);
+
+impl<'de> serde::Deserialize<'de> for Entries<'de> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Entries<'de>;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a JSON object")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Entries<'de>, A::Error> {
+                let mut out = Vec::new();
+                while let Some(entry) = map.next_entry()? {
+                    out.push(entry);
+                }
+                Ok(Entries(out))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
 /// Marks our own error among serde_json's.
 const PREFIX: &str = "duplicate key\u{1}";
 
@@ -99,5 +167,20 @@ mod tests {
         // The same key in two objects is fine; broken JSON is left to the parser.
         assert_eq!(check_unique_keys(r#"[{"a": 1}, {"a": 2}]"#), Ok(()));
         assert_eq!(check_unique_keys(r#"{"a": "#), Ok(()));
+    }
+
+    #[test]
+    fn object_entries_place_a_key_given_twice_at_the_top_or_inside_and_skip_streamed_values() {
+        let e = |text: &str, streamed: &[&str]| match object_entries(text, streamed) {
+            Err(ObjectError::Duplicate(d)) => Some((d.key, d.line)),
+            Ok(_) => None,
+            Err(ObjectError::Json(j)) => panic!("{j}"),
+        };
+        assert_eq!(e("{\"a\": 1,\n \"a\": 2}", &[]), Some(("a".into(), 2)));
+        assert_eq!(e("{\"a\": 1,\n \"b\": {\n\"c\": 1, \"c\": 2}}", &[]), Some(("c".into(), 3)));
+        assert_eq!(e(r#"{"big": [{"c": 1, "c": 2}]}"#, &["big"]), None, "a streamed value is its reader's");
+        let ok = object_entries(r#"{"a": 1, "b": [2]}"#, &[]).unwrap();
+        assert_eq!(ok.iter().map(|(k, v)| (k.as_str(), v.get())).collect::<Vec<_>>(), [("a", "1"), ("b", "[2]")]);
+        assert!(matches!(object_entries("[1]", &[]), Err(ObjectError::Json(j)) if j.is_data()));
     }
 }

@@ -191,68 +191,23 @@ fn the_library_has_no_import_cycle_between_modules() {
     assert!(edges.get("daemon::worker").is_some_and(|e| e.contains("delivery")), "{:?}", edges.get("daemon::worker"));
 }
 
-/// The cycles of `edges` (Tarjan's strongly connected components), each as its arrows.
+/// The arrows of `edges` that lie on a cycle (`a -> b` where `a` is reachable from `b`).
 fn cycles<'a>(edges: &BTreeMap<String, BTreeSet<String>>, nodes: impl Iterator<Item = &'a String>) -> Vec<String> {
-    // Tarjan's strongly connected components.
-    struct T<'a> {
-        edges: &'a BTreeMap<String, BTreeSet<String>>,
-        index: BTreeMap<String, usize>,
-        low: BTreeMap<String, usize>,
-        stack: Vec<String>,
-        on: BTreeSet<String>,
-        sccs: Vec<Vec<String>>,
-    }
-    fn visit(t: &mut T, v: &str) {
-        let i = t.index.len();
-        t.index.insert(v.into(), i);
-        t.low.insert(v.into(), i);
-        t.stack.push(v.into());
-        t.on.insert(v.into());
-        let next: Vec<String> = t.edges.get(v).map(|s| s.iter().cloned().collect()).unwrap_or_default();
-        for w in next {
-            if !t.index.contains_key(&w) {
-                visit(t, &w);
-                let lw = t.low[&w];
-                let lv = t.low.get_mut(v).unwrap();
-                *lv = (*lv).min(lw);
-            } else if t.on.contains(&w) {
-                let iw = t.index[&w];
-                let lv = t.low.get_mut(v).unwrap();
-                *lv = (*lv).min(iw);
+    let reaches = |from: &str, to: &str| {
+        let (mut seen, mut stack) = (BTreeSet::new(), vec![from.to_string()]);
+        while let Some(v) = stack.pop() {
+            if v == to {
+                return true;
+            }
+            if seen.insert(v.clone()) {
+                stack.extend(edges.get(&v).into_iter().flatten().cloned());
             }
         }
-        if t.low[v] == t.index[v] {
-            let mut scc = Vec::new();
-            loop {
-                let w = t.stack.pop().unwrap();
-                t.on.remove(&w);
-                let done = w == v;
-                scc.push(w);
-                if done {
-                    break;
-                }
-            }
-            if scc.len() > 1 {
-                scc.sort();
-                t.sccs.push(scc);
-            }
-        }
-    }
-    let mut t =
-        T { edges, index: BTreeMap::new(), low: BTreeMap::new(), stack: vec![], on: BTreeSet::new(), sccs: vec![] };
-    for m in nodes {
-        if !t.index.contains_key(m) {
-            visit(&mut t, m);
-        }
-    }
-    t.sccs
-        .iter()
-        .map(|scc| {
-            let arrows: Vec<String> = scc
-                .iter()
-                .flat_map(|a| edges[a].iter().filter(|b| scc.contains(b)).map(move |b| format!("{a} -> {b}")))
-                .collect();
-            arrows.join(", ")
-        })
+        false
+    };
+    nodes
+        .flat_map(|a| edges.get(a).into_iter().flatten().map(move |b| (a, b)))
+        .filter(|(a, b)| reaches(b, a))
+        .map(|(a, b)| format!("{a} -> {b}"))
         .collect()
 }

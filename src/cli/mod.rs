@@ -40,21 +40,12 @@ pub const EXIT_VEHICLE_CHANGED: u8 = 5;
 /// outside its mission's cells.
 pub const EXIT_VIOLATIONS: u8 = 6;
 
-/// Standard output could not be written (`riskplan ... | head`, a full disk).
 // The command line's own errors know their kind here, so that `error`
 // need not know the command line.
-impl Kind for OutputError {
-    fn kind(&self) -> ErrorKind {
-        ErrorKind::Failure
-    }
-}
+crate::error::always_kind!(Failure: OutputError);
+crate::error::always_kind!(Input: InputError);
 
-impl Kind for InputError {
-    fn kind(&self) -> ErrorKind {
-        ErrorKind::Input
-    }
-}
-
+/// Standard output could not be written (`riskplan ... | head`, a full disk).
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write the output: {0}")]
 pub struct OutputError(pub std::io::Error);

@@ -307,11 +307,8 @@ struct NoPosition {
     waited_ms: u64,
 }
 
-impl crate::error::Kind for NoPosition {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Link
-    }
-}
+// What kind of failure this is, for the exit code (`crate::error`).
+crate::error::always_kind!(Link: NoPosition);
 
 fn mission_type(t: TypeName) -> MissionType {
     match t {

@@ -180,9 +180,6 @@ pub struct Config {
     /// `[planner]`'s mission settings, validated.
     #[serde(skip)]
     pub mission: MissionSettings,
-    /// `link.allow_peers`, parsed (then moved into `link_settings`).
-    #[serde(skip)]
-    peers: Vec<crate::link::Peer>,
     /// `[link]`, validated (set by [`Config::load`]).
     #[serde(skip)]
     link_settings: Option<LinkSettings>,
@@ -317,9 +314,10 @@ impl Config {
         let raw =
             RawMission { altitude_m: p.altitude_m, speed_mps: p.speed_mps, end: p.end.clone(), max_alt_m: p.max_alt_m };
         cfg.mission = MissionSettings::new(&raw, false, Names::Section("planner")).map_err(invalid)?;
+        let mut peers = Vec::new();
         for (k, p) in cfg.link.allow_peers.iter().enumerate() {
             match crate::link::Peer::parse(p) {
-                Ok(peer) => cfg.peers.push(peer),
+                Ok(peer) => peers.push(peer),
                 Err(reason) => return bad(&format!("link.allow_peers[{k}]"), reason),
             }
         }
@@ -332,7 +330,7 @@ impl Config {
             timeout_ms: cfg.link.timeout_ms,
             item_timeout_ms: cfg.link.item_timeout_ms,
             retries: cfg.link.retries,
-            allow_peers: std::mem::take(&mut cfg.peers),
+            allow_peers: peers,
         };
         cfg.link_settings = Some(LinkSettings::new(&raw, Names::Section("link")).map_err(invalid)?);
         if cfg.link.reconnect_min_ms == 0 || cfg.link.reconnect_max_ms < cfg.link.reconnect_min_ms {
@@ -374,11 +372,7 @@ impl Config {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for ConfigError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+crate::error::always_kind!(Input: ConfigError);
 
 #[cfg(test)]
 mod tests {

@@ -73,6 +73,8 @@ pub(crate) struct Command {
     pub(crate) component: u8,
     /// The command.
     pub(crate) command: COMMAND_INT_DATA,
+    /// Whether its source may send goals (the autopilot or `link.goal_systems`).
+    pub(crate) allowed: bool,
 }
 
 /// The desk of one connection: its task, and the queue it fills.
@@ -149,12 +151,14 @@ async fn serve(
         {
             continue;
         }
+        let may = allowed.contains(&m.system);
         let arrival = {
             let Ok(d) = desk.lock() else { return };
-            let arrival = d.arrive(key_of(m.system, m.component, c), allowed.contains(&m.system));
+            let arrival = d.arrive(key_of(m.system, m.component, c), may);
             if arrival == Arrival::Queue {
                 // Under the lock: a job that begins after this finds it in the queue.
-                let _ = tx.send(Command { system: m.system, component: m.component, command: c.clone() });
+                let command = Command { system: m.system, component: m.component, command: c.clone(), allowed: may };
+                let _ = tx.send(command);
             }
             arrival
         };

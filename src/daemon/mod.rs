@@ -400,9 +400,10 @@ async fn supervise(
                 link.flush_recording();
                 continue 'connect;
             }
-            if map_stamp(&st.cfg.planner.map) != st.map_stamp {
+            let stamp = map_stamp(&st.cfg.planner.map);
+            if stamp != st.map_stamp {
                 desk.begin(None).await;
-                worker::check_map(&mut st, &session).await;
+                worker::check_map(&mut st, &session, stamp).await;
                 desk.end();
                 worked = true;
             }

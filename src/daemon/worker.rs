@@ -324,7 +324,7 @@ pub(crate) struct LastCommand {
 pub(crate) async fn mavlink_goal(st: &mut State, s: &Session<'_>, cmd: &Command) {
     let (from_system, from_component, c) = (cmd.system, cmd.component, &cmd.command);
     let ack = |result| ack(from_system, from_component, result);
-    if from_system != s.ap.endpoint.system && !st.cfg.link.goal_systems.contains(&from_system) {
+    if !cmd.allowed {
         warn!(
             system = from_system,
             "DO_REPOSITION from a system that is neither the autopilot nor in link.goal_systems; refused"
@@ -365,12 +365,8 @@ pub(crate) async fn mavlink_goal(st: &mut State, s: &Session<'_>, cmd: &Command)
     let _ = s.link.send(&ack(result)).await;
 }
 
-/// Reloads the map when its file changed; replans if the active mission now breaks it.
-pub(crate) async fn check_map(st: &mut State, s: &Session<'_>) {
-    let stamp = super::map_stamp(&st.cfg.planner.map);
-    if stamp == st.map_stamp {
-        return;
-    }
+/// Reloads the map, whose file changed to `stamp`; replans if the active mission now breaks it.
+pub(crate) async fn check_map(st: &mut State, s: &Session<'_>, stamp: Option<(std::time::SystemTime, u64)>) {
     st.map_stamp = stamp;
     let loaded = crate::grid::load_map(&st.cfg.planner.map, &st.cfg.load);
     let map = match loaded.and_then(|m| m.require_georeference().map(|()| m)) {

@@ -132,8 +132,4 @@ pub enum GridError {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for GridError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+crate::error::always_kind!(Input: GridError);

@@ -5,6 +5,7 @@ use super::geotiff::{self, RiskModel};
 use super::{
     check_risk, npy, GeoRef, Geofence, GridError, LatLon, RiskGrid, RiskMap, DEFAULT_FLIGHT_ALT_M, MAX_CELL_M, MAX_SIDE,
 };
+use crate::strict_json::ObjectError;
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -197,16 +198,14 @@ fn parse_json(bytes: &[u8], file: &str, path: &Path) -> Result<RiskMap, GridErro
     let field = |name: &str, reason: String| GridError::Field { file: file.into(), field: name.into(), reason };
     // The risk rows stay raw text here and are streamed row by row into one
     // flat vector below: a 4096 x 4096 map never becomes a tree of 16 M values.
-    crate::strict_json::check_unique_keys(text).map_err(|e| GridError::Json {
-        file: file.into(),
-        line: e.line,
-        column: e.column,
-        message: e.to_string(),
-    })?;
-    let raw: std::collections::BTreeMap<String, &serde_json::value::RawValue> = match serde_json::from_str(text) {
+    // A key given twice is refused everywhere but in the rows, which their reader checks.
+    let raw = match crate::strict_json::object_entries(text, &["risk"]) {
         Ok(m) => m,
-        Err(e) if e.is_data() => return Err(field("(top level)", "must be a JSON object".into())),
-        Err(e) => return Err(json_error(e, text, file)),
+        Err(ObjectError::Json(e)) if e.is_data() => return Err(field("(top level)", "must be a JSON object".into())),
+        Err(ObjectError::Json(e)) => return Err(json_error(e, text, file)),
+        Err(ObjectError::Duplicate(e)) => {
+            return Err(GridError::Json { file: file.into(), line: e.line, column: e.column, message: e.to_string() })
+        }
     };
     let mut obj = serde_json::Map::new();
     let mut risk_rows = None;

@@ -217,11 +217,7 @@ pub fn decode(system: u8, component: u8, msg: &MavMessage) -> Option<Envelope> {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for CodecError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+crate::error::always_kind!(Input: CodecError);
 
 #[cfg(test)]
 mod tests {

@@ -263,9 +263,8 @@ fn record(rec: &Option<Recorder>, frame: &[u8]) {
 
 /// An open link to one autopilot.
 pub struct Link {
-    conn: Arc<AsyncConnection<MavMessage>>,
-    me: Endpoint,
-    version: MavlinkVersion,
+    /// How we send (who we are, the version, the recording): also lent to other tasks.
+    out: LinkSender,
     tx: broadcast::Sender<Arc<Received>>,
     /// Commands only (COMMAND_INT, COMMAND_LONG): a channel of their own,
     /// so that telemetry flooding the other while we are busy cannot push one out.
@@ -274,7 +273,6 @@ pub struct Link {
     alive: Arc<AtomicBool>,
     last_heartbeat_ms: Arc<AtomicU64>,
     started: Instant,
-    recorder: Option<Recorder>,
     /// A `udpin` link's relay: dropped after the tasks, it forwards what was sent before it stops.
     _relay: Option<Relay>,
 }
@@ -422,8 +420,8 @@ impl Link {
         };
         last_heartbeat_ms.store(0, Ordering::Relaxed);
         let tasks = vec![reader, beat];
-        let link =
-            Link { conn, me, version, tx, commands, tasks, alive, last_heartbeat_ms, started, recorder, _relay: relay };
+        let out = LinkSender { conn, me, version, recorder };
+        let link = Link { out, tx, commands, tasks, alive, last_heartbeat_ms, started, _relay: relay };
         Ok((link, autopilot))
     }
 
@@ -440,7 +438,7 @@ impl Link {
 
     /// Flushes the recording, if any.
     pub fn flush_recording(&self) {
-        if let Some(r) = &self.recorder {
+        if let Some(r) = &self.out.recorder {
             if let Ok(mut w) = r.lock() {
                 if let Err(e) = w.flush() {
                     recording_error(&e);
@@ -451,7 +449,7 @@ impl Link {
 
     /// Our system and component.
     pub fn me(&self) -> Endpoint {
-        self.me
+        self.out.me
     }
 
     /// A receiver of every message from now on.
@@ -486,13 +484,13 @@ impl Link {
 
     /// Sends a message from us.
     pub async fn send(&self, msg: &MavMessage) -> Result<(), LinkError> {
-        self.sender().send(msg).await
+        self.out.send(msg).await
     }
 
     /// A handle that sends on this link from another task (recorded as
     /// [`Link::send`] is); it stops working when the link is dropped.
     pub fn sender(&self) -> LinkSender {
-        LinkSender { conn: Arc::clone(&self.conn), me: self.me, version: self.version, recorder: self.recorder.clone() }
+        self.out.clone()
     }
 }
 

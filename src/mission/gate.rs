@@ -494,11 +494,7 @@ fn check_fence(fence: &[MissionItem], map: Option<&RiskMap>, f: &mut Findings) {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for GateError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+crate::error::always_kind!(Input: GateError);
 
 #[cfg(test)]
 mod tests {

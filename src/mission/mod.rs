@@ -198,8 +198,4 @@ pub enum MissionError {
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
-impl crate::error::Kind for MissionError {
-    fn kind(&self) -> crate::error::ErrorKind {
-        crate::error::ErrorKind::Input
-    }
-}
+crate::error::always_kind!(Input: MissionError);

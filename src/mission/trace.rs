@@ -135,9 +135,8 @@ pub fn trace_path(path: &FlownPath, map: &RiskMap, threshold: f64) -> MissionTra
     if log_sum > -threshold.ln() {
         violations.push(format!("the mission's safety {safety:.6} is below the threshold {threshold}"));
     }
-    let on_map = |p: LatLon| map.cell_on(p);
     let ends = match (path.points.first(), path.points.last()) {
-        (Some(a), Some(b)) => on_map(a.at).zip(on_map(b.at)),
+        (Some(a), Some(b)) => map.cell_on(a.at).zip(map.cell_on(b.at)),
         _ => None,
     };
     let mut warnings = path.warnings.clone();
