@@ -47,8 +47,8 @@ $(VENV)/.installed: sitl/requirements.txt
 ## the binary with the `test-hooks` feature (a planning delay to kill -9 into); shipped builds lack it.
 test: setup
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --all-targets --release --features test-hooks -- -D warnings
-	$(CARGO) test --release --features test-hooks
+	$(CARGO) clippy --workspace --all-targets --release --features riskplan/test-hooks -- -D warnings
+	$(CARGO) test --workspace --release --features riskplan/test-hooks
 
 ## End to end against the real autopilots: ArduPilot's ArduCopter SITL and PX4's SIH SITL,
 ## built from their own source (../shared/sitl/, see the READMEs there). Each test starts its own

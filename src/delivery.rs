@@ -164,7 +164,7 @@ pub fn prepare(
         vehicle,
         params,
     };
-    let lists = gate(&input, order.map(), order.threshold.get(), order.mission.limits())?;
+    let lists = gate(&input, order.map(), order.threshold, order.mission.limits())?;
     Ok(Prepared { lists, notes })
 }
 

@@ -6,23 +6,16 @@
 //! route with ASD A* (Xiang & Chen), guided by a [`heuristic`]; [`check`]
 //! verifies any route independently of the search that found it.
 
-pub mod bounded;
-pub mod check;
+// The planner core (no tokio, no MAVLink), re-exported so that `riskplan::grid` and
+// `crate::grid` name the same module on both sides of the crate boundary.
+pub use riskplan_core::{bounded, check, dataset, error, grid, heuristic, mapgen, render, rng, search, strict_json};
+
 pub mod cli;
 pub mod daemon;
-pub mod dataset;
 pub mod delivery;
-pub mod error;
 pub mod eval;
-pub mod grid;
-pub mod heuristic;
 pub mod link;
-pub mod mapgen;
 pub mod mission;
 pub mod planner;
-pub mod render;
 pub mod replay;
 pub mod request;
-pub mod rng;
-pub mod search;
-pub mod strict_json;

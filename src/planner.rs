@@ -161,7 +161,7 @@ impl Planner {
             None => None,
             Some(r) => {
                 let cells = r.to_cells(grid);
-                let verdict = check_route(grid, &cells, start, goal, opts.threshold);
+                let verdict = check_route(grid, &cells, start, goal, opts.threshold.get());
                 if !verdict.ok() {
                     return Err(PlanError::Unchecked {
                         search: alg.name(),
@@ -179,7 +179,7 @@ impl Planner {
                 };
                 Some(match self.settings.legs() {
                     Legs::Grid => on_grid,
-                    Legs::Straight => straight_legs(grid, on_grid, req, opts.threshold),
+                    Legs::Straight => straight_legs(grid, on_grid, req, opts.threshold.get()),
                 })
             }
         };
@@ -254,7 +254,7 @@ mod tests {
             assert_eq!(r.cells().first(), Some(&Cell::new(0, 0)));
         }
         // At 0.99 only the risk-free way round is feasible; at 1.0 also.
-        let mut p = Planner::new(SearchSettings::exact(Threshold::new(1.0, Names::Flags).unwrap())).unwrap();
+        let mut p = Planner::new(SearchSettings::exact(Threshold::new(1.0).unwrap())).unwrap();
         let r = p.plan(&m.grid, &req, false).unwrap().route.unwrap();
         assert_eq!(r.safety(), 1.0);
         // Blocked goal: refused before any search.

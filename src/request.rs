@@ -51,31 +51,11 @@ impl Names<'_> {
     }
 }
 
-/// A safety threshold in (0, 1].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Threshold(f64);
+pub use crate::search::Threshold;
 
-impl Threshold {
-    /// Checks `v`, naming field `threshold` as `names` spells it.
-    pub fn new(v: f64, names: Names) -> Result<Self, RequestError> {
-        if v > 0.0 && v <= 1.0 {
-            Ok(Threshold(v))
-        } else {
-            names.bad("threshold", format!("{v} is not in (0, 1]"))
-        }
-    }
-
-    /// The value.
-    pub fn get(self) -> f64 {
-        self.0
-    }
-}
-
-impl Default for Threshold {
-    /// The paper's epsilon, 0.9.
-    fn default() -> Self {
-        Threshold(0.9)
-    }
+/// [`Threshold::new`], naming field `threshold` as `names` spells it.
+pub fn threshold(v: f64, names: Names) -> Result<Threshold, RequestError> {
+    Threshold::new(v).map_err(|e| RequestError { field: names.of("threshold"), reason: e.to_string() })
 }
 
 /// Raw search settings, as an entry point read them.
@@ -86,7 +66,7 @@ pub struct RawSearch {
     /// `asd` or `asd-paper`.
     pub search: String,
     /// Safety threshold.
-    pub threshold: f64,
+    pub threshold: Threshold,
     /// Prune by the least remaining risk.
     pub risk_bound: bool,
     /// Settle queries in set-up when the least-risk shortest route is feasible.
@@ -102,7 +82,7 @@ impl Default for RawSearch {
         RawSearch {
             heuristic: "exact".into(),
             search: "asd".into(),
-            threshold: 0.9,
+            threshold: Threshold::default(),
             risk_bound: true,
             shortcut: true,
             focal_w: 1.0,
@@ -139,7 +119,6 @@ impl SearchSettings {
         let Some(algorithm) = Algorithm::from_name(&raw.search) else {
             return names.bad("search", format!("unknown search \"{}\"; use asd or asd-paper", raw.search));
         };
-        let threshold = Threshold::new(raw.threshold, names)?;
         if !(raw.focal_w >= 1.0 && raw.focal_w.is_finite()) {
             return names.bad("focal_w", format!("{} must be a number >= 1 (1 keeps routes optimal)", raw.focal_w));
         }
@@ -150,7 +129,7 @@ impl SearchSettings {
             legs,
             heuristic,
             algorithm,
-            threshold,
+            threshold: raw.threshold,
             risk_bound: raw.risk_bound,
             shortcut: raw.shortcut,
             focal_w: raw.focal_w,
@@ -190,7 +169,7 @@ impl SearchSettings {
     /// The options for one search; `record` keeps the expansion order (pictures).
     pub fn options(&self, record: bool) -> SearchOptions {
         SearchOptions {
-            threshold: self.threshold.get(),
+            threshold: self.threshold,
             risk_bound: self.risk_bound,
             shortcut: self.shortcut,
             record_expansions: record,
@@ -476,12 +455,14 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_field_as_the_entry_point_spells_it() {
-        let raw = RawSearch { threshold: 0.0, ..RawSearch::default() };
-        assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--threshold");
-        assert_eq!(SearchSettings::new(&raw, Names::Section("planner")).unwrap_err().field, "planner.threshold");
+        assert_eq!(threshold(0.0, Names::Flags).unwrap_err().field, "--threshold");
+        assert_eq!(threshold(0.0, Names::Section("planner")).unwrap_err().field, "planner.threshold");
         for t in [f64::NAN, -0.1, 1.5, f64::INFINITY] {
-            assert!(Threshold::new(t, Names::Flags).is_err(), "{t}");
+            assert!(threshold(t, Names::Flags).is_err(), "{t}");
         }
+        assert_eq!("0.9".parse::<Threshold>().unwrap().get(), 0.9);
+        assert!("0".parse::<Threshold>().unwrap_err().contains("not in (0, 1]"));
+        assert!("x".parse::<Threshold>().unwrap_err().contains("not a number"));
         let raw = RawSearch { focal_w: 0.5, ..RawSearch::default() };
         assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--focal-w");
         let raw = RawSearch { heuristic: "magic".into(), ..RawSearch::default() };

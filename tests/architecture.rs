@@ -142,17 +142,48 @@ fn is_ancestor(a: &str, b: &str) -> bool {
     a.is_empty() || b.starts_with(&format!("{a}::"))
 }
 
+/// The sources of both crates, by module: the core's modules are
+/// re-exported at the top crate's root, so `crate::grid` names one module
+/// on either side and the two trees form one namespace.
+fn workspace_modules() -> BTreeMap<String, String> {
+    let mut modules: BTreeMap<String, String> = BTreeMap::new();
+    for src in [crate::util::root().join("crates/core/src"), crate::util::root().join("src")] {
+        let mut all = Vec::new();
+        files(&src, &mut all);
+        all.retain(|p| !p.ends_with("main.rs"));
+        for p in &all {
+            let rel = p.strip_prefix(&src).unwrap();
+            modules.entry(module_of(rel)).or_default().push_str(&std::fs::read_to_string(p).unwrap());
+        }
+    }
+    modules
+}
+
+/// The planner core is a crate of its own that the compiler keeps below
+/// the MAVLink side: its manifest names no tokio, no mavlink and not the
+/// `riskplan` crate, so no core module can import upwards.
+#[test]
+fn the_planner_core_depends_on_no_async_runtime_link_or_upper_crate() {
+    let manifest = std::fs::read_to_string(crate::util::root().join("crates/core/Cargo.toml")).unwrap();
+    let deps: Vec<&str> = manifest
+        .split("\n[")
+        .filter(|section| section.starts_with("dependencies]") || section.starts_with("dev-dependencies]"))
+        .flat_map(|section| section.lines().skip(1))
+        .filter_map(|l| l.split('=').next().map(str::trim))
+        .filter(|name| !name.is_empty() && !name.starts_with('#'))
+        .collect();
+    assert!(deps.contains(&"ort") && deps.contains(&"serde"), "the manifest was not read: {deps:?}");
+    for banned in ["tokio", "tokio-serial", "mavlink", "riskplan", "clap"] {
+        assert!(!deps.contains(&banned), "riskplan-core depends on {banned}: {deps:?}");
+    }
+    let top = std::fs::read_to_string(crate::util::root().join("Cargo.toml")).unwrap();
+    assert!(top.contains("riskplan-core = { path = \"crates/core\" }"), "the top crate builds on the core");
+}
+
 #[test]
 fn the_library_has_no_import_cycle_between_modules() {
-    let src = crate::util::root().join("src");
-    let mut all = Vec::new();
-    files(&src, &mut all);
-    all.retain(|p| !p.ends_with("main.rs"));
-    let mut modules: BTreeMap<String, String> = BTreeMap::new();
-    for p in &all {
-        let rel = p.strip_prefix(&src).unwrap();
-        modules.insert(module_of(rel), std::fs::read_to_string(p).unwrap());
-    }
+    let modules = workspace_modules();
+    assert!(modules.contains_key("search::asd") && modules.contains_key("daemon::worker"), "both crates are read");
     // `super` in `a/b.rs` (module a::b) is `a`; in `a/mod.rs` (module a) it is the root.
     let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for (m, text) in &modules {

@@ -9,7 +9,7 @@ use proptest::prelude::*;
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
 use riskplan::heuristic::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
-use riskplan::search::{by_name, solve, Algorithm, RiskTable, SearchOptions};
+use riskplan::search::{by_name, solve, Algorithm, RiskTable, SearchOptions, Threshold};
 
 /// How the cells of a test map are drawn.
 #[derive(Debug, Clone, Copy)]
@@ -181,7 +181,7 @@ proptest! {
         let (start, goal) = ends.unwrap();
         let expected = optimal_length(&grid, start, goal, threshold);
         for (name, opts) in exact_modes() {
-            let opts = SearchOptions { threshold, ..opts };
+            let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..opts };
             let mut heur: Box<dyn Heuristic> = by_name(name).unwrap();
             let res = solve(&grid, start, goal, heur.as_mut(), Algorithm::Asd, &opts).unwrap();
             match (&res.route, expected) {

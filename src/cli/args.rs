@@ -2,6 +2,7 @@
 
 use crate::grid::geotiff::RiskModel;
 use crate::grid::{Cell, LatLon, LoadOptions};
+use crate::search::Threshold;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -173,8 +174,8 @@ pub struct SearchArgs {
     #[arg(long, value_enum, default_value = "asd")]
     pub search: SearchName,
     /// Minimum accumulated safety, in (0, 1].
-    #[arg(long, default_value_t = 0.9)]
-    pub threshold: f64,
+    #[arg(long, default_value = "0.9")]
+    pub threshold: Threshold,
     /// Turn off pruning by the least remaining risk (exact search).
     #[arg(long)]
     pub no_risk_bound: bool,
@@ -725,9 +726,9 @@ pub struct ReplayArgs {
     /// Check every mission against this map and plan it again.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
-    /// Minimum accumulated safety for the check.
-    #[arg(long, default_value_t = 0.9)]
-    pub threshold: f64,
+    /// Minimum accumulated safety for the check, in (0, 1].
+    #[arg(long, default_value = "0.9")]
+    pub threshold: Threshold,
     /// Print {"missions": [{"items", "cells", "safety", "violations",
     /// "replanned_length", "recorded_length", "recorded_m", "replanned_m", "flight": {"airborne_points",
     /// "cells", "safety", "outside_route", "off_map_points"}}], "track_points"}.
@@ -767,9 +768,9 @@ pub struct DatasetCommon {
     /// train, val or test: their maps never share a seed.
     #[arg(long, default_value = "train")]
     pub split: String,
-    /// Safety threshold epsilon.
-    #[arg(long, default_value_t = 0.9)]
-    pub threshold: f64,
+    /// Safety threshold epsilon, in (0, 1].
+    #[arg(long, default_value = "0.9")]
+    pub threshold: Threshold,
     /// Low-risk cells draw r from U(0, LOW_MAX) (random maps).
     #[arg(long, default_value_t = 0.01)]
     pub low_max: f64,

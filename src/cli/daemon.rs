@@ -7,7 +7,6 @@ use crate::grid::{load_map, LoadOptions};
 use crate::link::tlog::TlogReader;
 use crate::render::{render_png, Picture};
 use crate::replay::{reconstruct, report};
-use crate::request::{Names, Threshold};
 
 /// Resolves on SIGINT or SIGTERM.
 async fn shutdown_signal() {
@@ -44,7 +43,7 @@ pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
 }
 
 pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
-    let threshold = Threshold::new(a.threshold, Names::Flags)?;
+    let threshold = a.threshold;
     let map = a.map.as_ref().map(|p| load_map(p, &LoadOptions::default())).transpose()?;
     let input = crate::bounded::open_regular(&a.tlog).map_err(|e| InputError(format!("{}: {e}", a.tlog.display())))?;
     let mut reader = TlogReader::new(std::io::BufReader::new(input));

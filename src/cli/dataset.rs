@@ -4,7 +4,6 @@ use super::args::{DatasetArgs, DatasetCommon, DatasetKind, MapKind};
 use super::{Failure, InputError, EXIT_OK};
 use crate::dataset::{riskmap2, state, MapSource, Riskmap2Params, Split, StateParams};
 use crate::mapgen::{CityParams, RandomParams};
-use crate::request::{Names, Threshold};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn source(c: &DatasetCommon, size: usize) -> Result<MapSource, InputError> {
@@ -37,10 +36,8 @@ pub(super) fn run(a: DatasetArgs) -> Result<u8, Failure> {
     let split = |c: &DatasetCommon| {
         Split::from_name(&c.split).ok_or_else(|| InputError(format!("--split `{}`: use train, val or test", c.split)))
     };
-    let check = |c: &DatasetCommon| Threshold::new(c.threshold, Names::Flags).map(|_| ());
     match a.kind {
         DatasetKind::Riskmap2(r) => {
-            check(&r.common)?;
             let p = Riskmap2Params {
                 source: source(&r.common, r.size)?,
                 maps: r.maps,
@@ -67,7 +64,6 @@ pub(super) fn run(a: DatasetArgs) -> Result<u8, Failure> {
             );
         }
         DatasetKind::State(s) => {
-            check(&s.common)?;
             let sources = s.sizes.iter().map(|&n| source(&s.common, n)).collect::<Result<Vec<_>, _>>()?;
             let p = StateParams {
                 sources,

@@ -84,7 +84,7 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         if let (Some(out), None) = (per_task.as_mut(), &write_error) {
             let line = lines.get(k).cloned();
             // The multiplier model's input, once per task (the same for every heuristic).
-            let features = task_features(&maps, task, -cfg.options.threshold.ln());
+            let features = task_features(&maps, task, cfg.options.threshold.budget());
             for (name, run) in a.heuristic.iter().zip(runs) {
                 let v = per_task_line(&maps, task, r, name, run, line.as_ref(), &features);
                 if let Err(e) = writeln!(out, "{v}") {

@@ -290,7 +290,7 @@ impl Config {
         let raw = RawSearch {
             heuristic: p.heuristic.clone(),
             search: p.search.clone(),
-            threshold: p.threshold,
+            threshold: crate::request::threshold(p.threshold, Names::Section("planner")).map_err(invalid)?,
             risk_bound: p.risk_bound,
             shortcut: p.shortcut,
             focal_w: p.focal_w,

@@ -436,12 +436,10 @@ pub(crate) async fn reverify_active(st: &mut State, s: &Session<'_>) {
         ),
         ..crate::mission::GateInput::mission(&active.items, s.ap.flavour)
     };
-    let threshold = st.cfg.search.threshold().get();
     let checked = match fix {
         None => Err("no fresh vehicle position to check it from".to_string()),
-        Some(_) => {
-            crate::mission::gate(&input, Some(&st.map), threshold, st.cfg.mission.limits()).map_err(|e| e.to_string())
-        }
+        Some(_) => crate::mission::gate(&input, Some(&st.map), st.cfg.search.threshold(), st.cfg.mission.limits())
+            .map_err(|e| e.to_string()),
     };
     let lists = match checked {
         Ok(l) => l,

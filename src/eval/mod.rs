@@ -20,7 +20,7 @@ use crate::grid::RiskMap;
 use crate::heuristic::{DistanceTable, ExactDistance, Heuristic, HeuristicError};
 use crate::rng::Rng;
 use crate::search::by_name;
-use crate::search::{Algorithm, SearchError, SearchOptions, Solver};
+use crate::search::{Algorithm, SearchError, SearchOptions, Solver, Threshold};
 
 /// Errors from an evaluation.
 #[derive(Debug, thiserror::Error)]
@@ -189,7 +189,12 @@ pub struct Run {
 }
 
 /// Solves `task` exactly: its reference values.
-pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: f64) -> Result<Reference, EvalError> {
+pub fn reference(
+    solver: &mut Solver,
+    maps: &[RiskMap],
+    task: &Task,
+    threshold: Threshold,
+) -> Result<Reference, EvalError> {
     let grid = &maps[task.map].grid;
     let mut exact = ExactDistance::default();
     let opts = SearchOptions { threshold, ..SearchOptions::default() };
@@ -204,7 +209,7 @@ pub fn reference(solver: &mut Solver, maps: &[RiskMap], task: &Task, threshold: 
     });
     let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
-    let legs = res.route.as_ref().map(|r| leg_saving(&maps[task.map], &r.to_cells(grid), threshold));
+    let legs = res.route.as_ref().map(|r| leg_saving(&maps[task.map], &r.to_cells(grid), threshold.get()));
     Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained, legs })
 }
 
@@ -229,7 +234,7 @@ pub fn run_one(
     };
     if let Some(route) = res.route {
         let verdict =
-            check_route(grid, &route.to_cells(grid), grid.cell(task.start), grid.cell(task.goal), opts.threshold);
+            check_route(grid, &route.to_cells(grid), grid.cell(task.start), grid.cell(task.goal), opts.threshold.get());
         if verdict.ok() {
             run.length = Some(route.length());
         } else {

@@ -166,7 +166,7 @@ impl Report {
             infeasible_tasks: refs.len() - feasible,
             binding_share: if feasible == 0 { 0.0 } else { binding as f64 / feasible as f64 },
             optimal_length_mean: mean(refs.iter().filter_map(|r| r.optimal).map(|l| l as f64)),
-            threshold: cfg.options.threshold,
+            threshold: cfg.options.threshold.get(),
             focal_w: cfg.options.focal_w,
             results,
             straight_legs: {

@@ -29,6 +29,7 @@ use super::{
     FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
 };
 use crate::grid::{Cell, LatLon, RiskMap};
+use crate::search::Threshold;
 
 /// MAV_FRAME_GLOBAL_TERRAIN_ALT.
 pub const FRAME_GLOBAL_TERRAIN_ALT: u8 = 10;
@@ -235,13 +236,10 @@ fn altitude_within(it: &MissionItem, home_amsl_m: Option<f64>, lowest: f64, high
 pub fn gate(
     input: &GateInput,
     map: Option<&RiskMap>,
-    threshold: f64,
+    threshold: Threshold,
     limits: &GateLimits,
 ) -> Result<CheckedLists, GateError> {
     let mut f = Findings { problems: Vec::new(), warnings: Vec::new(), allow_unchecked: limits.allow_unchecked };
-    if !(threshold > 0.0 && threshold <= 1.0) {
-        f.refuse(format!("the safety threshold {threshold} is not in (0, 1]"));
-    }
     if !(limits.max_alt_m.is_finite() && limits.max_alt_m <= MAX_CEILING_M) {
         f.refuse(format!("the ceiling {} m is above the {MAX_CEILING_M} m riskplan accepts", limits.max_alt_m));
     }
@@ -335,7 +333,7 @@ pub fn gate(
                 Err(problems) => problems.into_iter().for_each(|p| f.refuse(p)),
                 Ok(path) => {
                     path.refusals.iter().for_each(|r| f.refuse(r.clone()));
-                    let t = trace_path(&path, map, threshold.clamp(f64::MIN_POSITIVE, 1.0));
+                    let t = trace_path(&path, map, threshold.get());
                     t.violations.into_iter().for_each(|v| f.refuse(format!("{v} ({})", map.source)));
                     t.warnings.into_iter().for_each(|w| f.warn(w));
                     safety = Some(t.safety);
@@ -525,7 +523,7 @@ mod tests {
 
     fn check(map: &RiskMap, m: &[MissionItem]) -> Result<CheckedLists, GateError> {
         let input = GateInput::mission(m, Flavour::Px4);
-        gate(&input, Some(map), 0.9, &GateLimits::default())
+        gate(&input, Some(map), Threshold::default(), &GateLimits::default())
     }
 
     fn refused(map: &RiskMap, m: &[MissionItem], needle: &str) {
@@ -543,7 +541,7 @@ mod tests {
                 MissionOptions { altitude_m: 30.0, end: EndAction::Land, speed_mps: Some(5.0), flavour, home: None };
             let m = route_to_mission(&route, &map.georef, &opts).unwrap();
             let input = GateInput::mission(&m, flavour);
-            assert!(gate(&input, Some(&map), 0.9, &GateLimits::default()).is_ok(), "{flavour:?}");
+            assert!(gate(&input, Some(&map), Threshold::default(), &GateLimits::default()).is_ok(), "{flavour:?}");
         }
         assert!(check(&map, &mission(&map, None)).is_ok());
     }
@@ -587,17 +585,19 @@ mod tests {
         let input_ok = mission(&map, Some(unknown));
         let input = GateInput::mission(&input_ok, Flavour::Px4);
         let loud = GateLimits { allow_unchecked: true, ..GateLimits::default() };
-        let r = gate(&input, Some(&map), 0.9, &loud).unwrap();
+        let r = gate(&input, Some(&map), Threshold::default(), &loud).unwrap();
         assert!(r.warnings().iter().any(|w| w.contains("--allow-unchecked")), "{:?}", r.warnings());
         let input = GateInput::mission(&[], Flavour::Px4);
-        assert!(gate(&input, Some(&map), 0.9, &GateLimits::default())
+        assert!(gate(&input, Some(&map), Threshold::default(), &GateLimits::default())
             .unwrap_err()
             .to_string()
             .contains("the mission is empty"));
         let good = mission(&map, None);
         let input = GateInput::mission(&good, Flavour::Px4);
-        assert!(gate(&input, Some(&map), 0.0, &GateLimits::default()).unwrap_err().to_string().contains("threshold 0"));
-        assert!(gate(&input, None, 0.9, &GateLimits::default()).unwrap_err().to_string().contains("no map was given"));
+        assert!(gate(&input, None, Threshold::default(), &GateLimits::default())
+            .unwrap_err()
+            .to_string()
+            .contains("no map was given"));
     }
 
     #[test]
@@ -618,10 +618,10 @@ mod tests {
             rally: Some(std::slice::from_ref(&rally)),
             ..GateInput::mission(&good, Flavour::Px4)
         };
-        assert!(gate(&input, Some(&map), 0.9, &GateLimits::default()).is_ok());
+        assert!(gate(&input, Some(&map), Threshold::default(), &GateLimits::default()).is_ok());
         let short = vec![vertex(0.0, 0.0, 5.0), vertex(5.0, 0.0, 5.0), vertex(5.0, 5.0, 5.0)];
         let input = GateInput { fence: Some(&short), ..input };
-        assert!(gate(&input, Some(&map), 0.9, &GateLimits::default())
+        assert!(gate(&input, Some(&map), Threshold::default(), &GateLimits::default())
             .unwrap_err()
             .to_string()
             .contains("vertex count"));
@@ -629,7 +629,7 @@ mod tests {
         let p = map.georef.grid_to_latlon(2.5, 2.5);
         (blocked.x, blocked.y) = (crate::mission::degrees_to_e7(p.lat), crate::mission::degrees_to_e7(p.lon));
         let input = GateInput { fence: Some(&fence), rally: Some(std::slice::from_ref(&blocked)), ..input };
-        assert!(gate(&input, Some(&map), 0.9, &GateLimits::default())
+        assert!(gate(&input, Some(&map), Threshold::default(), &GateLimits::default())
             .unwrap_err()
             .to_string()
             .contains("rally point 0"));
@@ -644,7 +644,7 @@ mod tests {
 
     fn with_fence(map: &RiskMap, m: &[MissionItem], fence: &[MissionItem]) -> Result<CheckedLists, GateError> {
         let input = GateInput { fence: Some(fence), ..GateInput::mission(m, Flavour::Px4) };
-        gate(&input, Some(map), 0.9, &GateLimits::default())
+        gate(&input, Some(map), Threshold::default(), &GateLimits::default())
     }
 
     #[test]
@@ -686,7 +686,7 @@ mod tests {
             VehicleFix { home_amsl_m: Some(500.0), ..VehicleFix::parked(map.georef.grid_to_latlon(0.5, 0.5)) };
         let check_with = |m: &[MissionItem], v: Option<&VehicleFix>| {
             let input = GateInput { vehicle: v, ..GateInput::mission(m, Flavour::Px4) };
-            gate(&input, Some(&map), 0.9, &limits)
+            gate(&input, Some(&map), Threshold::default(), &limits)
         };
         for (z, ok) in [(530.0, true), (100_000.0, false), (-500.0, false), (499.5, false)] {
             let m = mission(&map, Some(at(&map, CMD_NAV_WAYPOINT, 0, 3.5, 0.5, z)));
@@ -700,11 +700,11 @@ mod tests {
         let sky = GateLimits { max_alt_m: 1e30, ..limits };
         let good = mission(&map, None);
         let input = GateInput { mission: &good, ..input };
-        assert!(gate(&input, Some(&map), 0.9, &sky).unwrap_err().to_string().contains("ceiling"));
+        assert!(gate(&input, Some(&map), Threshold::default(), &sky).unwrap_err().to_string().contains("ceiling"));
         let mut rally = at(&map, CMD_RALLY_POINT, 6, 0.5, 1.5, -50.0);
         rally.mission_type = MissionType::Rally;
         let input = GateInput { rally: Some(std::slice::from_ref(&rally)), ..input };
-        assert!(gate(&input, Some(&map), 0.9, &limits)
+        assert!(gate(&input, Some(&map), Threshold::default(), &limits)
             .unwrap_err()
             .to_string()
             .contains("rally point 0: its altitude -50"));
@@ -713,7 +713,9 @@ mod tests {
         ap.extend(mission(&map, None));
         crate::mission::renumber(&mut ap);
         ap[0].x = 950_000_000;
-        let e = gate(&GateInput::mission(&ap, Flavour::ArduPilot), Some(&map), 0.9, &limits).unwrap_err().to_string();
+        let e = gate(&GateInput::mission(&ap, Flavour::ArduPilot), Some(&map), Threshold::default(), &limits)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("mission item 0 (home)"), "{e}");
     }
 
@@ -735,7 +737,7 @@ mod tests {
         let check_from = |x: f64, y: f64| {
             let v = VehicleFix::parked(map.georef.grid_to_latlon(x, y));
             let input = GateInput { vehicle: Some(&v), ..GateInput::mission(&m, Flavour::ArduPilot) };
-            gate(&input, Some(&map), 0.9, &GateLimits::default())
+            gate(&input, Some(&map), Threshold::default(), &GateLimits::default())
         };
         let e = check_from(0.5, 0.5).unwrap_err().to_string();
         assert!(e.contains("crosses blocked cell 2,0"), "parked behind the wall: {e}");
@@ -749,7 +751,7 @@ mod tests {
         };
         let input =
             GateInput { vehicle: Some(&flying), set_current: Some(2), ..GateInput::mission(&m, Flavour::ArduPilot) };
-        let e = gate(&input, Some(&map), 0.9, &GateLimits::default()).unwrap_err().to_string();
+        let e = gate(&input, Some(&map), Threshold::default(), &GateLimits::default()).unwrap_err().to_string();
         assert!(e.contains("crosses blocked cell 2,0"), "{e}");
     }
 }

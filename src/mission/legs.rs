@@ -148,7 +148,7 @@ mod tests {
     use super::*;
     use crate::check::{check_legs, check_route};
     use crate::heuristic::ExactDistance;
-    use crate::search::{Algorithm, SearchOptions, Solver};
+    use crate::search::{Algorithm, SearchOptions, Solver, Threshold};
     use proptest::prelude::*;
 
     #[test]
@@ -194,7 +194,7 @@ mod tests {
             risk[s] = 0.0;
             risk[t] = 0.0;
             let g = RiskGrid::new(n, n, risk, "t").unwrap();
-            let opts = SearchOptions { threshold, ..SearchOptions::default() };
+            let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..SearchOptions::default() };
             let res = Solver::new().solve(&g, s, t, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
             if let Some(r) = res.route {
                 let cells = r.to_cells(&g);

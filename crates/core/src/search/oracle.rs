@@ -8,7 +8,7 @@
 //! research tool for `eval`, not a planner mode (it pays a full exact search
 //! per query). Not admissible, like the model it stands for.
 
-use super::{Algorithm, SearchOptions, Solver};
+use super::{Algorithm, SearchOptions, Solver, Threshold};
 use crate::heuristic::labels::{riskmap2_classes, riskmap2_labels};
 use crate::heuristic::{ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 
@@ -34,12 +34,14 @@ impl Heuristic for Riskmap2Oracle {
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         let g = q.grid;
+        let failed = |reason: String| HeuristicError::Failed { name: "riskmap2-oracle".into(), reason };
         let threshold = if q.budget.is_finite() { (-q.budget).exp() } else { 0.9 };
+        let threshold = Threshold::new(threshold).map_err(|e| failed(format!("the threshold {e}")))?;
         let opts = SearchOptions { threshold, ..SearchOptions::default() };
         let res = self
             .solver
             .solve(g, q.start, q.goal, &mut self.exact, Algorithm::Asd, &opts)
-            .map_err(|e| HeuristicError::Failed { name: "riskmap2-oracle".into(), reason: e.to_string() })?;
+            .map_err(|e| failed(e.to_string()))?;
         let route = res.route.map(|r| r.cells).unwrap_or_default();
         let n = g.width().max(g.height());
         let blocked = (riskmap2_classes(n, PENALTY) - 1) as u8;

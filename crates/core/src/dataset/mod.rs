@@ -21,7 +21,7 @@ use crate::grid::RiskGrid;
 use crate::heuristic::ExactDistance;
 use crate::mapgen::{city_map, random_map, CityParams, RandomParams};
 use crate::rng::{derive_seed, Rng};
-use crate::search::{Algorithm, SearchOptions, Solver};
+use crate::search::{Algorithm, SearchOptions, Solver, Threshold};
 use npz::{le_bytes, Array, Dtype};
 
 /// Which part of the data a map belongs to.
@@ -126,7 +126,7 @@ pub struct Riskmap2Params {
     /// Added to the Manhattan distance of cells off the optimal route.
     pub penalty: u32,
     /// Safety threshold.
-    pub threshold: f64,
+    pub threshold: Threshold,
 }
 
 /// A Riskmap2.0 dataset.
@@ -257,7 +257,7 @@ pub struct StateParams {
     /// Split.
     pub split: Split,
     /// Safety threshold epsilon.
-    pub threshold: f64,
+    pub threshold: Threshold,
 }
 
 /// A Riskmap-state dataset; maps are padded with blocked cells to `pad`.
@@ -302,8 +302,8 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
             let goal = free[rng.below(free.len() as u64) as usize];
             for _ in 0..p.labels_per_map {
                 let cell = free[rng.below(free.len() as u64) as usize];
-                let s = rng.uniform(p.threshold, 1.0);
-                let opts = SearchOptions { threshold: (p.threshold / s).min(1.0), ..SearchOptions::default() };
+                let s = rng.uniform(p.threshold.get(), 1.0);
+                let opts = SearchOptions { threshold: p.threshold.after(s), ..SearchOptions::default() };
                 let res = solver.solve(&g, cell, goal, &mut h, Algorithm::Asd, &opts).expect("valid threshold");
                 let target = res.route.map_or(-1.0, |r| r.length() as f32);
                 rows.push((cell, s as f32, goal, target));
@@ -400,7 +400,7 @@ mod tests {
             seed: 3,
             split: Split::Train,
             penalty: 4,
-            threshold: 0.9,
+            threshold: Threshold::default(),
         };
         let (a, b) = (riskmap2(&p, 1, &|| {}), riskmap2(&p, 3, &|| {}));
         assert_eq!(a, b);
@@ -413,7 +413,7 @@ mod tests {
             labels_per_map: 10,
             seed: 1,
             split: Split::Train,
-            threshold: 0.9,
+            threshold: Threshold::default(),
         };
         assert_eq!(state(&s, 1, &|| {}), state(&s, 2, &|| {}));
     }

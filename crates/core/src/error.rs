@@ -25,6 +25,7 @@ pub trait Kind {
 
 /// `always_kind!(Input: SomeError, OtherError)`: errors that are always of one kind.
 /// Each module invokes it beside its own error types.
+#[macro_export]
 macro_rules! always_kind {
     ($kind:ident: $($t:ty),+) => {
         $(impl $crate::error::Kind for $t {
@@ -34,6 +35,6 @@ macro_rules! always_kind {
         })+
     };
 }
-pub(crate) use always_kind;
+pub use always_kind;
 
 always_kind!(Failure: std::io::Error, serde_json::Error);

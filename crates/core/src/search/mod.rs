@@ -53,11 +53,72 @@ impl Algorithm {
     }
 }
 
+/// A safety threshold in (0, 1]: the least product of `1 - r` over the
+/// cells a route enters. The one place a threshold is checked; searches,
+/// the checker's callers and the mission gate take it as it is.
+#[derive(Debug, Clone, Copy, PartialEq, PartialOrd)]
+pub struct Threshold(f64);
+
+/// A threshold outside (0, 1].
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("{0} is not in (0, 1]")]
+pub struct BadThreshold(pub f64);
+
+impl Threshold {
+    /// `v` if it lies in (0, 1].
+    pub fn new(v: f64) -> Result<Self, BadThreshold> {
+        if v > 0.0 && v <= 1.0 {
+            Ok(Threshold(v))
+        } else {
+            Err(BadThreshold(v))
+        }
+    }
+
+    /// The value.
+    pub fn get(self) -> f64 {
+        self.0
+    }
+
+    /// The risk budget `-ln(threshold)`, in [0, inf).
+    pub fn budget(self) -> f64 {
+        -self.0.ln()
+    }
+
+    /// What the rest of a route must keep once it has kept `safety` (in
+    /// [threshold, 1]) so far: `threshold / safety`, at most 1.
+    pub fn after(self, safety: f64) -> Threshold {
+        Threshold((self.0 / safety.max(self.0)).min(1.0))
+    }
+}
+
+impl Default for Threshold {
+    /// The paper's epsilon, 0.9.
+    fn default() -> Self {
+        Threshold(0.9)
+    }
+}
+
+impl std::str::FromStr for Threshold {
+    type Err = String;
+
+    /// A number in (0, 1], as a flag gives it.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v: f64 = s.trim().parse().map_err(|_| format!("`{s}` is not a number"))?;
+        Threshold::new(v).map_err(|e| e.to_string())
+    }
+}
+
+impl std::fmt::Display for Threshold {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
 /// Search settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SearchOptions {
-    /// Minimum accumulated safety, in (0, 1].
-    pub threshold: f64,
+    /// Minimum accumulated safety.
+    pub threshold: Threshold,
     /// Prune labels that cannot reach the goal within the risk budget
     /// (backward Dijkstra on `-ln(1 - r)`). Exact search only.
     pub risk_bound: bool,
@@ -75,14 +136,20 @@ pub struct SearchOptions {
 
 impl Default for SearchOptions {
     fn default() -> Self {
-        SearchOptions { threshold: 0.9, risk_bound: true, shortcut: true, record_expansions: false, focal_w: 1.0 }
+        SearchOptions {
+            threshold: Threshold::default(),
+            risk_bound: true,
+            shortcut: true,
+            record_expansions: false,
+            focal_w: 1.0,
+        }
     }
 }
 
 impl SearchOptions {
     /// The risk budget `-ln(threshold)`.
     pub fn budget(&self) -> f64 {
-        -self.threshold.ln()
+        self.threshold.budget()
     }
 }
 
@@ -146,9 +213,6 @@ pub struct SearchResult {
 /// Errors from a search.
 #[derive(Debug, thiserror::Error)]
 pub enum SearchError {
-    /// The threshold is not in (0, 1].
-    #[error("safety threshold {0} is not in (0, 1]")]
-    BadThreshold(f64),
     /// The FOCAL bound is below 1 or not finite.
     #[error("FOCAL bound w = {0} must be a finite number >= 1 (1 keeps the route optimal)")]
     BadFocalW(f64),
@@ -180,9 +244,6 @@ impl Solver {
         algorithm: Algorithm,
         opts: &SearchOptions,
     ) -> Result<SearchResult, SearchError> {
-        if !(opts.threshold > 0.0 && opts.threshold <= 1.0) {
-            return Err(SearchError::BadThreshold(opts.threshold));
-        }
         if !(opts.focal_w >= 1.0 && opts.focal_w.is_finite()) {
             return Err(SearchError::BadFocalW(opts.focal_w));
         }
@@ -229,7 +290,7 @@ pub fn route_risk(grid: &RiskGrid, cells: &[usize]) -> f64 {
 impl crate::error::Kind for SearchError {
     fn kind(&self) -> crate::error::ErrorKind {
         match self {
-            Self::BadThreshold(_) | Self::BadFocalW(_) => crate::error::ErrorKind::Input,
+            Self::BadFocalW(_) => crate::error::ErrorKind::Input,
             Self::Heuristic(e) => crate::error::Kind::kind(e),
         }
     }

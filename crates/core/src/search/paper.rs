@@ -124,7 +124,7 @@ pub(super) fn search(
             }
             let n = (ny * w + nx) as usize;
             let milli = round3_milli(safety * (1.0 - grid.risk(n)));
-            if milli as f64 / 1000.0 <= opts.threshold {
+            if milli as f64 / 1000.0 <= opts.threshold.get() {
                 continue;
             }
             keys.push((n as u32, milli));
