@@ -7,6 +7,7 @@
 
 use criterion::{black_box, Criterion};
 use riskplan::heuristic::learned::{Riskmap2Model, StateModel, STATE_PAD};
+use riskplan::heuristic::onnx::RuntimeSettings;
 use riskplan::mapgen::{map_seed, random_map, RandomParams};
 use std::path::Path;
 
@@ -14,7 +15,8 @@ fn main() {
     let mut c = Criterion::default().configure_from_args().sample_size(50);
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
     for (stem, n) in [("riskmap2-16", 16), ("riskmap2-city16", 16), ("riskmap2-24", 24), ("riskmap2-32", 32)] {
-        let mut m = Riskmap2Model::load(&models.join(format!("{stem}.onnx")), n).expect("make setup");
+        let mut m = Riskmap2Model::load(&RuntimeSettings::default(), &models.join(format!("{stem}.onnx")), n)
+            .expect("make setup");
         let g = random_map(&RandomParams { size: n, ..RandomParams::default() }, map_seed(5, 0));
         let risk: Vec<f32> = g.risks().iter().map(|&r| r as f32).collect();
         let goal = (n * n - 1) as i64;
@@ -23,7 +25,7 @@ fn main() {
             b.iter(|| black_box(m.classes(&risk, 0, goal).unwrap()))
         });
     }
-    let mut s = StateModel::load(&models.join("riskmap-state")).expect("make setup");
+    let mut s = StateModel::load(&RuntimeSettings::default(), &models.join("riskmap-state")).expect("make setup");
     let g = random_map(&RandomParams { size: 16, ..RandomParams::default() }, map_seed(5, 1));
     let mut risk = vec![1.0f32; STATE_PAD * STATE_PAD];
     for y in 0..16 {

@@ -9,7 +9,7 @@ use crate::heuristic::{Heuristic, HeuristicError};
 use crate::mission::legs::{flown_length, straighten, Legs};
 use crate::mission::waypoints::turning_points;
 use crate::request::{PlanRequest, SearchSettings};
-use crate::search::by_name;
+use crate::search::by_name_with;
 use crate::search::{guarantee, SearchError, SearchStats, Solver};
 
 /// Why planning failed (not "no route": that is a [`Planned`] without one).
@@ -123,7 +123,7 @@ pub struct Planner {
 impl Planner {
     /// Makes the heuristic (loading its model, for a learned one) once.
     pub fn new(settings: SearchSettings) -> Result<Self, PlanError> {
-        let heuristic = by_name(settings.heuristic())?;
+        let heuristic = by_name_with(settings.heuristic(), settings.runtime())?;
         Ok(Planner { settings, solver: Solver::new(), heuristic })
     }
 
@@ -246,11 +246,14 @@ mod tests {
     fn every_option_reaches_the_search_and_routes_are_checked() {
         let m = map(&[&[0.0, 0.0, 0.0], &[0.0, 1.0, 0.0], &[0.0, 0.04, 0.0]]);
         let req = PlanRequest::new(&m, Cell::new(0, 0), Cell::new(2, 2)).unwrap();
-        for (h, search) in [("exact", "asd"), ("manhattan", "asd"), ("manhattan", "asd-paper")] {
-            let raw = RawSearch { heuristic: h.into(), search: search.into(), ..RawSearch::default() };
-            let mut p = Planner::new(SearchSettings::new(&raw, Names::Flags).unwrap()).unwrap();
+        use crate::search::Algorithm;
+        for (h, search) in
+            [("exact", Algorithm::Asd), ("manhattan", Algorithm::Asd), ("manhattan", Algorithm::AsdPaper)]
+        {
+            let raw = RawSearch { heuristic: h.into(), search, ..RawSearch::default() };
+            let mut p = Planner::new(SearchSettings::new(&raw, Names::Section("test")).unwrap()).unwrap();
             let r = p.plan(&m.grid, &req, true).unwrap().route.unwrap();
-            assert_eq!(r.length(), 4, "{h} {search}");
+            assert_eq!(r.length(), 4, "{h} {search:?}");
             assert_eq!(r.cells().first(), Some(&Cell::new(0, 0)));
         }
         // At 0.99 only the risk-free way round is feasible; at 1.0 also.

@@ -7,6 +7,7 @@
 //! point spells it (`--threshold` or `planner.threshold`).
 
 use crate::grid::{Cell, GridError, RiskMap};
+use crate::heuristic::onnx::RuntimeSettings;
 use crate::mission::legs::{self, Legs};
 use crate::mission::{EndAction, GateLimits};
 use crate::search::{Algorithm, SearchOptions};
@@ -24,8 +25,10 @@ pub struct RequestError {
 /// How an entry point spells its fields.
 #[derive(Debug, Clone, Copy)]
 pub enum Names<'a> {
-    /// Command-line flags: `altitude_m` is `--alt`, `focal_w` is `--focal-w`.
-    Flags,
+    /// The flags of a command line as its clap definition names them: the
+    /// argument whose id is the canonical field (`altitude_m`) gives its
+    /// long flag (`--alt`).
+    Flags(&'a clap::Command),
     /// Keys of a TOML section: `planner.threshold`.
     Section(&'a str),
 }
@@ -34,13 +37,9 @@ impl Names<'_> {
     /// The name of canonical field `key` for this entry point.
     pub fn of(self, key: &str) -> String {
         match self {
-            Names::Flags => match key {
-                "altitude_m" => "--alt".into(),
-                "speed_mps" => "--speed".into(),
-                "max_alt_m" => "--max-alt".into(),
-                "address" => "--link".into(),
-                "allow_peers" => "--allow-peer".into(),
-                _ => format!("--{}", key.replace('_', "-")),
+            Names::Flags(cmd) => match cmd.get_arguments().find(|a| a.get_id() == key).and_then(|a| a.get_long()) {
+                Some(long) => format!("--{long}"),
+                None => format!("--{}", key.replace('_', "-")),
             },
             Names::Section(s) => format!("{s}.{key}"),
         }
@@ -63,8 +62,8 @@ pub fn threshold(v: f64, names: Names) -> Result<Threshold, RequestError> {
 pub struct RawSearch {
     /// Heuristic name (see [`crate::search::HEURISTIC_NAMES`]).
     pub heuristic: String,
-    /// `asd` or `asd-paper`.
-    pub search: String,
+    /// The search.
+    pub search: Algorithm,
     /// Safety threshold.
     pub threshold: Threshold,
     /// Prune by the least remaining risk.
@@ -73,20 +72,20 @@ pub struct RawSearch {
     pub shortcut: bool,
     /// FOCAL bound.
     pub focal_w: f64,
-    /// `straight` or `grid`.
-    pub legs: String,
+    /// How routes are flown.
+    pub legs: Legs,
 }
 
 impl Default for RawSearch {
     fn default() -> Self {
         RawSearch {
             heuristic: "exact".into(),
-            search: "asd".into(),
+            search: Algorithm::Asd,
             threshold: Threshold::default(),
             risk_bound: true,
             shortcut: true,
             focal_w: 1.0,
-            legs: "straight".into(),
+            legs: Legs::Straight,
         }
     }
 }
@@ -95,6 +94,8 @@ impl Default for RawSearch {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SearchSettings {
     heuristic: &'static str,
+    /// Where a learned heuristic finds its model and ONNX Runtime.
+    runtime: RuntimeSettings,
     algorithm: Algorithm,
     threshold: Threshold,
     risk_bound: bool,
@@ -116,24 +117,31 @@ impl SearchSettings {
                 ),
             );
         };
-        let Some(algorithm) = Algorithm::from_name(&raw.search) else {
-            return names.bad("search", format!("unknown search \"{}\"; use asd or asd-paper", raw.search));
-        };
         if !(raw.focal_w >= 1.0 && raw.focal_w.is_finite()) {
             return names.bad("focal_w", format!("{} must be a number >= 1 (1 keeps routes optimal)", raw.focal_w));
         }
-        let Some(legs) = Legs::from_name(&raw.legs) else {
-            return names.bad("legs", format!("unknown legs \"{}\"; use straight or grid", raw.legs));
-        };
         Ok(SearchSettings {
-            legs,
+            legs: raw.legs,
             heuristic,
-            algorithm,
+            algorithm: raw.search,
             threshold: raw.threshold,
             risk_bound: raw.risk_bound,
             shortcut: raw.shortcut,
             focal_w: raw.focal_w,
+            runtime: RuntimeSettings::default(),
         })
+    }
+
+    /// The same settings, a learned heuristic finding its model and ONNX
+    /// Runtime by `runtime` (the default: the environment and search order
+    /// of [`crate::heuristic::onnx`]).
+    pub fn with_runtime(self, runtime: RuntimeSettings) -> Self {
+        SearchSettings { runtime, ..self }
+    }
+
+    /// Where a learned heuristic finds its model and runtime.
+    pub fn runtime(&self) -> &RuntimeSettings {
+        &self.runtime
     }
 
     /// Exact ASD A* with the exact-distance heuristic at `threshold`.
@@ -181,7 +189,7 @@ impl SearchSettings {
 impl Default for SearchSettings {
     /// Exact ASD A*, exact heuristic, threshold 0.9.
     fn default() -> Self {
-        SearchSettings::new(&RawSearch::default(), Names::Flags).expect("the defaults are valid")
+        SearchSettings::new(&RawSearch::default(), Names::Section("defaults")).expect("the defaults are valid")
     }
 }
 
@@ -224,15 +232,20 @@ pub struct RawMission {
     pub altitude_m: Option<f32>,
     /// Ground speed, m/s (default: the autopilot's).
     pub speed_mps: Option<f32>,
-    /// `land`, `rtl` or `none`.
-    pub end: String,
+    /// What the vehicle does at the goal.
+    pub end: EndAction,
     /// Highest altitude above home any item may have, m.
     pub max_alt_m: f32,
 }
 
 impl Default for RawMission {
     fn default() -> Self {
-        RawMission { altitude_m: None, speed_mps: None, end: "land".into(), max_alt_m: GateLimits::default().max_alt_m }
+        RawMission {
+            altitude_m: None,
+            speed_mps: None,
+            end: EndAction::Land,
+            max_alt_m: GateLimits::default().max_alt_m,
+        }
     }
 }
 
@@ -266,13 +279,7 @@ impl MissionSettings {
                 return names.bad("speed_mps", format!("{v} m/s is not in (0, {}]", limits.max_speed_mps));
             }
         }
-        let end = match raw.end.as_str() {
-            "land" => EndAction::Land,
-            "rtl" => EndAction::ReturnToLaunch,
-            "none" => EndAction::None,
-            e => return names.bad("end", format!("\"{e}\" is not an end action; use land, rtl or none")),
-        };
-        Ok(MissionSettings { altitude_m: raw.altitude_m, speed_mps: raw.speed_mps, end, limits })
+        Ok(MissionSettings { altitude_m: raw.altitude_m, speed_mps: raw.speed_mps, end: raw.end, limits })
     }
 
     /// The flight altitude over `map`: the requested one, else the map's own
@@ -307,7 +314,7 @@ impl MissionSettings {
 
 impl Default for MissionSettings {
     fn default() -> Self {
-        MissionSettings::new(&RawMission::default(), false, Names::Flags).expect("the defaults are valid")
+        MissionSettings::new(&RawMission::default(), false, Names::Section("defaults")).expect("the defaults are valid")
     }
 }
 
@@ -455,33 +462,56 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_field_as_the_entry_point_spells_it() {
-        assert_eq!(threshold(0.0, Names::Flags).unwrap_err().field, "--threshold");
+        // The real command line's definitions: the names come from clap.
+        let upload = crate::cli::args::flags_of::<crate::cli::args::UploadArgs>();
+        let link = crate::cli::args::flags_of::<crate::cli::args::LinkArgs>();
+        let flags = Names::Flags(&upload);
+        assert_eq!(threshold(0.0, flags).unwrap_err().field, "--threshold");
         assert_eq!(threshold(0.0, Names::Section("planner")).unwrap_err().field, "planner.threshold");
         for t in [f64::NAN, -0.1, 1.5, f64::INFINITY] {
-            assert!(threshold(t, Names::Flags).is_err(), "{t}");
+            assert!(threshold(t, flags).is_err(), "{t}");
         }
         assert_eq!("0.9".parse::<Threshold>().unwrap().get(), 0.9);
         assert!("0".parse::<Threshold>().unwrap_err().contains("not in (0, 1]"));
         assert!("x".parse::<Threshold>().unwrap_err().contains("not a number"));
         let raw = RawSearch { focal_w: 0.5, ..RawSearch::default() };
-        assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--focal-w");
+        assert_eq!(SearchSettings::new(&raw, flags).unwrap_err().field, "--focal-w");
         let raw = RawSearch { heuristic: "magic".into(), ..RawSearch::default() };
-        assert!(SearchSettings::new(&raw, Names::Flags).unwrap_err().reason.contains("exact"));
-        let raw = RawSearch { search: "dijkstra".into(), ..RawSearch::default() };
-        assert_eq!(SearchSettings::new(&raw, Names::Flags).unwrap_err().field, "--search");
-        for (alt, speed, end, field) in [
-            (Some(f32::NAN), None, "land", "--alt"),
-            (Some(-3.0), None, "land", "--alt"),
-            (Some(500.0), None, "land", "--alt"),
-            (None, Some(0.0), "land", "--speed"),
-            (None, Some(f32::INFINITY), "land", "--speed"),
-            (None, None, "hover", "--end"),
+        let e = SearchSettings::new(&raw, flags).unwrap_err();
+        assert!(e.reason.contains("exact") && e.field == "--heuristic", "{e}");
+        for (alt, speed, field) in [
+            (Some(f32::NAN), None, "--alt"),
+            (Some(-3.0), None, "--alt"),
+            (Some(500.0), None, "--alt"),
+            (None, Some(0.0), "--speed"),
+            (None, Some(f32::INFINITY), "--speed"),
         ] {
-            let raw = RawMission { altitude_m: alt, speed_mps: speed, end: end.into(), ..RawMission::default() };
-            assert_eq!(MissionSettings::new(&raw, false, Names::Flags).unwrap_err().field, field);
+            let raw = RawMission { altitude_m: alt, speed_mps: speed, ..RawMission::default() };
+            assert_eq!(MissionSettings::new(&raw, false, flags).unwrap_err().field, field);
+            assert_eq!(
+                MissionSettings::new(&raw, false, Names::Section("planner")).unwrap_err().field,
+                format!("planner.{}", if field == "--alt" { "altitude_m" } else { "speed_mps" })
+            );
         }
         let raw = RawMission { max_alt_m: f32::NAN, ..RawMission::default() };
-        assert_eq!(MissionSettings::new(&raw, false, Names::Flags).unwrap_err().field, "--max-alt");
+        assert_eq!(MissionSettings::new(&raw, false, flags).unwrap_err().field, "--max-alt");
+        let ok = RawLink {
+            address: "udpout:127.0.0.1:14540".into(),
+            system_id: 245,
+            component_id: 191,
+            discover_timeout_ms: 5000,
+            timeout_ms: 1500,
+            item_timeout_ms: 250,
+            retries: 5,
+            allow_peers: vec![],
+        };
+        assert!(LinkSettings::new(&ok, Names::Flags(&link)).is_ok());
+        let raw = RawLink { allow_peers: vec![crate::link::Peer::parse("10.0.0.1").unwrap()], ..ok.clone() };
+        assert_eq!(LinkSettings::new(&raw, Names::Flags(&link)).unwrap_err().field, "--allow-peer");
+        let raw = RawLink { address: "14550".into(), ..ok.clone() };
+        assert_eq!(LinkSettings::new(&raw, Names::Flags(&link)).unwrap_err().field, "--link");
+        let raw = RawLink { timeout_ms: 0, ..ok };
+        assert_eq!(LinkSettings::new(&raw, Names::Flags(&link)).unwrap_err().field, "--timeout-ms");
         for id in ["", ".hidden", "a/b", "..", &"x".repeat(65), "é"] {
             assert!(GoalId::new(id).is_err(), "{id:?}");
         }

@@ -161,7 +161,8 @@ fn workspace_modules() -> BTreeMap<String, String> {
 
 /// The planner core is a crate of its own that the compiler keeps below
 /// the MAVLink side: its manifest names no tokio, no mavlink and not the
-/// `riskplan` crate, so no core module can import upwards.
+/// `riskplan` crate, so no core module can import upwards (clap only as an
+/// optional feature).
 #[test]
 fn the_planner_core_depends_on_no_async_runtime_link_or_upper_crate() {
     let manifest = std::fs::read_to_string(crate::util::root().join("crates/core/Cargo.toml")).unwrap();
@@ -173,11 +174,14 @@ fn the_planner_core_depends_on_no_async_runtime_link_or_upper_crate() {
         .filter(|name| !name.is_empty() && !name.starts_with('#'))
         .collect();
     assert!(deps.contains(&"ort") && deps.contains(&"serde"), "the manifest was not read: {deps:?}");
-    for banned in ["tokio", "tokio-serial", "mavlink", "riskplan", "clap"] {
+    for banned in ["tokio", "tokio-serial", "mavlink", "riskplan"] {
         assert!(!deps.contains(&banned), "riskplan-core depends on {banned}: {deps:?}");
     }
+    // clap only behind the optional feature that derives `ValueEnum` on the core's choices.
+    let clap = manifest.lines().find(|l| l.starts_with("clap = {")).unwrap_or_default();
+    assert!(clap.is_empty() || clap.contains("optional = true"), "clap is optional in the core: {clap}");
     let top = std::fs::read_to_string(crate::util::root().join("Cargo.toml")).unwrap();
-    assert!(top.contains("riskplan-core = { path = \"crates/core\" }"), "the top crate builds on the core");
+    assert!(top.contains("riskplan-core = { path = \"crates/core\""), "the top crate builds on the core");
 }
 
 #[test]

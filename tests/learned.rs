@@ -7,8 +7,9 @@ use crate::util::{riskplan, root};
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
 use riskplan::heuristic::learned::{riskmap2_file, Riskmap2Model, StateModel};
+use riskplan::heuristic::onnx::RuntimeSettings;
 use riskplan::mapgen::{map_seed, random_map, RandomParams};
-use riskplan::search::by_name;
+use riskplan::search::{by_name, by_name_with};
 use riskplan::search::{solve, Algorithm, SearchOptions};
 use serde_json::Value;
 
@@ -24,8 +25,9 @@ fn floats(v: &Value) -> Vec<f32> {
 fn rust_inference_matches_the_golden_files() {
     for (stem, n) in [("riskmap2-16", 16), ("riskmap2-24", 24), ("riskmap2-32", 32), ("riskmap2-city16", 16)] {
         let golden = read_json(&format!("models/{stem}.golden.json"));
-        let mut model = Riskmap2Model::load(&root().join(format!("models/{stem}.onnx")), n)
-            .expect("ONNX Runtime from .venv (make setup)");
+        let mut model =
+            Riskmap2Model::load(&RuntimeSettings::default(), &root().join(format!("models/{stem}.onnx")), n)
+                .expect("ONNX Runtime from .venv (make setup)");
         for k in 0..2 {
             let risk = floats(&golden["risk"][k]);
             let classes = model
@@ -58,7 +60,8 @@ fn rust_inference_matches_the_golden_files() {
 #[test]
 fn state_model_matches_its_golden_file_through_the_cached_encoding() {
     let golden = read_json("models/riskmap-state.golden.json");
-    let mut model = StateModel::load(&root().join("models/riskmap-state")).expect("ONNX Runtime from .venv");
+    let mut model = StateModel::load(&RuntimeSettings::default(), &root().join("models/riskmap-state"))
+        .expect("ONNX Runtime from .venv");
     let goal = floats(&golden["goal"]);
     model.encode(floats(&golden["risk"]), [goal[0], goal[1]]).unwrap();
     let labels: Vec<[f32; 3]> = golden["labels"]
@@ -180,7 +183,7 @@ fn focal_without_a_model_for_the_size_is_lagrange_and_stays_optimal() {
 #[test]
 fn the_multiplier_model_matches_its_golden_file() {
     let golden = read_json("models/lagrange-lambda.golden.json");
-    let mut m = riskplan::heuristic::lagrange::LambdaModel::load().unwrap();
+    let mut m = riskplan::heuristic::lagrange::LambdaModel::load(&RuntimeSettings::default()).unwrap();
     let cases = golden.as_array().unwrap();
     assert!(cases.len() >= 4);
     for (k, c) in cases.iter().enumerate() {
@@ -194,7 +197,7 @@ fn the_multiplier_model_matches_its_golden_file() {
 fn focal_at_w_1_returns_the_oracles_optimal_length() {
     // The default (model after 4 labels per cell), and the model from the first label on.
     let lazy = focal_matches_the_oracle(by_name("focal").unwrap().as_mut());
-    let eager = focal_matches_the_oracle(&mut riskplan::heuristic::learned::Focal::with_model_after(0));
+    let eager = focal_matches_the_oracle(&mut riskplan::heuristic::learned::Focal::default().with_model_after(0));
     assert!(eager > 0 && lazy < eager, "model calls: {lazy} by default, {eager} from the first label");
 }
 
@@ -274,4 +277,22 @@ fn model_picks_the_riskmap2_file_and_the_json_names_it() {
     let (code, _, err) = plan(&["--model", "no-such.onnx"]);
     assert_eq!(code, 2);
     assert!(String::from_utf8_lossy(&err).contains("--model no-such.onnx"));
+}
+
+#[test]
+fn each_heuristic_finds_its_models_by_its_own_settings() {
+    // Two heuristics in one process, one pointed at an empty model
+    // directory: no global decides for both.
+    let empty = tempfile::tempdir().unwrap();
+    let elsewhere = RuntimeSettings { models: Some(empty.path().to_path_buf()), ..RuntimeSettings::default() };
+    let here = RuntimeSettings { models: Some(root().join("models")), ..RuntimeSettings::default() };
+    let g = random_map(&RandomParams::default(), map_seed(7, 0));
+    let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
+    let (s, t) = (free[0], free[free.len() - 1]);
+    let mut lost = by_name_with("riskmap2", &elsewhere).unwrap();
+    let mut found = by_name_with("riskmap2", &here).unwrap();
+    let err = solve(&g, s, t, lost.as_mut(), Algorithm::Asd, &SearchOptions::default()).unwrap_err().to_string();
+    assert!(err.contains(&empty.path().display().to_string()) && err.contains("no model for 16 x 16"), "{err}");
+    solve(&g, s, t, found.as_mut(), Algorithm::Asd, &SearchOptions::default()).unwrap();
+    assert_eq!(found.model(), Some(root().join("models/riskmap2-16.onnx")));
 }

@@ -2,7 +2,9 @@
 
 use crate::grid::geotiff::RiskModel;
 use crate::grid::{Cell, LatLon, LoadOptions};
-use crate::search::Threshold;
+use crate::mission::legs::Legs;
+use crate::mission::{EndAction, MissionType};
+use crate::search::{Algorithm, Threshold};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -101,23 +103,10 @@ pub enum Command {
     Dataset(DatasetArgs),
 }
 
-/// Search algorithm names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum SearchName {
-    /// Exact ASD A* (optimal, or proves no route exists).
-    Asd,
-    /// The authors' code: 3-decimal safety, strict threshold, FIFO ties (reproduction baseline only).
-    AsdPaper,
-}
-
-impl SearchName {
-    /// The name `--search` takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            SearchName::Asd => "asd",
-            SearchName::AsdPaper => "asd-paper",
-        }
-    }
+/// The clap definition of one group of flags, so that validation names a
+/// field by its flag as clap spells it (`request::Names::Flags`).
+pub fn flags_of<A: Args>() -> clap::Command {
+    A::augment_args(clap::Command::new("riskplan"))
 }
 
 impl SearchArgs {
@@ -125,15 +114,12 @@ impl SearchArgs {
     pub fn raw(&self, heuristic: &str) -> crate::request::RawSearch {
         crate::request::RawSearch {
             heuristic: heuristic.into(),
-            search: self.search.name().into(),
+            search: self.search,
             threshold: self.threshold,
             risk_bound: !self.no_risk_bound,
             shortcut: !self.no_shortcut,
             focal_w: self.focal_w,
-            legs: match self.legs {
-                LegsName::Straight => "straight".into(),
-                LegsName::Grid => "grid".into(),
-            },
+            legs: self.legs,
         }
     }
 }
@@ -172,7 +158,7 @@ impl MapArgs {
 pub struct SearchArgs {
     /// Search algorithm.
     #[arg(long, value_enum, default_value = "asd")]
-    pub search: SearchName,
+    pub search: Algorithm,
     /// Minimum accumulated safety, in (0, 1].
     #[arg(long, default_value = "0.9")]
     pub threshold: Threshold,
@@ -194,16 +180,7 @@ pub struct SearchArgs {
     /// safety still meets the threshold; the independent checker traces every
     /// leg. grid: fly the 4-connected route, turning at its corners.
     #[arg(long, value_enum, default_value = "straight")]
-    pub legs: LegsName,
-}
-
-/// `--legs`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum LegsName {
-    /// Straight legs where safe (fewer waypoints, shorter flight).
-    Straight,
-    /// The grid route's corners.
-    Grid,
+    pub legs: Legs,
 }
 
 /// `riskplan plan`.
@@ -523,8 +500,8 @@ fn parse_latlon(s: &str) -> Result<LatLon, String> {
 pub struct LinkArgs {
     /// MAVLink address: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:PORT:BAUD
     /// (e.g. udpout:127.0.0.1:14540 for PX4 SITL, serial:/dev/ttyTHS1:921600 on a companion board).
-    #[arg(long, value_name = "ADDR")]
-    pub link: String,
+    #[arg(long = "link", value_name = "ADDR")]
+    pub address: String,
     /// Our MAVLink system id.
     #[arg(long, default_value_t = 245)]
     pub system_id: u8,
@@ -550,45 +527,12 @@ pub struct LinkArgs {
     /// for several). Without it a udpin link takes only the address the
     /// autopilot's first heartbeat came from.
     /// (A udpout link always takes datagrams only from the address it sends to.)
-    #[arg(long, value_name = "IP[:PORT]", value_parser = parse_peer)]
-    pub allow_peer: Vec<crate::link::Peer>,
+    #[arg(long = "allow-peer", value_name = "IP[:PORT]", value_parser = parse_peer)]
+    pub allow_peers: Vec<crate::link::Peer>,
 }
 
 fn parse_peer(s: &str) -> Result<crate::link::Peer, String> {
     crate::link::Peer::parse(s)
-}
-
-/// End-of-mission behaviour names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum EndName {
-    /// Return to launch.
-    Rtl,
-    /// Land at the goal.
-    Land,
-    /// Nothing.
-    None,
-}
-
-impl EndName {
-    /// The name `--end` takes.
-    pub fn name(self) -> &'static str {
-        match self {
-            EndName::Rtl => "rtl",
-            EndName::Land => "land",
-            EndName::None => "none",
-        }
-    }
-}
-
-/// Mission list names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum TypeName {
-    /// The flight plan.
-    Mission,
-    /// The geofence.
-    Fence,
-    /// Rally points.
-    Rally,
 }
 
 /// `riskplan upload`.
@@ -638,18 +582,18 @@ pub struct UploadArgs {
     #[command(flatten)]
     pub search: SearchArgs,
     /// Flight altitude above home, m (default: the map's flight_alt_m).
-    #[arg(long)]
-    pub alt: Option<f32>,
+    #[arg(long = "alt", value_name = "M")]
+    pub altitude_m: Option<f32>,
     /// What the vehicle does at the goal. `rtl` flies straight home at the
     /// autopilot's RTL altitude, a flight the planner does not check.
     #[arg(long, value_enum, default_value = "land")]
-    pub end: EndName,
+    pub end: EndAction,
     /// After the upload, make this mission item the current one.
     #[arg(long, value_name = "SEQ")]
     pub set_current: Option<u16>,
     /// Mission ground speed, m/s (adds a DO_CHANGE_SPEED item).
-    #[arg(long)]
-    pub speed: Option<f32>,
+    #[arg(long = "speed", value_name = "M/S")]
+    pub speed_mps: Option<f32>,
     /// Also upload a fence: the map's inclusion polygon and exclusions over its blocked cells
     /// (or the plan file's geoFence). Every leg of the flight must keep inside it.
     #[arg(long)]
@@ -665,8 +609,8 @@ pub struct UploadArgs {
     #[arg(long)]
     pub no_verify: bool,
     /// Highest altitude above home any item may have, m (the mission gate's ceiling).
-    #[arg(long, default_value_t = 120.0, value_name = "M")]
-    pub max_alt: f32,
+    #[arg(long = "max-alt", default_value_t = 120.0, value_name = "M")]
+    pub max_alt_m: f32,
     /// Upload items riskplan cannot check (commands it does not know, a
     /// plan without --map): each is listed in a warning instead of refused.
     #[arg(long)]
@@ -685,7 +629,7 @@ pub struct DownloadArgs {
     pub link: LinkArgs,
     /// Which list.
     #[arg(long = "type", value_enum, default_value = "mission")]
-    pub kind: TypeName,
+    pub kind: MissionType,
     /// Output file: .plan (QGroundControl) or .waypoints (QGC WPL 110).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
@@ -698,7 +642,7 @@ pub struct ClearArgs {
     pub link: LinkArgs,
     /// Which list.
     #[arg(long = "type", value_enum, default_value = "mission")]
-    pub kind: TypeName,
+    pub kind: MissionType,
 }
 
 /// `riskplan daemon`.

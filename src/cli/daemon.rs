@@ -4,6 +4,7 @@ use super::args::{DaemonArgs, ReplayArgs};
 use super::{Failure, InputError, EXIT_OK, EXIT_VIOLATIONS};
 use crate::daemon::{self, Config};
 use crate::grid::{load_map, LoadOptions};
+use crate::heuristic::onnx::RuntimeSettings;
 use crate::link::tlog::TlogReader;
 use crate::render::{render_png, Picture};
 use crate::replay::{reconstruct, report};
@@ -23,20 +24,18 @@ async fn shutdown_signal() {
     let _ = tokio::signal::ctrl_c().await;
 }
 
-pub(super) fn daemon(a: DaemonArgs) -> Result<u8, Failure> {
+pub(super) fn daemon(a: DaemonArgs, flags: RuntimeSettings) -> Result<u8, Failure> {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
-    let cfg = Config::load(&a.config)?;
+    let mut cfg = Config::load(&a.config)?;
+    // The config's `planner.models` / `planner.model` over the flags'; the library and threads from the flags.
+    let file = cfg.search.runtime().clone();
+    let runtime = RuntimeSettings { models: file.models.or(flags.models), model: file.model.or(flags.model), ..flags };
+    cfg.search = cfg.search.clone().with_runtime(runtime);
     if a.check {
         say!("{}", daemon::check(&cfg, a.goal.as_deref())?);
         return Ok(EXIT_OK);
     }
-    let current = crate::heuristic::onnx::settings();
-    crate::heuristic::onnx::configure(crate::heuristic::onnx::RuntimeSettings {
-        models: cfg.planner.models.clone().or(current.models.clone()),
-        model: cfg.planner.model.clone().or(current.model.clone()),
-        ..current
-    });
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     rt.block_on(daemon::run(cfg, shutdown_signal()))?;
     Ok(EXIT_OK)

@@ -1,6 +1,6 @@
 //! `riskplan eval`.
 
-use super::args::EvalArgs;
+use super::args::{flags_of, EvalArgs};
 use super::{Failure, InputError, EXIT_OK};
 use crate::eval::tasks::read_task_files;
 use crate::eval::{evaluate, evaluate_tasks, format_table, EvalConfig, Reference, Run, Task};
@@ -30,9 +30,9 @@ fn expand(patterns: &[String]) -> Result<Vec<PathBuf>, InputError> {
     Ok(out)
 }
 
-pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
+pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings) -> Result<u8, Failure> {
     // Each heuristic is checked by name in `evaluate`; the rest of the settings here.
-    let settings = SearchSettings::new(&a.search.raw("exact"), Names::Flags)?;
+    let settings = SearchSettings::new(&a.search.raw("exact"), Names::Flags(&flags_of::<EvalArgs>()))?;
     let (algorithm, options) = (settings.algorithm(), settings.options(false));
     if a.tasks == 0 {
         return Err(InputError("--tasks must be at least 1".into()).into());
@@ -60,6 +60,7 @@ pub(super) fn run(a: EvalArgs) -> Result<u8, Failure> {
         repeat: a.repeat,
         lambdas: a.lambdas.clone(),
         focal_model_after: a.focal_model_after,
+        runtime,
     };
     if a.lambdas.iter().any(|l| !(*l >= 0.0 && l.is_finite())) {
         return Err(InputError(format!("--lambdas {:?}: each multiplier must be a number >= 0", a.lambdas)).into());

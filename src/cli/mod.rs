@@ -10,7 +10,7 @@ macro_rules! say {
     };
 }
 
-mod args;
+pub(crate) mod args;
 mod daemon;
 mod dataset;
 mod eval;
@@ -70,22 +70,22 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
     if let Some(m) = cli.model.as_ref().filter(|m| !m.is_file()) {
         return Err(InputError(format!("--model {}: no such ONNX model file", m.display())).into());
     }
-    crate::heuristic::onnx::configure(crate::heuristic::onnx::RuntimeSettings {
+    let runtime = crate::heuristic::onnx::RuntimeSettings {
         library: cli.ort_lib.clone(),
         models: cli.models.clone(),
         intra_threads: Some(cli.ort_threads),
         model: cli.model.clone(),
-    });
+    };
     match cli.command {
-        Command::Plan(a) => plan::run(a),
-        Command::Eval(a) => eval::run(a),
+        Command::Plan(a) => plan::run(a, runtime),
+        Command::Eval(a) => eval::run(a, runtime),
         Command::GenMaps(a) => genmaps::run(a),
         Command::Render(a) => plan::render(a),
         Command::Import(a) => import::run(a),
-        Command::Upload(a) => upload::upload(a),
+        Command::Upload(a) => upload::upload(a, runtime),
         Command::Download(a) => upload::download(a),
         Command::Clear(a) => upload::clear(a),
-        Command::Daemon(a) => daemon::daemon(a),
+        Command::Daemon(a) => daemon::daemon(a, runtime),
         Command::Replay(a) => daemon::replay(a),
         Command::Dataset(a) => dataset::run(a),
     }

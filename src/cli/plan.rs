@@ -1,15 +1,17 @@
 //! `riskplan plan` and `riskplan render`.
 
-use super::args::{PlanArgs, RenderArgs};
+use super::args::{flags_of, PlanArgs, RenderArgs};
 use super::{Failure, EXIT_INFEASIBLE, EXIT_OK};
 use crate::grid::{load_map, Cell};
+use crate::heuristic::onnx::RuntimeSettings;
 use crate::mission::Legs;
 use crate::planner::Planner;
 use crate::render::{render_png, Picture};
 use crate::request::{Names, PlanRequest, SearchSettings};
 
-pub(super) fn run(a: PlanArgs) -> Result<u8, Failure> {
-    let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags)?;
+pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> {
+    let settings =
+        SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags_of::<PlanArgs>()))?.with_runtime(runtime);
     let map = load_map(&a.map.map, &a.map.load_options())?;
     let req = PlanRequest::new(&map, a.from, a.to)?;
     let mut planner = Planner::new(settings)?;

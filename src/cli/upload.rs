@@ -3,10 +3,11 @@
 //! once the vehicle's position is known, before anything is sent, so bad
 //! input never reaches the autopilot.
 
-use super::args::{ClearArgs, DownloadArgs, LinkArgs, StartArg, TypeName, UploadArgs};
+use super::args::{flags_of, ClearArgs, DownloadArgs, LinkArgs, StartArg, UploadArgs};
 use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};
 use crate::delivery::{self, DeliverError};
 use crate::grid::{load_map, LoadOptions, RiskMap};
+use crate::heuristic::onnx::RuntimeSettings;
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
@@ -20,16 +21,17 @@ use std::time::Duration;
 
 fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError> {
     let raw = RawLink {
-        address: a.link.clone(),
+        address: a.address.clone(),
         system_id: a.system_id,
         component_id: a.component_id,
         discover_timeout_ms: a.discover_timeout_ms,
         timeout_ms: a.timeout_ms,
         item_timeout_ms: a.item_timeout_ms,
         retries: a.retries,
-        allow_peers: a.allow_peer.clone(),
+        allow_peers: a.allow_peers.clone(),
     };
-    let settings = LinkSettings::new(&raw, Names::Flags).map_err(|e| InputError(e.to_string()))?;
+    let settings =
+        LinkSettings::new(&raw, Names::Flags(&flags_of::<LinkArgs>())).map_err(|e| InputError(e.to_string()))?;
     let mut cfg = settings.link().clone();
     if let Some(p) = &a.signing_key {
         cfg.signing = Some(SigningKey::from_file(p).map_err(InputError)?);
@@ -77,10 +79,11 @@ fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate:
     Ok(map)
 }
 
-fn prepare(a: &UploadArgs) -> Result<UploadRequest, Failure> {
-    let raw = RawMission { altitude_m: a.alt, speed_mps: a.speed, end: a.end.name().into(), max_alt_m: a.max_alt };
-    let mission = MissionSettings::new(&raw, a.allow_unchecked, Names::Flags)?;
-    let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags)?;
+fn prepare(a: &UploadArgs, onnx: RuntimeSettings) -> Result<UploadRequest, Failure> {
+    let raw = RawMission { altitude_m: a.altitude_m, speed_mps: a.speed_mps, end: a.end, max_alt_m: a.max_alt_m };
+    let flags = flags_of::<UploadArgs>();
+    let mission = MissionSettings::new(&raw, a.allow_unchecked, Names::Flags(&flags))?;
+    let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags))?.with_runtime(onnx);
     let threshold = settings.threshold();
     if let Some(p) = &a.plan {
         let plan = read_plan_file(p)?;
@@ -170,9 +173,9 @@ fn position_wait(a: &UploadArgs) -> Duration {
     Duration::from_millis(a.position_timeout_ms)
 }
 
-pub(super) fn upload(a: UploadArgs) -> Result<u8, Failure> {
+pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure> {
     let (link_cfg, tcfg) = link_config(&a.link)?;
-    let req = prepare(&a)?;
+    let req = prepare(&a, onnx)?;
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
         let refused = |e: Failure| {
@@ -310,14 +313,6 @@ struct NoPosition {
 // What kind of failure this is, for the exit code (`crate::error`).
 crate::error::always_kind!(Link: NoPosition);
 
-fn mission_type(t: TypeName) -> MissionType {
-    match t {
-        TypeName::Mission => MissionType::Mission,
-        TypeName::Fence => MissionType::Fence,
-        TypeName::Rally => MissionType::Rally,
-    }
-}
-
 async fn connect(a: &LinkArgs) -> Result<(Link, Autopilot, TransferConfig), Failure> {
     let (cfg, t) = link_config(a)?;
     let (link, ap) = Link::connect(&cfg).await?;
@@ -329,7 +324,7 @@ pub(super) fn download(a: DownloadArgs) -> Result<u8, Failure> {
     if !matches!(ext, "plan" | "waypoints") {
         return Err(InputError(format!("--out {}: use a .plan or .waypoints file", a.out.display())).into());
     }
-    let t = mission_type(a.kind);
+    let t = a.kind;
     if ext == "waypoints" && t != MissionType::Mission {
         return Err(InputError(format!(
             "--out {}: a QGC WPL .waypoints file holds only a mission, not a {} list; use a .plan file",
@@ -353,7 +348,7 @@ pub(super) fn download(a: DownloadArgs) -> Result<u8, Failure> {
 }
 
 pub(super) fn clear(a: ClearArgs) -> Result<u8, Failure> {
-    let t = mission_type(a.kind);
+    let t = a.kind;
     runtime().block_on(async {
         let (link, ap, tcfg) = connect(&a.link).await?;
         ops::clear(&link, &ap, t, tcfg).await?;

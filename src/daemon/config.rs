@@ -218,6 +218,23 @@ fn d_heuristic() -> String {
 fn d_threshold() -> f64 {
     0.9
 }
+/// A named choice of the TOML, read by the same table as its flag (clap's
+/// [`clap::ValueEnum`] on the domain type).
+fn choice<T: clap::ValueEnum>(file: &str, key: &str, value: &str) -> Result<T, ConfigError> {
+    T::from_str(value, false).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|v| v.get_name().to_string())
+            .collect();
+        ConfigError::Invalid {
+            file: file.into(),
+            key: key.into(),
+            reason: format!("unknown value \"{value}\"; use {}", names.join(", ")),
+        }
+    })
+}
+
 fn d_search() -> String {
     "asd".into()
 }
@@ -289,14 +306,19 @@ impl Config {
         let invalid = |e: RequestError| ConfigError::Invalid { file: file.clone(), key: e.field, reason: e.reason };
         let raw = RawSearch {
             heuristic: p.heuristic.clone(),
-            search: p.search.clone(),
+            search: choice(&file, "planner.search", &p.search)?,
             threshold: crate::request::threshold(p.threshold, Names::Section("planner")).map_err(invalid)?,
             risk_bound: p.risk_bound,
             shortcut: p.shortcut,
             focal_w: p.focal_w,
-            legs: p.legs.clone(),
+            legs: choice(&file, "planner.legs", &p.legs)?,
         };
-        cfg.search = SearchSettings::new(&raw, Names::Section("planner")).map_err(invalid)?;
+        let runtime = crate::heuristic::onnx::RuntimeSettings {
+            models: p.models.clone(),
+            model: p.model.clone(),
+            ..Default::default()
+        };
+        cfg.search = SearchSettings::new(&raw, Names::Section("planner")).map_err(invalid)?.with_runtime(runtime);
         if let Some(c) = p.cell_size_m.filter(|c| !(*c > 0.0 && *c <= crate::grid::MAX_CELL_M)) {
             return bad(
                 "planner.cell_size_m",
@@ -311,8 +333,12 @@ impl Config {
             },
         };
         cfg.load = crate::grid::LoadOptions { origin: None, cell_size_m: p.cell_size_m, risk_model };
-        let raw =
-            RawMission { altitude_m: p.altitude_m, speed_mps: p.speed_mps, end: p.end.clone(), max_alt_m: p.max_alt_m };
+        let raw = RawMission {
+            altitude_m: p.altitude_m,
+            speed_mps: p.speed_mps,
+            end: choice(&file, "planner.end", &p.end)?,
+            max_alt_m: p.max_alt_m,
+        };
         cfg.mission = MissionSettings::new(&raw, false, Names::Section("planner")).map_err(invalid)?;
         let mut peers = Vec::new();
         for (k, p) in cfg.link.allow_peers.iter().enumerate() {

@@ -19,7 +19,7 @@ use crate::check::check_route;
 use crate::grid::RiskMap;
 use crate::heuristic::{DistanceTable, ExactDistance, Heuristic, HeuristicError};
 use crate::rng::Rng;
-use crate::search::by_name;
+use crate::search::by_name_with;
 use crate::search::{Algorithm, SearchError, SearchOptions, Solver, Threshold};
 
 /// Errors from an evaluation.
@@ -78,6 +78,8 @@ pub struct EvalConfig {
     pub lambdas: Vec<f64>,
     /// After how many expanded labels `focal` runs its model (`None`: its default).
     pub focal_model_after: Option<u64>,
+    /// Where learned heuristics find their models and ONNX Runtime.
+    pub runtime: crate::heuristic::onnx::RuntimeSettings,
 }
 
 /// One sampled task.
@@ -267,9 +269,9 @@ pub fn evaluate_tasks(
             return Ok(Box::new(crate::heuristic::lagrange::Lagrange::with_lambdas(cfg.lambdas.clone())));
         }
         if let (true, Some(k)) = (n == "focal", cfg.focal_model_after) {
-            return Ok(Box::new(crate::heuristic::learned::Focal::with_model_after(k)));
+            return Ok(Box::new(crate::heuristic::learned::Focal::new(cfg.runtime.clone()).with_model_after(k)));
         }
-        by_name(n)
+        by_name_with(n, &cfg.runtime)
     };
     let mut heuristics: Vec<Box<dyn Heuristic>> = cfg.heuristics.iter().map(make).collect::<Result<_, _>>()?;
     let mut solver = Solver::new();

@@ -16,26 +16,17 @@ use crate::grid::line::{leg_cells, leg_length};
 use crate::grid::{step_cost, Cell, RiskGrid};
 
 /// How a route is flown.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Legs {
-    /// Along the grid route, turning at its corners.
+    /// The grid route's corners.
     Grid,
-    /// Straight legs where they stay free and safe enough ([`straighten`]).
+    /// Straight legs where they stay free and safe enough (fewer waypoints, shorter flight).
     #[default]
     Straight,
 }
 
 impl Legs {
-    /// From its command-line name.
-    pub fn from_name(s: &str) -> Option<Legs> {
-        match s {
-            "grid" => Some(Legs::Grid),
-            "straight" => Some(Legs::Straight),
-            _ => None,
-        }
-    }
-
     /// Its command-line name.
     pub fn name(self) -> &'static str {
         match self {

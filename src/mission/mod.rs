@@ -37,7 +37,7 @@ pub const FRAME_GLOBAL_INT: u8 = 5;
 pub const FRAME_GLOBAL_RELATIVE_ALT_INT: u8 = 6;
 
 /// Which list of the autopilot an item belongs to (MAV_MISSION_TYPE).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum MissionType {
     /// The flight plan (0).

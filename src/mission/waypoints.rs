@@ -28,9 +28,10 @@ pub enum Flavour {
 }
 
 /// What the vehicle does after the last waypoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum EndAction {
     /// Return to launch.
+    #[value(name = "rtl")]
     ReturnToLaunch,
     /// Land at the goal.
     Land,

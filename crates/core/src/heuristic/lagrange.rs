@@ -166,10 +166,10 @@ pub struct LambdaModel {
 }
 
 impl LambdaModel {
-    /// Loads `lagrange-lambda.onnx` from the model directory.
-    pub fn load() -> Result<Self, HeuristicError> {
-        let path = super::onnx::model_dir().join("lagrange-lambda.onnx");
-        let session = super::onnx::session(&path, "lagrange-learned")?;
+    /// Loads `lagrange-lambda.onnx` from `runtime`'s model directory.
+    pub fn load(runtime: &super::onnx::RuntimeSettings) -> Result<Self, HeuristicError> {
+        let path = runtime.model_dir().join("lagrange-lambda.onnx");
+        let session = runtime.session(&path, "lagrange-learned")?;
         Ok(LambdaModel { session, path })
     }
 
@@ -190,8 +190,8 @@ impl LambdaModel {
 enum Multipliers {
     /// The same ones for every query.
     Fixed(Vec<f64>),
-    /// One per query from the multiplier model (loaded on first use).
-    Learned(Option<LambdaModel>),
+    /// One per query from the multiplier model (loaded on first use by the runtime).
+    Learned(super::onnx::RuntimeSettings, Option<LambdaModel>),
 }
 
 /// The exact distance, tightened by Lagrangian bounds on the remaining budget.
@@ -213,7 +213,7 @@ impl std::fmt::Debug for Lagrange {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match &self.multipliers {
             Multipliers::Fixed(l) => f.debug_struct("Lagrange").field("lambdas", l).finish(),
-            Multipliers::Learned(_) => f.debug_struct("Lagrange").field("learned", &true).finish(),
+            Multipliers::Learned(..) => f.debug_struct("Lagrange").field("learned", &true).finish(),
         }
     }
 }
@@ -229,9 +229,9 @@ impl Lagrange {
         }
     }
 
-    /// With one multiplier per query from the multiplier model.
-    pub fn learned() -> Self {
-        Lagrange { multipliers: Multipliers::Learned(None), ..Lagrange::with_lambdas(Vec::new()) }
+    /// With one multiplier per query from the multiplier model, found and run by `runtime`.
+    pub fn learned(runtime: super::onnx::RuntimeSettings) -> Self {
+        Lagrange { multipliers: Multipliers::Learned(runtime, None), ..Lagrange::with_lambdas(Vec::new()) }
     }
 }
 
@@ -239,7 +239,7 @@ impl Heuristic for Lagrange {
     fn name(&self) -> &str {
         match self.multipliers {
             Multipliers::Fixed(_) => "lagrange",
-            Multipliers::Learned(_) => "lagrange-learned",
+            Multipliers::Learned(..) => "lagrange-learned",
         }
     }
 
@@ -249,8 +249,8 @@ impl Heuristic for Lagrange {
     }
 
     fn load(&mut self, _grid: &RiskGrid) -> Result<(), HeuristicError> {
-        if let Multipliers::Learned(model @ None) = &mut self.multipliers {
-            *model = Some(LambdaModel::load()?);
+        if let Multipliers::Learned(runtime, model @ None) = &mut self.multipliers {
+            *model = Some(LambdaModel::load(runtime)?);
         }
         Ok(())
     }
@@ -264,10 +264,10 @@ impl Heuristic for Lagrange {
         let predicted;
         let lambdas: &[f64] = match &mut self.multipliers {
             Multipliers::Fixed(l) => l,
-            Multipliers::Learned(model) => {
+            Multipliers::Learned(runtime, model) => {
                 let model = match model {
                     Some(m) => m,
-                    None => model.insert(LambdaModel::load()?),
+                    None => model.insert(LambdaModel::load(runtime)?),
                 };
                 let table = self.exact.distance_table().expect("the exact heuristic has a table");
                 predicted = [model.predict(&query_features(q.grid, table, q.start, q.goal, q.budget))?];
@@ -311,7 +311,7 @@ impl Heuristic for Lagrange {
     /// The multiplier model's file, for a learned one that ran.
     fn model(&self) -> Option<PathBuf> {
         match &self.multipliers {
-            Multipliers::Learned(Some(m)) => Some(m.path.clone()),
+            Multipliers::Learned(_, Some(m)) => Some(m.path.clone()),
             _ => None,
         }
     }

@@ -23,7 +23,7 @@
 //! (`riskmap-state.step.onnx`) that attends to the cached encoding.
 
 use super::lagrange::Lagrange;
-use super::onnx::{model_dir, session, settings};
+use super::onnx::RuntimeSettings;
 use super::{DistanceTable, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::{HasSelectedOutputs, OutputSelector, RunOptions, Session};
 use ort::value::TensorRef;
@@ -53,9 +53,9 @@ pub struct Riskmap2Model {
 }
 
 impl Riskmap2Model {
-    /// Loads `path` (a model for `size` x `size` maps).
-    pub fn load(path: &Path, size: usize) -> Result<Self, HeuristicError> {
-        let session = session(path, "riskmap2")?; // loads the runtime first: RunOptions need it
+    /// Loads `path` (a model for `size` x `size` maps) with `runtime`.
+    pub fn load(runtime: &RuntimeSettings, path: &Path, size: usize) -> Result<Self, HeuristicError> {
+        let session = runtime.session(path, "riskmap2")?; // loads the runtime first: RunOptions need it
         let cells = session.inputs().iter().find(|i| i.name() == "risk").and_then(|i| match i.dtype() {
             ort::value::ValueType::Tensor { shape, .. } if shape.len() == 2 && shape[1] > 0 => Some(shape[1] as usize),
             _ => None,
@@ -173,21 +173,21 @@ pub fn riskmap2_file(dir: &Path, n: usize, kind: Option<&str>) -> PathBuf {
 /// The Riskmap2.0 file for `n` x `n` maps of generator `kind`: `--model`
 /// when given (checked when loaded), else the model directory's file for
 /// the size and kind if there is one.
-fn find_model(n: usize, kind: Option<&str>) -> Option<PathBuf> {
-    settings().model.or_else(|| Some(riskmap2_file(&model_dir(), n, kind)).filter(|p| p.exists()))
+fn find_model(rt: &RuntimeSettings, n: usize, kind: Option<&str>) -> Option<PathBuf> {
+    rt.model.clone().or_else(|| Some(riskmap2_file(&rt.model_dir(), n, kind)).filter(|p| p.exists()))
 }
 
 /// Loads `path` for `n` x `n` maps; `--model` naming no file is an error.
-fn load_model(path: &Path, n: usize) -> Result<Riskmap2Model, HeuristicError> {
-    if settings().model.is_some() && !path.is_file() {
+fn load_model(rt: &RuntimeSettings, path: &Path, n: usize) -> Result<Riskmap2Model, HeuristicError> {
+    if rt.model.is_some() && !path.is_file() {
         return Err(failed(format!("--model {}: no such model file", path.display())));
     }
-    Riskmap2Model::load(path, n)
+    Riskmap2Model::load(rt, path, n)
 }
 
 /// There is no model for `n` x `n` maps: says which there are.
-fn no_model(n: usize) -> HeuristicError {
-    let dir = model_dir();
+fn no_model(rt: &RuntimeSettings, n: usize) -> HeuristicError {
+    let dir = rt.model_dir();
     let mut sizes: Vec<String> = glob::glob(&format!("{}/riskmap2-*.onnx", dir.display()))
         .map(|g| {
             g.filter_map(Result::ok)
@@ -212,6 +212,7 @@ pub(crate) fn class_values(g: &crate::grid::RiskGrid, class: impl Fn(usize) -> f
 /// The Riskmap2.0 heuristic (the paper's: not admissible).
 #[derive(Default)]
 pub struct Riskmap2 {
+    runtime: RuntimeSettings,
     decode: Decode,
     /// Per map size and generator kind, its model (`None`: there is none),
     /// looked up once; a few entries, so a scan that allocates nothing.
@@ -222,9 +223,9 @@ pub struct Riskmap2 {
 }
 
 impl Riskmap2 {
-    /// Decoding the model's output with `decode`.
-    pub fn with_decode(decode: Decode) -> Self {
-        Riskmap2 { decode, ..Riskmap2::default() }
+    /// Decoding the model's output with `decode`, its models found and run by `runtime`.
+    pub fn new(runtime: RuntimeSettings, decode: Decode) -> Self {
+        Riskmap2 { runtime, decode, ..Riskmap2::default() }
     }
 
     /// The model for maps like `g`, loaded on first use; `None` when there
@@ -237,7 +238,8 @@ impl Riskmap2 {
         let k = match self.models.iter().position(|(size, kind, _)| *size == n && kind.as_deref() == g.kind()) {
             Some(k) => k,
             None => {
-                let model = find_model(n, g.kind()).map(|path| load_model(&path, n)).transpose()?;
+                let rt = &self.runtime;
+                let model = find_model(rt, n, g.kind()).map(|path| load_model(rt, &path, n)).transpose()?;
                 self.models.push((n, g.kind().map(str::to_string), model));
                 self.models.len() - 1
             }
@@ -248,7 +250,8 @@ impl Riskmap2 {
     /// The model for maps like `g`, or why there is none.
     fn model_for(&mut self, g: &crate::grid::RiskGrid) -> Result<&mut Riskmap2Model, HeuristicError> {
         let n = g.width();
-        self.try_model_for(g)?.ok_or_else(|| no_model(n))
+        let rt = self.runtime.clone();
+        self.try_model_for(g)?.ok_or_else(|| no_model(&rt, n))
     }
 }
 
@@ -328,13 +331,7 @@ pub struct Focal {
 
 impl Default for Focal {
     fn default() -> Self {
-        Focal {
-            bound: Lagrange::default(),
-            learned: Riskmap2::with_decode(Decode::Argmax),
-            off_route: Vec::new(),
-            model_after: None,
-            no_model: false,
-        }
+        Focal::new(RuntimeSettings::default())
     }
 }
 
@@ -346,10 +343,21 @@ impl Default for Focal {
 pub const FOCAL_LABELS_PER_CELL: u64 = 4;
 
 impl Focal {
-    /// `focal` calling its model once `labels` labels are expanded (0: as
-    /// soon as the search starts).
-    pub fn with_model_after(labels: u64) -> Self {
-        Focal { model_after: Some(labels), ..Focal::default() }
+    /// `focal` with its model found and run by `runtime`.
+    pub fn new(runtime: RuntimeSettings) -> Self {
+        Focal {
+            bound: Lagrange::default(),
+            learned: Riskmap2::new(runtime, Decode::Argmax),
+            off_route: Vec::new(),
+            model_after: None,
+            no_model: false,
+        }
+    }
+
+    /// Calling its model once `labels` labels are expanded (0: as soon as
+    /// the search starts).
+    pub fn with_model_after(self, labels: u64) -> Self {
+        Focal { model_after: Some(labels), ..self }
     }
 }
 
@@ -449,12 +457,12 @@ pub struct StateModel {
 }
 
 impl StateModel {
-    /// Loads `<stem>.encoder.onnx` and `<stem>.step.onnx`.
-    pub fn load(stem: &Path) -> Result<Self, HeuristicError> {
+    /// Loads `<stem>.encoder.onnx` and `<stem>.step.onnx` with `runtime`.
+    pub fn load(runtime: &RuntimeSettings, stem: &Path) -> Result<Self, HeuristicError> {
         let with = |ext: &str| PathBuf::from(format!("{}{ext}", stem.display()));
         Ok(StateModel {
-            encoder: session(&with(".encoder.onnx"), "state")?,
-            step: session(&with(".step.onnx"), "state")?,
+            encoder: runtime.session(&with(".encoder.onnx"), "state")?,
+            step: runtime.session(&with(".step.onnx"), "state")?,
             memory: Vec::new(),
             memory_shape: Vec::new(),
             risk: Vec::new(),
@@ -510,9 +518,17 @@ impl StateModel {
 /// The Riskmap-state heuristic (the paper's: per label, not admissible).
 #[derive(Default)]
 pub struct State {
+    runtime: RuntimeSettings,
     model: Option<StateModel>,
     width: usize,
     labels: Vec<[f32; 3]>,
+}
+
+impl State {
+    /// Riskmap-state with its model found and run by `runtime`.
+    pub fn new(runtime: RuntimeSettings) -> Self {
+        State { runtime, ..State::default() }
+    }
 }
 
 impl Heuristic for State {
@@ -547,7 +563,7 @@ impl Heuristic for State {
 
     fn load(&mut self, _grid: &crate::grid::RiskGrid) -> Result<(), HeuristicError> {
         if self.model.is_none() {
-            self.model = Some(StateModel::load(&model_dir().join("riskmap-state"))?);
+            self.model = Some(StateModel::load(&self.runtime, &self.runtime.model_dir().join("riskmap-state"))?);
         }
         Ok(())
     }

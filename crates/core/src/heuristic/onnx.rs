@@ -1,6 +1,12 @@
 //! ONNX Runtime for the learned heuristics: where the runtime library and
 //! the models are, the runtime loaded once, and one session per model file.
 //!
+//! Each learned heuristic holds the [`RuntimeSettings`] it was built with
+//! (see [`crate::search::by_name_with`]); nothing reads settings from a
+//! global. The one process-wide thing is the loaded library itself: ONNX
+//! Runtime is one shared object per process, so the first session loads
+//! it from its settings' library and later ones share it.
+//!
 //! The runtime library (`libonnxruntime.so`, from the PyPI `onnxruntime`
 //! wheel) is looked for, in order: `--ort-lib`; `$RISKPLAN_ORT_LIB`;
 //! `$ORT_DYLIB_PATH`; the installed copy next to the binary
@@ -20,8 +26,8 @@ use std::sync::OnceLock;
 
 /// Where the learned heuristics find their runtime and models, and how
 /// many threads each inference uses. Unset fields fall back to the
-/// environment and the search order above.
-#[derive(Debug, Clone, Default)]
+/// environment and the search order above (the default: all unset).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct RuntimeSettings {
     /// `libonnxruntime.so` to load.
     pub library: Option<PathBuf>,
@@ -34,19 +40,6 @@ pub struct RuntimeSettings {
     pub model: Option<PathBuf>,
 }
 
-static SETTINGS: std::sync::Mutex<RuntimeSettings> =
-    std::sync::Mutex::new(RuntimeSettings { library: None, models: None, intra_threads: None, model: None });
-
-/// Sets the runtime settings; call before the first learned heuristic is used.
-pub fn configure(settings: RuntimeSettings) {
-    *SETTINGS.lock().unwrap_or_else(|e| e.into_inner()) = settings;
-}
-
-/// The settings in force.
-pub fn settings() -> RuntimeSettings {
-    SETTINGS.lock().unwrap_or_else(|e| e.into_inner()).clone()
-}
-
 /// `<prefix>/share/riskplan` for a binary installed as `<prefix>/bin/riskplan`.
 pub fn installed_share() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?.canonicalize().ok()?;
@@ -54,8 +47,8 @@ pub fn installed_share() -> Option<PathBuf> {
 }
 
 /// The runtime library, by the order of the module docs; an empty variable counts as unset.
-fn runtime_path() -> Result<PathBuf, String> {
-    if let Some(p) = settings().library {
+fn runtime_path(settings: &RuntimeSettings) -> Result<PathBuf, String> {
+    if let Some(p) = settings.library.clone() {
         return Ok(p);
     }
     for var in ["RISKPLAN_ORT_LIB", "ORT_DYLIB_PATH"] {
@@ -82,10 +75,11 @@ fn runtime_path() -> Result<PathBuf, String> {
 
 static ENV: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
 
-/// The runtime, loaded once; the error is the reason, for the caller to name.
-fn environment() -> Result<&'static ort::environment::Environment, String> {
+/// The runtime, loaded once per process (from `settings`' library the first
+/// time); the error is the reason, for the caller to name.
+fn environment(settings: &RuntimeSettings) -> Result<&'static ort::environment::Environment, String> {
     let env = ENV.get_or_init(|| {
-        let lib = runtime_path()?;
+        let lib = runtime_path(settings)?;
         ort::init_from(&lib)
             .map_err(|e| format!("cannot load {}: {e}", lib.display()))?
             .build()
@@ -94,35 +88,37 @@ fn environment() -> Result<&'static ort::environment::Environment, String> {
     env.as_ref().map_err(Clone::clone)
 }
 
-/// One ONNX Runtime session on `path` (intra-op threads from the settings);
-/// errors name the heuristic `name`.
-pub(crate) fn session(path: &Path, name: &str) -> Result<Session, HeuristicError> {
-    let failed = |reason: String| HeuristicError::Failed { name: name.into(), reason };
-    let env = environment().map_err(failed)?;
-    if !path.exists() {
-        return Err(failed(format!(
-            "{} does not exist (models are looked for in --models, $RISKPLAN_MODELS, the installed share/riskplan/models, ./models; see models/README.md to train one)",
-            path.display()
-        )));
+impl RuntimeSettings {
+    /// One ONNX Runtime session on `path` (intra-op threads from these
+    /// settings); errors name the heuristic `name`.
+    pub fn session(&self, path: &Path, name: &str) -> Result<Session, HeuristicError> {
+        let failed = |reason: String| HeuristicError::Failed { name: name.into(), reason };
+        let env = environment(self).map_err(failed)?;
+        if !path.exists() {
+            return Err(failed(format!(
+                "{} does not exist (models are looked for in --models, $RISKPLAN_MODELS, the installed share/riskplan/models, ./models; see models/README.md to train one)",
+                path.display()
+            )));
+        }
+        let threads = self.intra_threads.unwrap_or(1).max(1);
+        Session::builder(env)
+            .and_then(|b| Ok(b.with_intra_threads(threads)?))
+            .and_then(|mut b| b.commit_from_file(path))
+            .map_err(|e| failed(format!("{}: {e}", path.display())))
     }
-    let threads = settings().intra_threads.unwrap_or(1).max(1);
-    Session::builder(env)
-        .and_then(|b| Ok(b.with_intra_threads(threads)?))
-        .and_then(|mut b| b.commit_from_file(path))
-        .map_err(|e| failed(format!("{}: {e}", path.display())))
-}
 
-/// The model directory, by the order of the module docs (the last, `models`,
-/// also when none exists, for the error to name).
-pub(crate) fn model_dir() -> PathBuf {
-    if let Some(d) = settings().models {
-        return d;
+    /// The model directory, by the order of the module docs (the last,
+    /// `models`, also when none exists, for the error to name).
+    pub fn model_dir(&self) -> PathBuf {
+        if let Some(d) = self.models.clone() {
+            return d;
+        }
+        if let Some(d) = std::env::var_os("RISKPLAN_MODELS").filter(|p| !p.is_empty()) {
+            return PathBuf::from(d);
+        }
+        if let Some(d) = installed_share().map(|s| s.join("models")).filter(|d| d.is_dir()) {
+            return d;
+        }
+        PathBuf::from("models")
     }
-    if let Some(d) = std::env::var_os("RISKPLAN_MODELS").filter(|p| !p.is_empty()) {
-        return PathBuf::from(d);
-    }
-    if let Some(d) = installed_share().map(|s| s.join("models")).filter(|d| d.is_dir()) {
-        return d;
-    }
-    PathBuf::from("models")
 }

@@ -19,7 +19,7 @@ mod paper;
 mod registry;
 
 pub use bound::RiskTable;
-pub use registry::{by_name, HEURISTIC_NAMES};
+pub use registry::{by_name, by_name_with, HEURISTIC_NAMES};
 
 use crate::grid::{Cell, RiskGrid};
 use crate::heuristic::{Heuristic, HeuristicError, Properties};
@@ -27,10 +27,11 @@ use std::time::Duration;
 
 /// Which search runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Algorithm {
-    /// Exact ASD A*.
+    /// Exact ASD A* (optimal, or proves no route exists).
     Asd,
-    /// The authors' ASD A* (3-decimal safety, strict threshold, FIFO ties).
+    /// The authors' code: 3-decimal safety, strict threshold, FIFO ties (reproduction baseline only).
     AsdPaper,
 }
 
@@ -40,15 +41,6 @@ impl Algorithm {
         match self {
             Algorithm::Asd => "asd",
             Algorithm::AsdPaper => "asd-paper",
-        }
-    }
-
-    /// Parses a command-line name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        match s {
-            "asd" => Some(Algorithm::Asd),
-            "asd-paper" => Some(Algorithm::AsdPaper),
-            _ => None,
         }
     }
 }
