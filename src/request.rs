@@ -384,6 +384,8 @@ pub struct RawLink {
     pub retries: u32,
     /// `udpin` only: the peers taken.
     pub allow_peers: Vec<crate::link::Peer>,
+    /// A MAVLink 2 signing key file (32 raw bytes or 64 hex digits).
+    pub signing_key: Option<std::path::PathBuf>,
 }
 
 /// The address schemes riskplan opens.
@@ -396,6 +398,7 @@ pub const LINK_SCHEMES: [&str; 6] = ["udpin", "udpout", "udpbcast", "tcpin", "tc
 pub struct LinkSettings {
     link: crate::link::LinkConfig,
     transfer: crate::link::TransferConfig,
+    exposed_key: Option<std::path::PathBuf>,
 }
 
 impl LinkSettings {
@@ -437,17 +440,32 @@ impl LinkSettings {
         link.component_id = raw.component_id;
         link.discover_timeout = std::time::Duration::from_millis(raw.discover_timeout_ms);
         link.allow_peers = raw.allow_peers.clone();
+        let mut exposed_key = None;
+        if let Some(p) = &raw.signing_key {
+            link.signing = Some(
+                crate::link::SigningKey::from_file(p)
+                    .map_err(|reason| RequestError { field: names.of("signing_key"), reason })?,
+            );
+            if crate::link::SigningKey::readable_by_others(p) {
+                exposed_key = Some(p.clone());
+            }
+        }
         let transfer = crate::link::TransferConfig {
             timeout: std::time::Duration::from_millis(raw.timeout_ms),
             item_timeout: std::time::Duration::from_millis(raw.item_timeout_ms),
             retries: raw.retries,
         };
-        Ok(LinkSettings { link, transfer })
+        Ok(LinkSettings { link, transfer, exposed_key })
     }
 
-    /// The connection's settings (no signing key: that is a file, read where it is named).
+    /// The connection's settings, the signing key read.
     pub fn link(&self) -> &crate::link::LinkConfig {
         &self.link
+    }
+
+    /// The signing key file, when other users may read it (for a warning: chmod 600 it).
+    pub fn exposed_key(&self) -> Option<&std::path::Path> {
+        self.exposed_key.as_deref()
     }
 
     /// The mission protocol's timeouts and retries.
@@ -504,6 +522,7 @@ mod tests {
             item_timeout_ms: 250,
             retries: 5,
             allow_peers: vec![],
+            signing_key: None,
         };
         assert!(LinkSettings::new(&ok, Names::Flags(&link)).is_ok());
         let raw = RawLink { allow_peers: vec![crate::link::Peer::parse("10.0.0.1").unwrap()], ..ok.clone() };

@@ -131,6 +131,14 @@ pub struct MapArgs {
     /// single-band GeoTIFF (.tif) in EPSG:4326 or a WGS84 UTM zone.
     #[arg(long, value_name = "FILE")]
     pub map: PathBuf,
+    #[command(flatten)]
+    pub load: LoadArgs,
+}
+
+/// How every map a command reads is read: the one group of map flags
+/// (`plan`, `render`, `eval`, `upload`).
+#[derive(Debug, Clone, Args)]
+pub struct LoadArgs {
     /// Replace the map's origin (north-west corner of cell 0,0), e.g. 32.7157,-117.1611.
     #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
     pub origin: Option<LatLon>,
@@ -146,9 +154,9 @@ pub struct MapArgs {
     pub risk_model: RiskModel,
 }
 
-impl MapArgs {
+impl LoadArgs {
     /// The load overrides.
-    pub fn load_options(&self) -> LoadOptions {
+    pub fn options(&self) -> LoadOptions {
         LoadOptions { origin: self.origin, cell_size_m: self.cell_size, risk_model: self.risk_model }
     }
 }
@@ -268,18 +276,8 @@ pub struct EvalArgs {
     /// Also write the JSON report to this file (the table still prints).
     #[arg(long, value_name = "FILE")]
     pub json_out: Option<PathBuf>,
-    /// Replace every map's origin.
-    #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
-    pub origin: Option<LatLon>,
-    /// Replace every map's cell size, metres.
-    #[arg(long, value_name = "M")]
-    pub cell_size: Option<f64>,
-    /// How a GeoTIFF band's values become risks: direct (values are risks in
-    /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
-    /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
-    /// area 8 m², failure 1e-3, shelter 0; see maps/README.md).
-    #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
-    pub risk_model: RiskModel,
+    #[command(flatten)]
+    pub load: LoadArgs,
 }
 
 /// Map kinds for gen-maps.
@@ -548,18 +546,8 @@ pub struct UploadArgs {
     /// needs --origin (and --cell-size): riskplan flies only georeferenced maps.
     #[arg(long, value_name = "FILE")]
     pub map: Option<PathBuf>,
-    /// Replace the map's origin (north-west corner of cell 0,0), e.g. 32.7157,-117.1611.
-    #[arg(long, value_name = "LAT,LON", value_parser = parse_latlon, allow_hyphen_values = true)]
-    pub origin: Option<LatLon>,
-    /// Replace the map's cell size in metres.
-    #[arg(long, value_name = "M")]
-    pub cell_size: Option<f64>,
-    /// How a GeoTIFF band's values become risks: direct (values are risks in
-    /// [0, 1]) or density[:area=M2,failure=P,shelter=S] (people per km²;
-    /// r = failure * (1 - exp(-density/1e6 * area * (1 - shelter))), defaults
-    /// area 8 m², failure 1e-3, shelter 0; see maps/README.md).
-    #[arg(long, value_name = "MODEL", value_parser = parse_risk_model, default_value = "direct")]
-    pub risk_model: RiskModel,
+    #[command(flatten)]
+    pub load: LoadArgs,
     /// Start of the route: `vehicle` (the default: the cell the vehicle is
     /// in, from its GLOBAL_POSITION_INT), or a cell as column,row, which must
     /// be the vehicle's cell unless --start-elsewhere says it will be moved there.

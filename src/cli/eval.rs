@@ -4,7 +4,7 @@ use super::args::{flags_of, EvalArgs};
 use super::{Failure, InputError, EXIT_OK};
 use crate::eval::tasks::read_task_files;
 use crate::eval::{evaluate, evaluate_tasks, format_table, EvalConfig, Reference, Run, Task};
-use crate::grid::{load_map, LoadOptions, RiskMap};
+use crate::grid::{load_map, RiskMap};
 use crate::request::{Names, SearchSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Value};
@@ -40,7 +40,7 @@ pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings)
     if a.repeat == 0 {
         return Err(InputError("--repeat must be at least 1".into()).into());
     }
-    let opts = LoadOptions { origin: a.origin, cell_size_m: a.cell_size, risk_model: a.risk_model };
+    let opts = a.load.options();
     let (maps, given, lines) = if a.task_file.is_empty() {
         let paths = expand(&a.maps)?;
         let maps: Vec<RiskMap> = paths.iter().map(|p| load_map(p, &opts)).collect::<Result<_, _>>()?;

@@ -12,7 +12,7 @@ use crate::request::{Names, PlanRequest, SearchSettings};
 pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> {
     let settings =
         SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags_of::<PlanArgs>()))?.with_runtime(runtime);
-    let map = load_map(&a.map.map, &a.map.load_options())?;
+    let map = load_map(&a.map.map, &a.map.load.options())?;
     let req = PlanRequest::new(&map, a.from, a.to)?;
     let mut planner = Planner::new(settings)?;
     let res = planner.plan(&map.grid, &req, a.png.is_some())?;
@@ -97,7 +97,7 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
 }
 
 pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
-    let map = load_map(&a.map.map, &a.map.load_options())?;
+    let map = load_map(&a.map.map, &a.map.load.options())?;
     let pic = Picture {
         grid: &map.grid,
         fenced: Some(&map.fenced),

@@ -6,11 +6,11 @@
 use super::args::{flags_of, ClearArgs, DownloadArgs, LinkArgs, StartArg, UploadArgs};
 use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};
 use crate::delivery::{self, DeliverError};
-use crate::grid::{load_map, LoadOptions, RiskMap};
+use crate::grid::{load_map, RiskMap};
 use crate::heuristic::onnx::RuntimeSettings;
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
-use crate::link::{ops, Autopilot, Link, LinkConfig, SigningKey, TransferConfig};
+use crate::link::{ops, Autopilot, Link, LinkConfig, TransferConfig};
 use crate::mission::{read_plan_file, write_plan_file, FlightParams, MissionItem, MissionType, PlanFile, VehicleFix};
 use crate::planner::{CheckedRoute, Planner};
 use crate::request::{
@@ -29,17 +29,14 @@ fn link_config(a: &LinkArgs) -> Result<(LinkConfig, TransferConfig), InputError>
         item_timeout_ms: a.item_timeout_ms,
         retries: a.retries,
         allow_peers: a.allow_peers.clone(),
+        signing_key: a.signing_key.clone(),
     };
     let settings =
         LinkSettings::new(&raw, Names::Flags(&flags_of::<LinkArgs>())).map_err(|e| InputError(e.to_string()))?;
-    let mut cfg = settings.link().clone();
-    if let Some(p) = &a.signing_key {
-        cfg.signing = Some(SigningKey::from_file(p).map_err(InputError)?);
-        if SigningKey::readable_by_others(p) {
-            eprintln!("warning: the signing key {} is readable by other users; chmod 600 it", p.display());
-        }
+    if let Some(p) = settings.exposed_key() {
+        eprintln!("warning: the signing key {} is readable by other users; chmod 600 it", p.display());
     }
-    Ok((cfg, settings.transfer()))
+    Ok((settings.link().clone(), settings.transfer()))
 }
 
 fn runtime() -> tokio::runtime::Runtime {
@@ -74,7 +71,7 @@ struct UploadRequest {
 /// Loads a map to fly on: with `--origin` and `--cell-size` applied, and
 /// refused when it has no georeference.
 fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate::grid::GridError> {
-    let map = load_map(path, &LoadOptions { origin: a.origin, cell_size_m: a.cell_size, risk_model: a.risk_model })?;
+    let map = load_map(path, &a.load.options())?;
     map.require_georeference()?;
     Ok(map)
 }

@@ -357,6 +357,7 @@ impl Config {
             item_timeout_ms: cfg.link.item_timeout_ms,
             retries: cfg.link.retries,
             allow_peers: peers,
+            signing_key: cfg.link.signing_key.clone(),
         };
         cfg.link_settings = Some(LinkSettings::new(&raw, Names::Section("link")).map_err(invalid)?);
         if cfg.link.reconnect_min_ms == 0 || cfg.link.reconnect_max_ms < cfg.link.reconnect_min_ms {

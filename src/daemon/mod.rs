@@ -21,7 +21,7 @@ use crate::grid::{load_map, RiskMap};
 use crate::link::conn::Recorder;
 use crate::link::ops::Cancel;
 use crate::link::tlog::TlogWriter;
-use crate::link::{Link, LinkConfig, SigningKey, TransferConfig};
+use crate::link::{Link, LinkConfig, TransferConfig};
 use crate::planner::Planner;
 use inbox::Inbox;
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -59,9 +59,6 @@ pub enum DaemonError {
     /// The inbox cannot be opened, or another daemon has it.
     #[error(transparent)]
     Inbox(#[from] inbox::OpenError),
-    /// The signing key is unusable.
-    #[error("{0}")]
-    Key(String),
     /// The supervisor task crashed (a bug: please report it with the recordings).
     #[error("the daemon's supervisor crashed: {0}")]
     Crashed(String),
@@ -96,7 +93,6 @@ fn make_planner(cfg: &Config, grid: &crate::grid::RiskGrid) -> Result<Planner, D
 pub fn check(cfg: &Config, goal: Option<&std::path::Path>) -> Result<String, DaemonError> {
     let map = load_map(&cfg.planner.map, &cfg.load)?;
     map.require_georeference()?;
-    link_config(cfg)?;
     let mut planner = make_planner(cfg, &map.grid)?;
     let mut said = format!(
         "configuration ok: map {} ({} x {} cells), {} heuristic, {} search, threshold {}",
@@ -204,17 +200,12 @@ fn map_stamp(p: &std::path::Path) -> Option<(SystemTime, u64)> {
     Some((m.modified().ok()?, m.len()))
 }
 
-fn link_config(cfg: &Config) -> Result<(LinkConfig, TransferConfig), DaemonError> {
+fn link_config(cfg: &Config) -> (LinkConfig, TransferConfig) {
     let settings = cfg.link_settings();
-    let mut l = settings.link().clone();
-    if let Some(p) = &cfg.link.signing_key {
-        let key = SigningKey::from_file(p).map_err(DaemonError::Key)?;
-        if SigningKey::readable_by_others(p) {
-            warn!(key = %p.display(), "the signing key file is readable by other users; chmod 600 it");
-        }
-        l.signing = Some(key);
+    if let Some(p) = settings.exposed_key() {
+        warn!(key = %p.display(), "the signing key file is readable by other users; chmod 600 it");
     }
-    Ok((l, settings.transfer()))
+    (settings.link().clone(), settings.transfer())
 }
 
 /// Runs the daemon until `shutdown` resolves, as tasks (after mini-redis):
@@ -264,7 +255,7 @@ fn start(cfg: Config) -> Result<Started, DaemonError> {
     let recorder: Recorder = Arc::new(Mutex::new(TlogWriter::new(std::io::BufWriter::new(tlog))));
     let jsonl = std::fs::File::create(&jsonl_path).map_err(io(&jsonl_path))?;
     let events = Events { out: Mutex::new(std::io::BufWriter::new(jsonl)) };
-    let (link_cfg, tcfg) = link_config(&cfg)?;
+    let (link_cfg, tcfg) = link_config(&cfg);
     // Validated in Config::load; made here once, not per goal.
     let planner = make_planner(&cfg, &map.grid)?;
     events.write("start", json!({"map": cfg.planner.map.display().to_string(), "link": cfg.link.address, "tlog": tlog_path.display().to_string()}));
@@ -445,7 +436,7 @@ impl crate::error::Kind for DaemonError {
     fn kind(&self) -> crate::error::ErrorKind {
         use crate::daemon::DaemonError as D;
         match self {
-            D::Config(_) | D::Map(_) | D::Key(_) | D::Goal { .. } => crate::error::ErrorKind::Input,
+            D::Config(_) | D::Map(_) | D::Goal { .. } => crate::error::ErrorKind::Input,
             D::Inbox(crate::daemon::inbox::OpenError::Locked { .. }) => crate::error::ErrorKind::Input,
             _ => crate::error::ErrorKind::Failure,
         }

@@ -201,7 +201,8 @@ pub fn compare(sent: &[MissionItem], back: &[MissionItem], t: MissionType, flavo
 
 /// What `flavour` reads back for `sent`, by its table: the inverse view,
 /// used by the tests to build an autopilot's answer. Home (mission seq 0)
-/// is left as sent.
+/// is left as sent. For tests only (`--features test-hooks`).
+#[cfg(any(test, feature = "test-hooks"))]
 pub fn expected_readback(sent: &MissionItem, flavour: Flavour) -> MissionItem {
     let mut b = *sent;
     for rule in table(flavour) {

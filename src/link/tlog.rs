@@ -46,7 +46,8 @@ pub struct TlogRecord {
 
 pub use super::frame::frame_len;
 
-/// What a tlog held.
+/// What a tlog held (tests only, `--features test-hooks`).
+#[cfg(any(test, feature = "test-hooks"))]
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct TlogContents {
     /// The whole records, in order.
@@ -135,7 +136,9 @@ impl<R: Read> Iterator for TlogReader<R> {
 }
 
 /// Reads every record of a tlog, and whether it was cut (see
-/// [`TlogReader`] to stream them, as replay does).
+/// [`TlogReader`] to stream them, as replay does). For tests only
+/// (`--features test-hooks`).
+#[cfg(any(test, feature = "test-hooks"))]
 pub fn read_tlog_contents(input: impl Read) -> io::Result<TlogContents> {
     let mut reader = TlogReader::new(input);
     let records = reader.by_ref().collect::<io::Result<Vec<_>>>()?;

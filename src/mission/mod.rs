@@ -137,6 +137,8 @@ impl MissionItem {
     }
 
     /// True when two items say the same thing on the wire (NaN params equal).
+    /// For tests only (`--features test-hooks`).
+    #[cfg(any(test, feature = "test-hooks"))]
     pub fn same_as(&self, o: &MissionItem) -> bool {
         let pe = |a: f32, b: f32| a == b || (a.is_nan() && b.is_nan());
         self.seq == o.seq
