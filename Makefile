@@ -9,7 +9,7 @@ PYTHON ?= python3
 
 PREFIX ?= $(HOME)/.local
 
-.PHONY: all build install uninstall setup test test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
+.PHONY: all build install uninstall setup test test-install test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -49,6 +49,18 @@ test: setup
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --release --features riskplan/test-hooks -- -D warnings
 	$(CARGO) test --workspace --release --features riskplan/test-hooks
+	$(MAKE) --no-print-directory test-install
+
+## The install step, from a clean prefix: the installed binary, run from another directory with
+## no model or runtime variables set, plans with `focal` and checks a daemon configuration.
+test-install:
+	@tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	$(MAKE) --no-print-directory install PREFIX="$$tmp/prefix" > "$$tmp/install.log" 2>&1 || { cat "$$tmp/install.log"; exit 1; }; \
+	cp maps/city/demo.json "$$tmp/" && cd "$$tmp" && \
+	printf '[link]\naddress = "udpout:127.0.0.1:14550"\n[planner]\nmap = "demo.json"\nheuristic = "focal"\n[goals]\ninbox = "inbox"\n[record]\ndir = "logs"\n' > daemon.toml && \
+	env -u RISKPLAN_MODELS -u RISKPLAN_ORT_LIB -u ORT_DYLIB_PATH "$$tmp/prefix/bin/riskplan" plan --map demo.json --from 2,15 --to 11,7 --heuristic focal | grep -q 'length guarantee: optimal' && \
+	env -u RISKPLAN_MODELS -u RISKPLAN_ORT_LIB -u ORT_DYLIB_PATH "$$tmp/prefix/bin/riskplan" daemon --config daemon.toml --check | grep -q 'focal heuristic' && \
+	echo "test-install: the installed riskplan plans with focal and checks a daemon config from $$tmp"
 
 ## End to end against the real autopilots: ArduPilot's ArduCopter SITL and PX4's SIH SITL,
 ## built from their own source (../shared/sitl/, see the READMEs there). Each test starts its own

@@ -10,7 +10,7 @@ use crate::mission::legs::{flown_length, straighten, Legs};
 use crate::mission::waypoints::turning_points;
 use crate::request::{PlanRequest, SearchSettings};
 use crate::search::by_name_with;
-use crate::search::{guarantee, SearchError, SearchStats, Solver};
+use crate::search::{guarantee, SearchError, SearchStats, Solver, Threshold};
 
 /// Why planning failed (not "no route": that is a [`Planned`] without one).
 #[derive(Debug, thiserror::Error)]
@@ -102,11 +102,89 @@ impl CheckedRoute {
     }
 }
 
+/// Why a query has no feasible route, in words that say what would help.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NoRoute {
+    /// Blocked cells (and the map's edges) wall the goal off from the
+    /// start: no route exists at any threshold.
+    Walled,
+    /// Routes exist, but the safest one keeps only `safest`, below the threshold.
+    TooRisky {
+        /// The safety of the safest route (product of `1 - r` over the cells it enters).
+        safest: f64,
+        /// The threshold it misses.
+        threshold: Threshold,
+    },
+    /// The safest route meets the threshold, but the (inexact) search found none.
+    Missed {
+        /// The safest route's safety.
+        safest: f64,
+        /// The search that missed it.
+        search: &'static str,
+    },
+}
+
+impl std::fmt::Display for NoRoute {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NoRoute::Walled => write!(f, "no route exists at any threshold: blocked cells wall the goal off from the start"),
+            NoRoute::TooRisky { safest, threshold } => write!(
+                f,
+                "every route's safety is below the threshold {threshold}: the safest route keeps {safest:.6} \
+                 (a threshold of at most {safest:.6} would allow it)"
+            ),
+            NoRoute::Missed { safest, search } => write!(
+                f,
+                "the {search} search found none, though the safest route keeps {safest:.6}; use --search asd for an exact answer"
+            ),
+        }
+    }
+}
+
+impl NoRoute {
+    /// Why `start` and `goal` of `grid` have no route at `threshold`: the
+    /// safest route by an exact Dijkstra on `-ln(1 - r)` from the start,
+    /// stopping at the goal (only run once a search has found none).
+    pub fn of(grid: &RiskGrid, start: usize, goal: usize, threshold: Threshold, search: &'static str) -> NoRoute {
+        use std::cmp::Reverse;
+        // Costs are >= 0, so their bit patterns order as the numbers do.
+        let mut best = vec![f64::INFINITY; grid.len()];
+        let mut heap = std::collections::BinaryHeap::new();
+        best[start] = 0.0;
+        heap.push(Reverse((0f64.to_bits(), start)));
+        while let Some(Reverse((bits, u))) = heap.pop() {
+            let d = f64::from_bits(bits);
+            if d > best[u] {
+                continue;
+            }
+            if u == goal {
+                let safest = (-d).exp();
+                return if safest >= threshold.get() {
+                    NoRoute::Missed { safest, search }
+                } else {
+                    NoRoute::TooRisky { safest, threshold }
+                };
+            }
+            for &v in grid.open_neighbors(u) {
+                let v = v as usize;
+                let dv = d + grid.costs()[v];
+                if dv < best[v] {
+                    best[v] = dv;
+                    heap.push(Reverse((dv.to_bits(), v)));
+                }
+            }
+        }
+        NoRoute::Walled
+    }
+}
+
 /// The answer to one query.
 #[derive(Debug)]
 pub struct Planned {
     /// The checked route, or `None` when no route is feasible.
     pub route: Option<CheckedRoute>,
+    /// Why there is none, when there is none.
+    pub none: Option<NoRoute>,
     /// Search statistics.
     pub stats: SearchStats,
     /// Expanded cells in order (only when recorded).
@@ -183,7 +261,9 @@ impl Planner {
                 })
             }
         };
-        Ok(Planned { route, stats: res.stats, expansions: res.expansions })
+        let none =
+            route.is_none().then(|| NoRoute::of(grid, grid.index(start), grid.index(goal), opts.threshold, alg.name()));
+        Ok(Planned { route, none, stats: res.stats, expansions: res.expansions })
     }
 }
 
@@ -240,6 +320,28 @@ mod tests {
         let (w, h) = (rows[0].len(), rows.len());
         let cells: Vec<f64> = rows.iter().flat_map(|r| r.iter().copied()).collect();
         RiskMap::new(RiskGrid::new(w, h, cells, "test").unwrap(), Default::default(), 30.0, "test")
+    }
+
+    #[test]
+    fn no_route_says_whether_any_threshold_would_help() {
+        // A wall of blocked cells: no threshold helps.
+        let walled = map(&[&[0.0, 1.0, 0.0], &[0.0, 1.0, 0.0]]);
+        let req = PlanRequest::new(&walled, Cell::new(0, 0), Cell::new(2, 1)).unwrap();
+        let mut p = Planner::new(SearchSettings::default()).unwrap();
+        let planned = p.plan(&walled.grid, &req, false).unwrap();
+        assert!(planned.route.is_none());
+        assert_eq!(planned.none, Some(NoRoute::Walled));
+        assert!(NoRoute::Walled.to_string().contains("at any threshold"));
+        // Risky cells only: the safest routes (0.6 then 0.3, or 0.2, 0.5, 0.3) keep 0.28.
+        let risky = map(&[&[0.0, 0.2, 0.5], &[0.0, 0.6, 0.3], &[0.0, 0.9, 0.0]]);
+        let req = PlanRequest::new(&risky, Cell::new(0, 0), Cell::new(2, 2)).unwrap();
+        let planned = p.plan(&risky.grid, &req, false).unwrap();
+        let Some(NoRoute::TooRisky { safest, threshold }) = planned.none else { panic!("{:?}", planned.none) };
+        assert!((safest - 0.28).abs() < 1e-12 && threshold.get() == 0.9, "{safest}");
+        // And that threshold does find it.
+        let mut p = Planner::new(SearchSettings::exact(Threshold::new(safest).unwrap())).unwrap();
+        let found = p.plan(&risky.grid, &req, false).unwrap().route.expect("the safest route meets its own safety");
+        assert!((found.safety() - safest).abs() < 1e-12);
     }
 
     #[test]

@@ -531,3 +531,45 @@ fn an_installed_binary_finds_its_models_and_runtime_from_any_directory() {
     assert!(out.status.success(), "{said}{}", String::from_utf8_lossy(&out.stderr));
     assert!(said.contains("route: 21 moves") && said.contains("length guarantee: optimal"), "{said}");
 }
+
+#[test]
+fn logs_are_plain_text_off_a_terminal_or_json_lines_when_asked() {
+    // A city map of a size with no city model: riskmap2 warns that it uses the general one.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("maps");
+    let made = riskplan(&[
+        "gen-maps",
+        "--kind",
+        "city",
+        "--size",
+        "24",
+        "--count",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    let map = out.join("city-24.json");
+    let args = |json: bool| {
+        let mut a =
+            vec!["plan", "--map", map.to_str().unwrap(), "--from", "0,0", "--to", "5,5", "--heuristic", "riskmap2"];
+        if json {
+            a.splice(0..0, ["--log-format", "json"]);
+        }
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let text = riskplan(&args(false).iter().map(String::as_str).collect::<Vec<_>>());
+    let err = String::from_utf8_lossy(&text.stderr);
+    assert!(err.contains("WARN") && err.contains("no city model"), "{err}");
+    assert!(!err.contains('\u{1b}'), "no colour codes when stderr is not a terminal: {err:?}");
+    let json = riskplan(&args(true).iter().map(String::as_str).collect::<Vec<_>>());
+    let line = String::from_utf8_lossy(&json.stderr).lines().next().unwrap_or_default().to_string();
+    let v: Value = serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line}"));
+    assert_eq!(v["level"], "WARN");
+    assert!(v["fields"]["message"].as_str().unwrap().contains("no city model"), "{v}");
+    let route =
+        |o: &std::process::Output| String::from_utf8_lossy(&o.stdout).lines().next().unwrap_or_default().to_string();
+    assert_eq!(route(&json), route(&text), "the format changes the log, not the answer");
+}

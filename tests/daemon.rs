@@ -153,6 +153,14 @@ fn a_goal_from_the_vehicle_position_ends_as_a_verified_mission_and_replays_the_s
     assert!(ap.stored()["fence"].as_array().unwrap().len() > 4, "the fence went up too");
     d.stop();
     assert_eq!(d.count("stop"), 1, "a clean stop is recorded");
+    // Its log, written to a file, says what it did in plain text: no colour codes.
+    let log = std::fs::read_to_string(dir.path().join("daemon.log")).unwrap();
+    assert!(log.contains("INFO") && !log.contains('\u{1b}'), "{log}");
+    // A log is not a recording: refused at once, without a warning that it is cut.
+    let o = riskplan(&["replay", dir.path().join("daemon.log").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("not a tlog") && !err.contains("is cut"), "{err}");
 
     let tlog = std::fs::read_dir(dir.path().join("logs"))
         .unwrap()

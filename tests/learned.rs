@@ -120,7 +120,8 @@ fn learned_routes_are_feasible(name: &str, size: usize) {
 }
 
 /// `riskplan plan --heuristic riskmap2` on `map` from `from` to `to` with
-/// `extra` flags; it must fail with exit code 1: its message.
+/// `extra` flags; it must fail with exit code 2 (a model that is not there
+/// or does not fit is the input's or the installation's fault): its message.
 fn riskmap2_plan_error(map: &str, from: &str, to: &str, extra: &[&str]) -> String {
     learned_plan_error("riskmap2", map, from, to, extra)
 }
@@ -131,14 +132,32 @@ fn learned_plan_error(heuristic: &str, map: &str, from: &str, to: &str, extra: &
     args.extend_from_slice(extra);
     let out = riskplan(&args);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(out.status.code(), Some(2), "{err}");
     err
 }
 
 #[test]
 fn a_size_without_a_model_is_a_clear_error() {
     let err = riskmap2_plan_error("maps/random64/random-64-000.json", "0,0", "63,63", &[]);
-    assert!(err.contains("no model for 64 x 64 maps") && err.contains("there are: 16, 24, 32, city16"), "{err}");
+    assert!(
+        err.contains("no model for 64 x 64 maps") && err.contains("models holds models for 16, 24, 32, city16"),
+        "{err}"
+    );
+}
+
+#[test]
+fn outside_a_checkout_without_models_the_error_says_where_it_looked_and_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = root().join("maps/random16/random-16-000.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_riskplan"))
+        .args(["plan", "--map", map.to_str().unwrap(), "--from", "0,0", "--to", "15,15", "--heuristic", "riskmap2"])
+        .current_dir(dir.path())
+        .env_remove("RISKPLAN_MODELS")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("does not exist") && err.contains("make install") && err.contains("--models"), "{err}");
 }
 
 #[test]
@@ -153,7 +172,7 @@ fn a_model_of_another_size_is_refused_at_load() {
             &["--model", "models/riskmap2-16.onnx"],
         );
         assert!(err.contains("is a model for 16 x 16 maps (256 cells), this map is 24 x 24"), "{err}");
-        assert!(err.contains(&format!("heuristic `{heuristic}` failed")), "{err}");
+        assert!(err.contains(&format!("heuristic `{heuristic}` cannot run")), "{err}");
     }
 }
 

@@ -29,19 +29,22 @@ use std::path::PathBuf;
     version,
     about,
     long_about,
-    after_help = "Examples:\n  riskplan plan --map maps/city/demo.json --from 0,15 --to 15,0 --png route.png\n  riskplan eval --maps 'maps/random16/*.json' --tasks 1000 --seed 1 --heuristic manhattan,exact\n  riskplan gen-maps --kind random --size 16 --count 30 --seed 16 --out maps/random16"
+    after_help = "Examples:\n  riskplan plan --map maps/city/demo.json --from 2,15 --to 11,7 --png route.png\n  riskplan plan --map maps/city/demo.json --from 2,15 --to 11,7 --out mission.plan\n  riskplan eval --maps 'maps/random16/*.json' --tasks 1000 --seed 1 --heuristic manhattan,exact\n  riskplan gen-maps --kind random --size 16 --count 30 --seed 16 --out out/random16\n\nLogs go to stderr, coloured only on a terminal (NO_COLOR=1 turns colour off there too); RUST_LOG=debug says more, --log-format json writes one JSON object per line."
 )]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
-    /// The ONNX Runtime library for the learned heuristics (default: $ORT_DYLIB_PATH, else the one `make setup` puts in .venv).
+    /// The ONNX Runtime library for the learned heuristics (default:
+    /// $RISKPLAN_ORT_LIB, $ORT_DYLIB_PATH, the installed
+    /// <prefix>/share/riskplan/lib, then the .venv of a checkout after `make setup`).
     #[arg(long, global = true, value_name = "FILE")]
     pub ort_lib: Option<PathBuf>,
     /// Intra-op threads per ONNX Runtime session.
     #[arg(long, global = true, value_name = "N", default_value_t = 1)]
     pub ort_threads: usize,
-    /// Directory of the ONNX models (default: $RISKPLAN_MODELS, else models/).
+    /// Directory of the ONNX models (default: $RISKPLAN_MODELS, the installed
+    /// <prefix>/share/riskplan/models, then ./models of a checkout).
     #[arg(long, global = true, value_name = "DIR")]
     pub models: Option<PathBuf>,
     /// The Riskmap2.0 model for `riskmap2` and `focal` on every map, instead
@@ -49,6 +52,19 @@ pub struct Cli {
     /// (a `.npy` map has no kind: name the city model here for city maps).
     #[arg(long, global = true, value_name = "FILE.onnx")]
     pub model: Option<PathBuf>,
+    /// How log lines on stderr look: text (coloured only on a terminal) or
+    /// json (one object per line, for journald or a log shipper).
+    #[arg(long, global = true, value_enum, default_value = "text")]
+    pub log_format: LogFormat,
+}
+
+/// `--log-format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines; colour only when stderr is a terminal and NO_COLOR is unset.
+    Text,
+    /// One JSON object per line.
+    Json,
 }
 
 /// Subcommands.
@@ -378,9 +394,10 @@ pub struct GenMapsArgs {
     /// Flight altitude above home, metres (city: the wake is evaluated there).
     #[arg(long, default_value_t = 30.0)]
     pub alt: f64,
-    /// City: fine simulation grid side (a multiple of --size).
-    #[arg(long, default_value_t = 128)]
-    pub fine: usize,
+    /// City: fine simulation grid side, a multiple of --size (default: the
+    /// multiple nearest 128, e.g. 128 for 16 and 32, 120 for 20 and 24).
+    #[arg(long, value_name = "N")]
+    pub fine: Option<usize>,
     /// City: wind speed at 10 m, m/s.
     #[arg(long, default_value_t = 8.0)]
     pub wind_speed: f64,
@@ -497,7 +514,9 @@ fn parse_latlon(s: &str) -> Result<LatLon, String> {
 #[derive(Debug, Clone, Args)]
 pub struct LinkArgs {
     /// MAVLink address: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT or serial:PORT:BAUD
-    /// (e.g. udpout:127.0.0.1:14540 for PX4 SITL, serial:/dev/ttyTHS1:921600 on a companion board).
+    /// (e.g. udpin:0.0.0.0:14540 for PX4 SITL, which sends its offboard
+    /// stream there; udpout:127.0.0.1:14550 to a MAVProxy output;
+    /// serial:/dev/ttyTHS1:921600 on a companion board).
     #[arg(long = "link", value_name = "ADDR")]
     pub address: String,
     /// Our MAVLink system id.

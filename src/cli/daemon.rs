@@ -25,8 +25,6 @@ async fn shutdown_signal() {
 }
 
 pub(super) fn daemon(a: DaemonArgs, flags: RuntimeSettings) -> Result<u8, Failure> {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
     let mut cfg = Config::load(&a.config)?;
     // The config's `planner.models` / `planner.model` over the flags'; the library and threads from the flags.
     let file = cfg.search.runtime().clone();
@@ -51,13 +49,6 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
     if let Some(e) = read_error {
         return Err(InputError(format!("{}: cannot read it: {e}", a.tlog.display())).into());
     }
-    if reader.cut_bytes() > 0 {
-        eprintln!(
-            "warning: {} is cut: its last {} bytes are not a whole record; it is read up to the cut",
-            a.tlog.display(),
-            reader.cut_bytes()
-        );
-    }
     if rec.frames == 0 {
         let why = if rec.skipped > 0 {
             format!("{} frames failed their checksum or are unknown messages", rec.skipped)
@@ -65,6 +56,14 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
             "no MAVLink frame in it".into()
         };
         return Err(InputError(format!("{}: not a tlog ({why})", a.tlog.display())).into());
+    }
+    // Only a tlog can be cut: a file that is none is refused above, without this warning first.
+    if reader.cut_bytes() > 0 {
+        eprintln!(
+            "warning: {} is cut: its last {} bytes are not a whole record; it is read up to the cut",
+            a.tlog.display(),
+            reader.cut_bytes()
+        );
     }
     if rec.skipped > 0 {
         eprintln!(

@@ -11,15 +11,16 @@ use serde_json::{json, Value};
 use std::io::Write;
 use std::path::PathBuf;
 
-/// Expands the `--maps` arguments: plain paths and quoted globs, sorted per pattern.
-fn expand(patterns: &[String]) -> Result<Vec<PathBuf>, InputError> {
+/// Expands the arguments of `flag` (`--maps`, `--task-file`): plain paths
+/// and quoted globs, sorted per pattern.
+fn expand(flag: &str, patterns: &[String]) -> Result<Vec<PathBuf>, InputError> {
     let mut out = Vec::new();
     for p in patterns {
         if p.contains(['*', '?', '[']) {
-            let paths = glob::glob(p).map_err(|e| InputError(format!("--maps `{p}` is not a valid glob: {e}")))?;
+            let paths = glob::glob(p).map_err(|e| InputError(format!("{flag} `{p}` is not a valid glob: {e}")))?;
             let mut found: Vec<PathBuf> = paths.filter_map(Result::ok).collect();
             if found.is_empty() {
-                return Err(InputError(format!("--maps `{p}` matches no file")));
+                return Err(InputError(format!("{flag} `{p}` matches no file")));
             }
             found.sort();
             out.extend(found);
@@ -42,11 +43,11 @@ pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings)
     }
     let opts = a.load.options();
     let (maps, given, lines) = if a.task_file.is_empty() {
-        let paths = expand(&a.maps)?;
+        let paths = expand("--maps", &a.maps)?;
         let maps: Vec<RiskMap> = paths.iter().map(|p| load_map(p, &opts)).collect::<Result<_, _>>()?;
         (maps, None, Vec::new())
     } else {
-        let files = expand(&a.task_file)?;
+        let files = expand("--task-file", &a.task_file)?;
         let set = read_task_files(&files, &opts)?;
         (set.maps, Some(set.tasks), set.lines)
     };

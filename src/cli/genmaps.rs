@@ -24,13 +24,18 @@ fn check(a: &GenMapsArgs) -> Result<(), InputError> {
     if !(a.low_max > 0.0 && a.low_max < 1.0) {
         return bad(format!("--low-max {} must be in (0, 1)", a.low_max));
     }
-    if a.kind == MapKind::City && (a.fine < a.size || !a.fine.is_multiple_of(a.size)) {
-        return bad(format!("--fine {} must be a multiple of --size {}", a.fine, a.size));
+    if let Some(fine) = a.fine.filter(|&f| a.kind == MapKind::City && (f < a.size || !f.is_multiple_of(a.size))) {
+        return bad(format!("--fine {fine} must be a multiple of --size {}", a.size));
     }
     if a.cell_size.is_some_and(|c| !c.is_finite() || c <= 0.0) {
         return bad("--cell-size must be a positive number of metres".into());
     }
     Ok(())
+}
+
+/// The city model's fine grid side: `--fine`, else the multiple of `--size` nearest 128.
+fn fine_side(a: &GenMapsArgs) -> usize {
+    a.fine.unwrap_or_else(|| a.size.max(1) * ((128.0 / a.size.max(1) as f64).round() as usize).max(1))
 }
 
 pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
@@ -62,7 +67,7 @@ pub(super) fn run(a: GenMapsArgs) -> Result<u8, Failure> {
             MapKind::City => {
                 let p = CityParams {
                     size: a.size,
-                    fine: a.fine,
+                    fine: fine_side(&a),
                     cell_size_m: a.cell_size.unwrap_or(20.0),
                     wind_speed: a.wind_speed,
                     wind_dir_deg: a.wind_dir,

@@ -70,6 +70,9 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
     if let Some(m) = cli.model.as_ref().filter(|m| !m.is_file()) {
         return Err(InputError(format!("--model {}: no such ONNX model file", m.display())).into());
     }
+    // The daemon says what it does; the other commands only warn.
+    let level = if matches!(cli.command, Command::Daemon(_)) { "info" } else { "warn" };
+    init_logging(level, cli.log_format);
     let runtime = crate::heuristic::onnx::RuntimeSettings {
         library: cli.ort_lib.clone(),
         models: cli.models.clone(),
@@ -91,6 +94,20 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
     }
 }
 
+/// Logs to stderr, filtered by `RUST_LOG` (default `level`): plain text,
+/// coloured only when stderr is a terminal and `NO_COLOR` is unset or
+/// empty (no escape codes in a file or the journal), or JSON lines.
+fn init_logging(level: &str, format: args::LogFormat) {
+    use std::io::IsTerminal;
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| level.into());
+    let colour = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none_or(|v| v.is_empty());
+    let fmt = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let _ = match format {
+        args::LogFormat::Text => fmt.with_ansi(colour).try_init(),
+        args::LogFormat::Json => fmt.json().try_init(),
+    };
+}
+
 /// A failed command: the error, with its causes, and the kind that picks
 /// the exit code. Every module error converts into it with `?`.
 #[derive(Debug)]
@@ -108,8 +125,18 @@ impl<E: Kind + std::error::Error + Send + Sync + 'static> From<E> for Failure {
 }
 
 impl std::fmt::Display for Failure {
+    /// The error and its causes, `: ` between them; a cause the message
+    /// already spells out (`cannot write F: {source}`) is not said twice.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:#}", self.error)
+        let mut said = self.error.to_string();
+        for cause in self.error.chain().skip(1) {
+            let c = cause.to_string();
+            if !said.contains(&c) {
+                said.push_str(": ");
+                said.push_str(&c);
+            }
+        }
+        f.write_str(&said)
     }
 }
 

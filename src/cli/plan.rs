@@ -64,18 +64,20 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
                 say!("path: {}", cells.join(" -> "));
                 let flown: Vec<String> = r.points().iter().map(|c| c.to_string()).collect();
                 say!(
-                    "flown as {} legs: {} waypoints, {:.0} m instead of {:.0} m on the grid, safety {:.6}: {}",
+                    "flown as {} legs: {} waypoint{}, {:.0} m instead of {:.0} m on the grid, safety {:.6}: {}",
                     r.legs().name(),
                     r.points().len(),
+                    if r.points().len() == 1 { "" } else { "s" },
                     r.flown_length() * cell_m,
                     r.length() as f64 * cell_m,
                     r.safety(),
                     flown.join(" -> ")
                 );
             }
-            None => {
-                say!("no feasible route from {} to {}: every route's safety is below {threshold}", a.from, a.to)
-            }
+            None => match &res.none {
+                Some(why) => say!("no feasible route from {} to {}: {why}", a.from, a.to),
+                None => say!("no feasible route from {} to {} at the threshold {threshold}", a.from, a.to),
+            },
         }
         say!(
             "search: {} with the {} heuristic, {} labels expanded, {} generated, {:.3} ms (heuristic {:.3} ms)",

@@ -156,10 +156,13 @@ fn plan_route(
     match planned.route {
         Some(r) => Ok(Ok(r)),
         None => {
-            eprintln!(
-                "no feasible route from {start} to {to} at threshold {}; nothing uploaded",
-                settings.threshold().get()
-            );
+            match planned.none {
+                Some(why) => eprintln!("no feasible route from {start} to {to}: {why}; nothing uploaded"),
+                None => eprintln!(
+                    "no feasible route from {start} to {to} at the threshold {}; nothing uploaded",
+                    settings.threshold()
+                ),
+            }
             Ok(Err(EXIT_INFEASIBLE))
         }
     }
@@ -287,7 +290,7 @@ pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure
                 parts.push(format!("{} rally points", report.rally_items));
             }
             say!(
-                "uploaded {} to system {} ({:?}){} in {:.0} ms",
+                "uploaded {} to system {} ({}){} in {:.0} ms",
                 parts.join(" and "),
                 ap.endpoint.system,
                 ap.flavour,

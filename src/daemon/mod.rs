@@ -34,7 +34,7 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use streams::Streams;
 use tokio::sync::broadcast::error::TryRecvError;
 use tracing::{info, warn};
-use worker::{ActiveMission, Outcome, Session};
+use worker::{ActiveMission, GoalOutcome, Session};
 
 /// How long a wanted telemetry message may be missing before the daemon asks for it.
 const STREAM_GRACE: Duration = Duration::from_millis(1500);
@@ -115,7 +115,10 @@ pub fn check(cfg: &Config, goal: Option<&std::path::Path>) -> Result<String, Dae
         let planned = planner.plan(&map.grid, &req, false).map_err(|e| bad(e.to_string()))?;
         match planned.route {
             Some(r) => said.push_str(&format!(" from {start}: {} moves, safety {:.6}", r.length(), r.safety())),
-            None => return Err(bad(format!("no feasible route from {start} to {target} at the threshold"))),
+            None => {
+                let why = planned.none.map_or_else(|| "none at the threshold".to_string(), |w| w.to_string());
+                return Err(bad(format!("no feasible route from {start} to {target}: {why}")));
+            }
         }
     } else {
         said.push_str(" (the start is the vehicle's position at the time)");
@@ -318,7 +321,7 @@ async fn supervise(
         };
         backoff.reset();
         info!(system = ap.endpoint.system, flavour = ?ap.flavour, mavlink1 = ap.mavlink1, "autopilot connected");
-        st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": format!("{:?}", ap.flavour)}));
+        st.events.write("connected", json!({"system": ap.endpoint.system, "flavour": ap.flavour}));
         let mut rx = link.subscribe();
         let allowed = std::iter::once(ap.endpoint.system).chain(st.cfg.link.goal_systems.iter().copied()).collect();
         let mut desk = desk::CommandDesk::open(&link, allowed);
@@ -375,7 +378,12 @@ async fn supervise(
                 worked = true;
             }
             for (id, us) in streams.due(tokio::time::Instant::now()) {
-                info!(message = id, interval_us = us, "asking the autopilot for a telemetry stream it does not send");
+                info!(
+                    message = streams::name_of(id),
+                    id,
+                    interval_us = us,
+                    "asking the autopilot for a telemetry stream it does not send"
+                );
                 let _ = link.request_interval(&ap, id, us).await;
             }
             if !link.is_alive() || link.silence() > Duration::from_millis(st.cfg.link.silence_timeout_ms) {
@@ -404,12 +412,12 @@ async fn supervise(
                 desk.end();
                 worked = true;
                 match outcome {
-                    Outcome::Finished => {}
-                    Outcome::Retry => {
+                    GoalOutcome::Finished => {}
+                    GoalOutcome::Retry => {
                         link.flush_recording();
                         continue 'connect;
                     }
-                    Outcome::Stopped => break 'connect,
+                    GoalOutcome::Stopped => break 'connect,
                 }
             }
             if worked {

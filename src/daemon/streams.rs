@@ -10,6 +10,16 @@
 use std::time::Duration;
 use tokio::time::Instant;
 
+/// The name of the telemetry message `id` (`GLOBAL_POSITION_INT`), for logs.
+pub fn name_of(id: u32) -> &'static str {
+    match id {
+        GLOBAL_POSITION_INT => "GLOBAL_POSITION_INT",
+        MISSION_CURRENT => "MISSION_CURRENT",
+        HOME_POSITION => "HOME_POSITION",
+        _ => "a telemetry message",
+    }
+}
+
 /// MAVLink message id of GLOBAL_POSITION_INT.
 pub const GLOBAL_POSITION_INT: u32 = 33;
 /// MAVLink message id of MISSION_CURRENT.

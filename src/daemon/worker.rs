@@ -39,7 +39,7 @@ pub(crate) struct Session<'a> {
 }
 
 /// What became of a claimed goal.
-pub(crate) enum Outcome {
+pub(crate) enum GoalOutcome {
     /// Done or failed, result written.
     Finished,
     /// The link failed: keep the claim and reconnect.
@@ -48,7 +48,7 @@ pub(crate) enum Outcome {
     Stopped,
 }
 
-struct Planned {
+struct PlannedGoal {
     start: Cell,
     goal: Cell,
     route: CheckedRoute,
@@ -68,7 +68,7 @@ pub(crate) fn resolve(map: &RiskMap, t: Target, what: &'static str) -> Result<Ce
     Ok(cell)
 }
 
-async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
+async fn plan(st: &State, start: Cell, goal: Cell) -> Result<PlannedGoal, String> {
     let (map, planner, done) = (Arc::clone(&st.map), Arc::clone(&st.planner), st.done.clone());
     let threshold = st.cfg.search.threshold();
     tokio::task::spawn_blocking(move || {
@@ -80,11 +80,13 @@ async fn plan(st: &State, start: Cell, goal: Cell) -> Result<Planned, String> {
         let req = PlanRequest::new(&map, start, goal).map_err(|e| e.to_string())?;
         let mut planner = planner.lock().map_err(|_| "the planner crashed earlier".to_string())?;
         let res = planner.plan(&map.grid, &req, false).map_err(|e| e.to_string())?;
-        let route = res.route.ok_or_else(|| {
-            format!("no feasible route from {start} to {goal}: every route's safety is below {}", threshold.get())
+        let why = res.none;
+        let route = res.route.ok_or_else(|| match why {
+            Some(why) => format!("no feasible route from {start} to {goal}: {why}"),
+            None => format!("no feasible route from {start} to {goal} at the threshold {threshold}"),
         })?;
         let model = planner.model().map(|p| p.display().to_string());
-        Ok(Planned { start, goal, route, stats: res.stats, model })
+        Ok(PlannedGoal { start, goal, route, stats: res.stats, model })
     })
     .await
     .map_err(|e| format!("the planner crashed: {e}"))?
@@ -115,7 +117,7 @@ fn classify(e: delivery::DeliverError) -> DeliverError {
     }
 }
 
-async fn deliver(st: &mut State, s: &Session<'_>, p: &Planned, id: &str) -> Result<Value, DeliverError> {
+async fn deliver(st: &mut State, s: &Session<'_>, p: &PlannedGoal, id: &str) -> Result<Value, DeliverError> {
     let (c, m) = (&st.cfg.planner, &st.cfg.mission);
     let altitude_m = m.altitude_over(&st.map).map_err(|e| DeliverError::Refused(e.to_string()))?;
     let fix = fresh_fix(st);
@@ -186,7 +188,7 @@ fn fresh_fix(st: &State) -> Option<VehicleFix> {
     st.position.filter(|(_, t)| t.elapsed() < Duration::from_secs(FRESH_S)).map(|(f, _)| f)
 }
 
-fn fail(st: &mut State, c: &Claimed, id: &str, reason: String) -> Outcome {
+fn fail(st: &mut State, c: &Claimed, id: &str, reason: String) -> GoalOutcome {
     warn!(goal = id, status = "failed", reason = %reason, "goal failed");
     st.events.write("failed", json!({"id": id, "reason": reason}));
     let written = st.inbox.finish(c, id, false, &json!({"id": id, "status": "failed", "reason": reason}));
@@ -195,13 +197,13 @@ fn fail(st: &mut State, c: &Claimed, id: &str, reason: String) -> Outcome {
 
 /// A result that cannot be written (a full disk, a read-only inbox) must not
 /// make the goal run again: say so loudly and set its claim aside.
-fn result_written(st: &mut State, c: &Claimed, id: &str, written: std::io::Result<std::path::PathBuf>) -> Outcome {
+fn result_written(st: &mut State, c: &Claimed, id: &str, written: std::io::Result<std::path::PathBuf>) -> GoalOutcome {
     if let Err(e) = written {
         error!(goal = id, cause = %e, claim = %c.path.display(), "CANNOT WRITE THE GOAL'S RESULT; the goal is set aside and will not be retried");
         st.events.write("result_unwritable", json!({"id": id, "reason": e.to_string()}));
         st.inbox.set_aside(c);
     }
-    Outcome::Finished
+    GoalOutcome::Finished
 }
 
 /// Makes sure a fresh position is at hand: waits (up to 10 s) for one from
@@ -235,7 +237,7 @@ async fn start_cell(st: &State, start: Option<Target>) -> Result<Cell, String> {
 }
 
 /// Works on one claimed goal file.
-pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claimed) -> Outcome {
+pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claimed) -> GoalOutcome {
     let goal = match st.inbox.read(claimed) {
         Ok(g) => g,
         Err(reason) => return fail(st, claimed, &claimed.stem.clone(), reason),
@@ -245,7 +247,7 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         if claimed.recovered {
             info!(goal = %id, "already finished before a restart; tidying its claim");
             st.inbox.discard(claimed);
-            return Outcome::Finished;
+            return GoalOutcome::Finished;
         }
         let reason = format!("the id `{id}` was already used by an earlier goal, whose result is kept");
         warn!(goal = %id, "{reason}");
@@ -279,7 +281,7 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
         Err(DeliverError::Refused(r)) => fail(st, claimed, &id, r),
         Err(DeliverError::Cancelled) => {
             info!(goal = %id, "upload cancelled by shutdown; the goal stays claimed for the next start");
-            Outcome::Stopped
+            GoalOutcome::Stopped
         }
         Err(DeliverError::Link(r)) => {
             let n = {
@@ -291,7 +293,7 @@ pub(crate) async fn handle_goal(st: &mut State, s: &Session<'_>, claimed: &Claim
                 return fail(st, claimed, &id, format!("the link failed {n} times: {r}"));
             }
             warn!(goal = %id, attempt = n, cause = %r, "link failed during upload; reconnecting to try again");
-            Outcome::Retry
+            GoalOutcome::Retry
         }
     }
 }

@@ -43,7 +43,7 @@ pub enum EvalError {
     #[error(transparent)]
     Search(#[from] SearchError),
     /// A task file is malformed.
-    #[error("{file}: line {line}: {reason}")]
+    #[error("{file}: {}{reason}", if *line == 0 { String::new() } else { format!("line {line}: ") })]
     TaskFile {
         /// The task file.
         file: String,

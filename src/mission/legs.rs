@@ -131,7 +131,8 @@ pub fn straighten(grid: &RiskGrid, route: &[Cell], threshold: f64, margin: f64) 
 
 /// The length flown along `points`, in cells.
 pub fn flown_length(points: &[Cell]) -> f64 {
-    points.windows(2).map(|p| leg_length(p[0], p[1])).sum()
+    // A fold from +0: an empty `sum()` of floats is -0, which prints as "-0 m".
+    points.windows(2).map(|p| leg_length(p[0], p[1])).fold(0.0, |a, b| a + b)
 }
 
 #[cfg(test)]

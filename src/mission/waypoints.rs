@@ -27,6 +27,16 @@ pub enum Flavour {
     ArduPilot,
 }
 
+impl std::fmt::Display for Flavour {
+    /// As the projects spell themselves: `PX4`, `ArduPilot`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Flavour::Px4 => "PX4",
+            Flavour::ArduPilot => "ArduPilot",
+        })
+    }
+}
+
 /// What the vehicle does after the last waypoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum EndAction {

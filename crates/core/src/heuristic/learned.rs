@@ -37,6 +37,10 @@ fn failed_state(reason: String) -> HeuristicError {
     failed_as("state", reason)
 }
 
+fn missing(name: &str, reason: String) -> HeuristicError {
+    HeuristicError::Missing { name: name.into(), reason }
+}
+
 fn failed_as(name: &str, reason: String) -> HeuristicError {
     HeuristicError::Failed { name: name.into(), reason }
 }
@@ -62,10 +66,13 @@ impl Riskmap2Model {
         });
         if let Some(cells) = cells.filter(|&c| c != size * size) {
             let side = (cells as f64).sqrt().round() as usize;
-            return Err(failed(format!(
-                "{} is a model for {side} x {side} maps ({cells} cells), this map is {size} x {size}",
-                path.display()
-            )));
+            return Err(missing(
+                "riskmap2",
+                format!(
+                    "{} is a model for {side} x {side} maps ({cells} cells), this map is {size} x {size}",
+                    path.display()
+                ),
+            ));
         }
         let only = |name: &str| {
             RunOptions::new()
@@ -180,7 +187,7 @@ fn find_model(rt: &RuntimeSettings, n: usize, kind: Option<&str>) -> Option<Path
 /// Loads `path` for `n` x `n` maps; `--model` naming no file is an error.
 fn load_model(rt: &RuntimeSettings, path: &Path, n: usize) -> Result<Riskmap2Model, HeuristicError> {
     if rt.model.is_some() && !path.is_file() {
-        return Err(failed(format!("--model {}: no such model file", path.display())));
+        return Err(missing("riskmap2", format!("--model {}: no such model file", path.display())));
     }
     Riskmap2Model::load(rt, path, n)
 }
@@ -196,11 +203,17 @@ fn no_model(rt: &RuntimeSettings, n: usize) -> HeuristicError {
         })
         .unwrap_or_default();
     sizes.sort();
-    failed(format!(
-        "no model for {n} x {n} maps in {} (there are: {})",
-        dir.display(),
-        if sizes.is_empty() { "none".into() } else { sizes.join(", ") }
-    ))
+    let there = if !dir.is_dir() {
+        format!(
+            "the model directory {} does not exist (looked for --models, $RISKPLAN_MODELS, the installed share/riskplan/models, ./models): run `make install`, or pass --models DIR",
+            dir.display()
+        )
+    } else if sizes.is_empty() {
+        format!("{} holds no riskmap2 model", dir.display())
+    } else {
+        format!("{} holds models for {}", dir.display(), sizes.join(", "))
+    };
+    missing("riskmap2", format!("no model for {n} x {n} maps: {there}"))
 }
 
 /// Per cell, the heuristic value of a Riskmap2.0 class (`class(i)`), infinite where blocked.
@@ -366,6 +379,7 @@ impl Focal {
 fn as_focal(e: HeuristicError) -> HeuristicError {
     match e {
         HeuristicError::Failed { reason, .. } => failed_as("focal", reason),
+        HeuristicError::Missing { reason, .. } => HeuristicError::Missing { name: "focal".into(), reason },
         e => e,
     }
 }

@@ -74,6 +74,16 @@ pub enum HeuristicError {
         /// The names there are.
         available: String,
     },
+    /// What a learned heuristic needs is not there or does not fit: no
+    /// model for the map's size, a model for another size, no ONNX Runtime
+    /// library. The input or the installation is at fault (exit 2).
+    #[error("heuristic `{name}` cannot run: {reason}")]
+    Missing {
+        /// Heuristic name.
+        name: String,
+        /// What is missing, and where it was looked for.
+        reason: String,
+    },
     /// The heuristic failed while evaluating (e.g. a model error).
     #[error("heuristic `{name}` failed: {reason}")]
     Failed {
@@ -140,7 +150,7 @@ pub trait Heuristic: Send {
 impl crate::error::Kind for HeuristicError {
     fn kind(&self) -> crate::error::ErrorKind {
         match self {
-            Self::Unknown { .. } => crate::error::ErrorKind::Input,
+            Self::Unknown { .. } | Self::Missing { .. } => crate::error::ErrorKind::Input,
             Self::Failed { .. } => crate::error::ErrorKind::Failure,
         }
     }

@@ -93,9 +93,11 @@ impl RuntimeSettings {
     /// settings); errors name the heuristic `name`.
     pub fn session(&self, path: &Path, name: &str) -> Result<Session, HeuristicError> {
         let failed = |reason: String| HeuristicError::Failed { name: name.into(), reason };
-        let env = environment(self).map_err(failed)?;
+        let missing = |reason: String| HeuristicError::Missing { name: name.into(), reason };
+        // No runtime library is an installation to fix, like a missing model.
+        let env = environment(self).map_err(missing)?;
         if !path.exists() {
-            return Err(failed(format!(
+            return Err(missing(format!(
                 "{} does not exist (models are looked for in --models, $RISKPLAN_MODELS, the installed share/riskplan/models, ./models; see models/README.md to train one)",
                 path.display()
             )));
