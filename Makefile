@@ -9,7 +9,7 @@ PYTHON ?= python3
 
 PREFIX ?= $(HOME)/.local
 
-.PHONY: all build install uninstall setup test test-install test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
+.PHONY: docs all build install uninstall setup test test-install test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -85,6 +85,10 @@ demo: build setup
 	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --json > $(OUT)/demo-route.json
 	@echo "route JSON: $(OUT)/demo-route.json; picture: $(OUT)/demo-route.png"
 	BIN=$(BIN) OUT=$(OUT) MAP=$(DEMO_MAP) sitl/demo.sh
+
+## The README's picture, as `plan --png` draws it now (a test compares the two).
+docs: build
+	$(BIN) plan --map $(DEMO_MAP) --from 2,15 --to 11,7 --png docs/demo-route.png
 
 ## Criterion benches and the per-task timing table; transformer inference through ONNX Runtime.
 bench: setup

@@ -31,7 +31,7 @@ for _ in $(seq 1 200); do
   sleep 0.05
 done
 if [ -f "$OUT/inbox/done/demo-1.json" ]; then
-  python3 -c "import json,sys; d=json.load(open(sys.argv[1])); u=d['upload']; print(f\"done: {d['route']['length']} moves, flight safety {d['flight_safety']:.4f}, {len(d['waypoints'])} waypoints and {u['fence_items']} fence items uploaded, verified={u['verified']}, in {u['duration_ms']:.0f} ms\")" "$OUT/inbox/done/demo-1.json"
+  python3 -c "import json,sys; d=json.load(open(sys.argv[1])); u=d['upload']; print(f\"done: {d['route']['length']} moves, flight safety {d['flight_safety']:.4f}, {len(d['items'])} mission items and {u['fence_items']} fence items uploaded, verified={u['verified']}, in {u['duration_ms']:.0f} ms\")" "$OUT/inbox/done/demo-1.json"
 else
   echo "the goal did not complete:"; cat "$OUT/inbox/failed/demo-1.json" 2>/dev/null || tail -5 "$OUT/daemon.log"; exit 1
 fi

@@ -317,7 +317,8 @@ fn png_pictures_are_real_pngs_of_the_grid() {
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     let (w, h) =
         (u32::from_be_bytes(bytes[16..20].try_into().unwrap()), u32::from_be_bytes(bytes[20..24].try_into().unwrap()));
-    assert_eq!((w, h), (640, 640), "16 cells of 40 px");
+    // 16 cells of 40 px, with the coordinates above (16 px) and left (20 px) and the legend below (68 px).
+    assert_eq!((w, h), (20 + 640 + 8, 16 + 640 + 68));
 }
 
 #[test]
@@ -572,4 +573,46 @@ fn logs_are_plain_text_off_a_terminal_or_json_lines_when_asked() {
     let route =
         |o: &std::process::Output| String::from_utf8_lossy(&o.stdout).lines().next().unwrap_or_default().to_string();
     assert_eq!(route(&json), route(&text), "the format changes the log, not the answer");
+}
+
+#[test]
+fn the_readme_picture_is_what_plan_draws_now() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("demo-route.png");
+    let map = root().join("maps/city/demo.json");
+    let o = riskplan(&[
+        "plan",
+        "--map",
+        map.to_str().unwrap(),
+        "--from",
+        "2,15",
+        "--to",
+        "11,7",
+        "--png",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let now = std::fs::read(&png).unwrap();
+    let committed = std::fs::read(root().join("docs/demo-route.png")).unwrap();
+    assert!(now == committed, "docs/demo-route.png is older than the drawing code: run `make docs` and commit it");
+}
+
+#[test]
+fn long_jobs_report_progress_in_lines_off_a_terminal() {
+    let run = |every_ms: &str| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_riskplan"))
+            .args(["eval", "--maps", "maps/random16/*.json", "--tasks", "3", "--heuristic", "exact"])
+            .current_dir(root())
+            .env("RISKPLAN_PROGRESS_MS", every_ms)
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let every = run("0");
+    assert!(every.contains("eval 30 maps: 1/3 tasks (33%)") && every.contains("3/3 tasks (100%)"), "{every}");
+    // Every few seconds: a job this short says only that it is done.
+    let sparse = run("5000");
+    assert_eq!(sparse.lines().filter(|l| l.contains("tasks (")).count(), 1, "{sparse}");
+    assert!(sparse.contains("3/3 tasks (100%)"), "{sparse}");
 }

@@ -136,7 +136,7 @@ fn stored_xs(ap: &Sitl) -> Vec<i64> {
 }
 
 fn waypoint_xs(done: &Value) -> Vec<i64> {
-    done["waypoints"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect()
+    done["items"].as_array().unwrap().iter().map(|i| i["x"].as_i64().unwrap()).collect()
 }
 
 #[test]

@@ -804,3 +804,126 @@ fn a_route_across_a_400_km_map_of_1000_m_cells_passes_the_gate_and_uploads() {
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["verified"], true, "{err}");
 }
+
+/// `plan --out` writes, without a vehicle, the mission an upload sends from
+/// a vehicle parked on the start cell: the same items, the same fence; the
+/// file uploads as it is; GeoJSON and KML hold the flown legs.
+#[test]
+fn a_mission_file_written_without_a_vehicle_is_what_an_upload_sends() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).display().to_string();
+    let (plan, geo, kml, sent) = (path("m.plan"), path("r.geojson"), path("r.kml"), path("sent.plan"));
+    let route = ["--map", &demo(), "--from", "2,15", "--to", "11,7"];
+    let mut args = vec!["plan", "--fence", "--json", "--out", &plan, "--out", &geo, "--out", &kml];
+    args.extend_from_slice(&route);
+    let o = riskplan(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let planned: Value = serde_json::from_slice(&o.stdout).unwrap();
+
+    let ap = Sitl::mock(&[]);
+    let (code, v, err) = upload_demo(&ap.link, &["--fence", "--mission-out", &sent]);
+    assert_eq!(code, 0, "{err}");
+    let file = read_plan_file(std::path::Path::new(&plan)).unwrap();
+    let key = |i: &MissionItem| (i.command, i.x, i.y);
+    let want: Vec<(u16, i32, i32)> = v["items"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|i| {
+            (i["command"].as_u64().unwrap() as u16, i["x"].as_i64().unwrap() as i32, i["y"].as_i64().unwrap() as i32)
+        })
+        .collect();
+    assert_eq!(file.mission.iter().map(key).collect::<Vec<_>>(), want, "the file holds what an upload sends");
+    assert_eq!(file.fence.len() as u64, v["fence_items"].as_u64().unwrap());
+    let what_went_up = read_plan_file(std::path::Path::new(&sent)).unwrap();
+    assert_eq!(what_went_up.mission.iter().map(key).collect::<Vec<_>>(), want, "--mission-out");
+    assert_eq!(what_went_up.fence.len(), file.fence.len());
+    // The written file uploads through the gate as it is.
+    let o = riskplan(&["upload", "--link", &ap.link, "--plan", &plan, "--map", &demo(), "--fence", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(again["verified"], true);
+    assert_eq!(again["items"], v["items"]);
+
+    // GeoJSON: the flown legs through the cell centres of the waypoints, with their length.
+    let map = riskplan::grid::load_map(std::path::Path::new(&demo()), &Default::default()).unwrap();
+    let g: Value = serde_json::from_str(&std::fs::read_to_string(&geo).unwrap()).unwrap();
+    assert_eq!(g["type"], "FeatureCollection");
+    let legs = &g["features"][0];
+    assert_eq!(legs["properties"]["name"], "flown legs");
+    let coords = legs["geometry"]["coordinates"].as_array().unwrap();
+    let waypoints = planned["waypoints"].as_array().unwrap();
+    assert_eq!(coords.len(), waypoints.len());
+    for (c, w) in coords.iter().zip(waypoints) {
+        let p = map
+            .georef
+            .cell_center(riskplan::grid::Cell::new(w[0].as_u64().unwrap() as u32, w[1].as_u64().unwrap() as u32));
+        assert!((c[0].as_f64().unwrap() - p.lon).abs() < 1e-9 && (c[1].as_f64().unwrap() - p.lat).abs() < 1e-9, "{c}");
+    }
+    assert!((legs["properties"]["length_m"].as_f64().unwrap() - planned["flown_m"].as_f64().unwrap()).abs() < 1e-9);
+    let k = std::fs::read_to_string(&kml).unwrap();
+    assert_eq!(k.matches("<LineString>").count(), 2, "{k}");
+    assert!(k.contains(&format!("{} waypoints", waypoints.len())), "{k}");
+
+    // A .waypoints file with a fence cannot be: refused before planning, nothing written.
+    let wp = path("m.waypoints");
+    let mut args = vec!["plan", "--fence", "--out", &wp];
+    args.extend_from_slice(&route);
+    let o = riskplan(&args);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!std::path::Path::new(&wp).exists());
+    // ArduPilot's WPL file: home (line 0) at the start cell, as Mission Planner writes it.
+    let mut args = vec!["plan", "--flavour", "ardupilot", "--out", &wp];
+    args.extend_from_slice(&route);
+    assert!(riskplan(&args).status.success());
+    let text = std::fs::read_to_string(&wp).unwrap();
+    let home: Vec<&str> = text.lines().nth(1).unwrap().split('\t').collect();
+    let start = map.georef.cell_center(riskplan::grid::Cell::new(2, 15));
+    assert!((home[8].parse::<f64>().unwrap() - start.lat).abs() < 1e-6, "{text}");
+}
+
+/// Every command that talks to a vehicle answers `--json` with one object,
+/// on success and on failure alike.
+#[test]
+fn vehicle_commands_answer_json_on_success_and_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.plan").display().to_string();
+    // Nobody there: the vehicle holds what it held.
+    let silent = "udpout:127.0.0.1:9";
+    for args in [
+        vec!["upload", "--link", silent, "--map", &demo(), "--to", "11,7"],
+        vec!["download", "--link", silent, "--out", &out],
+        vec!["clear", "--link", silent],
+    ] {
+        let mut args = args.clone();
+        args.extend(["--discover-timeout-ms", "300", "--json"]);
+        let o = riskplan(&args);
+        assert_eq!(o.status.code(), Some(4), "{args:?}");
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{args:?}: {e}"));
+        assert_eq!(v["status"], "failed", "{v}");
+        assert_eq!(v["exit_code"], 4);
+        assert_eq!(v["vehicle_changed"], false);
+        assert_eq!(v["vehicle_state"], "previous");
+        assert!(v["error"].as_str().unwrap().contains("no autopilot heartbeat"), "{v}");
+    }
+    // Bad input: refused before the link opens.
+    let o = riskplan(&["upload", "--link", silent, "--map", &demo(), "--to", "7,10", "--json"]);
+    assert_eq!(o.status.code(), Some(2));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["status"], "refused", "{v}");
+    // A mock PX4: the answers.
+    let ap = Sitl::mock(&[]);
+    let (code, _, err) = upload_demo(&ap.link, &[]);
+    assert_eq!(code, 0, "{err}");
+    let o = riskplan(&["download", "--link", &ap.link, "--out", &out, "--json"]);
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (v["status"].as_str(), v["type"].as_str(), v["autopilot"].as_str()),
+        (Some("downloaded"), Some("mission"), Some("px4"))
+    );
+    assert_eq!(v["items"], 5);
+    let o = riskplan(&["clear", "--link", &ap.link, "--json"]);
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["status"], "cleared");
+    assert_eq!(ap.stored()["mission"], serde_json::json!([]));
+}

@@ -11,5 +11,6 @@ mod geotiff;
 mod learned;
 mod link;
 mod parsers;
+mod readme;
 mod real_sitl;
 mod search_oracle;

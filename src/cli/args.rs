@@ -3,7 +3,8 @@
 use crate::grid::geotiff::RiskModel;
 use crate::grid::{Cell, LatLon, LoadOptions};
 use crate::mission::legs::Legs;
-use crate::mission::{EndAction, MissionType};
+use crate::mission::{EndAction, Flavour, MissionType};
+use crate::render::Scale;
 use crate::search::{Algorithm, Threshold};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
@@ -236,9 +237,27 @@ pub struct PlanArgs {
     /// waypoints, grid_m, flown_m, flown_safety.
     #[arg(long)]
     pub json: bool,
-    /// Draw the map, the route and the labels expanded per cell to this PNG.
+    /// Draw the map, the route and the labels expanded per cell to this PNG
+    /// (with cell coordinates, a legend in numbers, a scale bar and north).
     #[arg(long, value_name = "FILE")]
     pub png: Option<PathBuf>,
+    /// The picture's risk colours: absolute (white at 0, orange at 1, the
+    /// same on every map) or relative (orange at this map's highest risk).
+    #[arg(long, value_enum, default_value = "absolute")]
+    pub png_scale: Scale,
+    /// Write the route to FILE, by its extension (repeat for several): a
+    /// mission to fly later, .plan (QGroundControl: mission, and the fence
+    /// with --fence) or .waypoints (QGC WPL 110), checked by the same gate
+    /// as an upload; or the route to look at, .geojson (RFC 7946: the flown
+    /// legs, the grid route, start and goal) or .kml (Google Earth).
+    #[arg(long, value_name = "FILE")]
+    pub out: Vec<PathBuf>,
+    /// The autopilot a mission file is for: px4 (the plan starts with a
+    /// take-off) or ardupilot (home first, as Mission Planner writes it).
+    #[arg(long, value_enum, default_value = "px4")]
+    pub flavour: Flavour,
+    #[command(flatten)]
+    pub mission: MissionArgs,
 }
 
 /// `riskplan eval`.
@@ -466,6 +485,10 @@ pub struct RenderArgs {
     /// Output PNG.
     #[arg(long, value_name = "FILE")]
     pub png: PathBuf,
+    /// The picture's risk colours: absolute (white at 0, orange at 1, the
+    /// same on every map) or relative (orange at this map's highest risk).
+    #[arg(long, value_enum, default_value = "absolute")]
+    pub png_scale: Scale,
 }
 
 fn parse_pair(s: &str) -> Option<(&str, &str)> {
@@ -588,36 +611,22 @@ pub struct UploadArgs {
     pub heuristic: String,
     #[command(flatten)]
     pub search: SearchArgs,
-    /// Flight altitude above home, m (default: the map's flight_alt_m).
-    #[arg(long = "alt", value_name = "M")]
-    pub altitude_m: Option<f32>,
-    /// What the vehicle does at the goal. `rtl` flies straight home at the
-    /// autopilot's RTL altitude, a flight the planner does not check.
-    #[arg(long, value_enum, default_value = "land")]
-    pub end: EndAction,
+    #[command(flatten)]
+    pub mission: MissionArgs,
     /// After the upload, make this mission item the current one.
     #[arg(long, value_name = "SEQ")]
     pub set_current: Option<u16>,
-    /// Mission ground speed, m/s (adds a DO_CHANGE_SPEED item).
-    #[arg(long = "speed", value_name = "M/S")]
-    pub speed_mps: Option<f32>,
-    /// Also upload a fence: the map's inclusion polygon and exclusions over its blocked cells
-    /// (or the plan file's geoFence). Every leg of the flight must keep inside it.
-    #[arg(long)]
-    pub fence: bool,
     /// Upload a plan file's mission without the fence it holds (without this
     /// or --fence, a plan with a fence is refused: it is never dropped silently).
     #[arg(long, conflicts_with = "fence")]
     pub skip_plan_fence: bool,
-    /// Most fence vertices.
-    #[arg(long, default_value_t = 256)]
-    pub fence_max_vertices: usize,
     /// Do not download the lists again to compare them item by item.
     #[arg(long)]
     pub no_verify: bool,
-    /// Highest altitude above home any item may have, m (the mission gate's ceiling).
-    #[arg(long = "max-alt", default_value_t = 120.0, value_name = "M")]
-    pub max_alt_m: f32,
+    /// Also write the lists that went up (and were verified) to this file:
+    /// .plan (QGroundControl: mission, fence, rally) or .waypoints (QGC WPL 110).
+    #[arg(long, value_name = "FILE")]
+    pub mission_out: Option<PathBuf>,
     /// Upload items riskplan cannot check (commands it does not know, a
     /// plan without --map): each is listed in a warning instead of refused.
     #[arg(long)]
@@ -627,6 +636,44 @@ pub struct UploadArgs {
     /// as `plan --json` prints (path, length, safety, legs, waypoints, grid_m, flown_m, flown_safety).
     #[arg(long)]
     pub json: bool,
+}
+
+/// How a route becomes a mission: the one group of mission flags (`upload`,
+/// and `plan --out` writing a mission file).
+#[derive(Debug, Clone, Args)]
+pub struct MissionArgs {
+    /// Flight altitude above home, m (default: the map's flight_alt_m).
+    #[arg(long = "alt", value_name = "M")]
+    pub altitude_m: Option<f32>,
+    /// What the vehicle does at the goal. `rtl` flies straight home at the
+    /// autopilot's RTL altitude, a flight the planner does not check.
+    #[arg(long, value_enum, default_value = "land")]
+    pub end: EndAction,
+    /// Mission ground speed, m/s (adds a DO_CHANGE_SPEED item).
+    #[arg(long = "speed", value_name = "M/S")]
+    pub speed_mps: Option<f32>,
+    /// Highest altitude above home any item may have, m (the mission gate's ceiling).
+    #[arg(long = "max-alt", default_value_t = 120.0, value_name = "M")]
+    pub max_alt_m: f32,
+    /// A fence too: the map's inclusion polygon and exclusions over its blocked cells
+    /// (or a plan file's geoFence). Every leg of the flight must keep inside it.
+    #[arg(long)]
+    pub fence: bool,
+    /// Most fence vertices.
+    #[arg(long, default_value_t = 256)]
+    pub fence_max_vertices: usize,
+}
+
+impl MissionArgs {
+    /// The raw settings, for [`crate::request::MissionSettings::new`].
+    pub fn raw(&self) -> crate::request::RawMission {
+        crate::request::RawMission {
+            altitude_m: self.altitude_m,
+            speed_mps: self.speed_mps,
+            end: self.end,
+            max_alt_m: self.max_alt_m,
+        }
+    }
 }
 
 /// `riskplan download`.
@@ -640,6 +687,11 @@ pub struct DownloadArgs {
     /// Output file: .plan (QGroundControl) or .waypoints (QGC WPL 110).
     #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
+    /// Print one JSON object: status (downloaded), type, items, file,
+    /// target_system, autopilot; on failure status, error, exit_code,
+    /// vehicle_changed (false), vehicle_state ("previous").
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `riskplan clear`.
@@ -650,6 +702,11 @@ pub struct ClearArgs {
     /// Which list.
     #[arg(long = "type", value_enum, default_value = "mission")]
     pub kind: MissionType,
+    /// Print one JSON object: status (cleared), type, target_system,
+    /// autopilot; on failure status, error, exit_code, vehicle_changed,
+    /// vehicle_state.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `riskplan daemon`.
@@ -685,9 +742,14 @@ pub struct ReplayArgs {
     /// "cells", "safety", "outside_route", "off_map_points"}}], "track_points"}.
     #[arg(long)]
     pub json: bool,
-    /// Draw the map, the last mission's cells and the vehicle's track.
+    /// Draw the map, the last mission's legs (through its items) and, as a
+    /// blue tint, the cells the vehicle's track passed.
     #[arg(long, value_name = "FILE", requires = "map")]
     pub png: Option<PathBuf>,
+    /// The picture's risk colours: absolute (white at 0, orange at 1, the
+    /// same on every map) or relative (orange at this map's highest risk).
+    #[arg(long, value_enum, default_value = "absolute")]
+    pub png_scale: Scale,
 }
 
 /// `riskplan dataset`.

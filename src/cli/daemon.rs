@@ -86,14 +86,32 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
                 track[gy as usize * map.grid.width() + gx as usize] += 1;
             }
         }
+        // The mission's legs as lines through its positional items, not as the cells they cross.
+        let mut legs: Vec<usize> = rep
+            .missions
+            .last()
+            .map(|m| {
+                m.items
+                    .iter()
+                    .filter(|it| it.x != 0 || it.y != 0)
+                    .filter_map(|it| {
+                        map.cell_on(crate::grid::LatLon { lat: it.x as f64 / 1e7, lon: it.y as f64 / 1e7 })
+                    })
+                    .map(|c| map.grid.index(c))
+                    .collect()
+            })
+            .unwrap_or_default();
+        legs.dedup();
         let pic = Picture {
             grid: &map.grid,
             fenced: Some(&map.fenced),
             start: cells.first().copied(),
             goal: cells.last().copied(),
-            route: Some(&cells),
-            legs: None,
+            route: None,
+            legs: Some(&legs),
             expansions: Some(&track),
+            cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
+            scale: a.png_scale,
         };
         render_png(&pic, png)?;
     }

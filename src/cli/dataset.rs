@@ -1,10 +1,10 @@
 //! `riskplan dataset riskmap2` and `riskplan dataset state`.
 
 use super::args::{DatasetArgs, DatasetCommon, DatasetKind, MapKind};
+use super::progress::Progress;
 use super::{Failure, InputError, EXIT_OK};
 use crate::dataset::{riskmap2, state, MapSource, Riskmap2Params, Split, StateParams};
 use crate::mapgen::{CityParams, RandomParams};
-use indicatif::{ProgressBar, ProgressStyle};
 
 fn source(c: &DatasetCommon, size: usize) -> Result<MapSource, InputError> {
     if size == 0 || size > 255 {
@@ -19,15 +19,8 @@ fn source(c: &DatasetCommon, size: usize) -> Result<MapSource, InputError> {
     })
 }
 
-fn bar(n: usize, what: &str) -> ProgressBar {
-    let b = ProgressBar::new(n as u64);
-    b.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} maps, {elapsed} elapsed, eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    b.set_prefix(what.to_string());
-    b
+fn bar(n: usize, what: &str) -> Progress {
+    Progress::new(n as u64, what, "maps")
 }
 
 pub(super) fn run(a: DatasetArgs) -> Result<u8, Failure> {
@@ -48,8 +41,8 @@ pub(super) fn run(a: DatasetArgs) -> Result<u8, Failure> {
                 threshold: r.common.threshold,
             };
             let b = bar(r.maps, "riskmap2");
-            let d = riskmap2(&p, threads(&r.common), &|| b.inc(1));
-            b.finish_and_clear();
+            let d = riskmap2(&p, threads(&r.common), &|| b.inc());
+            b.finish();
             let f = std::fs::File::create(&r.common.out)
                 .map_err(|e| InputError(format!("{}: {e}", r.common.out.display())))?;
             d.write(std::io::BufWriter::new(f))?;
@@ -74,8 +67,8 @@ pub(super) fn run(a: DatasetArgs) -> Result<u8, Failure> {
                 threshold: s.common.threshold,
             };
             let b = bar(s.maps * s.sizes.len(), "state");
-            let d = state(&p, threads(&s.common), &|| b.inc(1));
-            b.finish_and_clear();
+            let d = state(&p, threads(&s.common), &|| b.inc());
+            b.finish();
             let f = std::fs::File::create(&s.common.out)
                 .map_err(|e| InputError(format!("{}: {e}", s.common.out.display())))?;
             d.write(std::io::BufWriter::new(f))?;

@@ -1,12 +1,12 @@
 //! `riskplan eval`.
 
 use super::args::{flags_of, EvalArgs};
+use super::progress::Progress;
 use super::{Failure, InputError, EXIT_OK};
 use crate::eval::tasks::read_task_files;
 use crate::eval::{evaluate, evaluate_tasks, format_table, EvalConfig, Reference, Run, Task};
 use crate::grid::{load_map, RiskMap};
 use crate::request::{Names, SearchSettings};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::{json, Value};
 use std::io::Write;
 use std::path::PathBuf;
@@ -73,16 +73,10 @@ pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings)
         None => None,
     };
     let mut write_error: Option<std::io::Error> = None;
-    let bar = ProgressBar::new(cfg.tasks as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:40}] {pos}/{len} tasks, {elapsed} elapsed, eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(format!("eval {} maps", maps.len()));
+    let bar = Progress::new(cfg.tasks as u64, &format!("eval {} maps", maps.len()), "tasks");
     let mut k = 0;
     let mut tick = |task: &Task, r: &Reference, runs: &[Run]| {
-        bar.inc(1);
+        bar.inc();
         if let (Some(out), None) = (per_task.as_mut(), &write_error) {
             let line = lines.get(k).cloned();
             // The multiplier model's input, once per task (the same for every heuristic).
@@ -105,7 +99,7 @@ pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings)
             return Err(InputError(format!("--per-task: cannot write: {e}")).into());
         }
     }
-    bar.finish_and_clear();
+    bar.finish();
     if let Some(path) = &a.json_out {
         std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")
             .map_err(|e| InputError(format!("cannot write {}: {e}", path.display())))?;

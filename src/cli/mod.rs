@@ -17,6 +17,7 @@ mod eval;
 mod genmaps;
 mod import;
 mod plan;
+mod progress;
 mod upload;
 
 pub use args::{Cli, Command};
@@ -92,6 +93,26 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
         Command::Replay(a) => daemon::replay(a),
         Command::Dataset(a) => dataset::run(a),
     }
+}
+
+/// With `--json`, a failure that no JSON result has told yet is printed as
+/// one: `"status": "refused"` for bad input, else `"failed"`; with
+/// `"vehicle_state": "previous"` (it holds what it held) unless the failure
+/// came after the vehicle accepted a change (exit 5: `"unknown"`, and the
+/// error says what it holds). The error goes on to stderr and the exit code.
+pub(super) fn json_failure(json: bool, told: bool, r: Result<u8, Failure>) -> Result<u8, Failure> {
+    if let (true, false, Err(e)) = (json, told, &r) {
+        let changed = e.kind == ErrorKind::VehicleChanged;
+        let out = serde_json::json!({
+            "status": if e.kind == ErrorKind::Input { "refused" } else { "failed" },
+            "error": e.to_string(),
+            "exit_code": e.exit_code(),
+            "vehicle_changed": changed,
+            "vehicle_state": if changed { "unknown" } else { "previous" },
+        });
+        let _ = say(format_args!("{out}"));
+    }
+    r
 }
 
 /// Logs to stderr, filtered by `RUST_LOG` (default `level`): plain text,

@@ -1,18 +1,33 @@
 //! `riskplan plan` and `riskplan render`.
 
 use super::args::{flags_of, PlanArgs, RenderArgs};
-use super::{Failure, EXIT_INFEASIBLE, EXIT_OK};
-use crate::grid::{load_map, Cell};
+use super::{Failure, InputError, EXIT_INFEASIBLE, EXIT_OK};
+use crate::delivery;
+use crate::grid::{load_map, Cell, RiskMap};
 use crate::heuristic::onnx::RuntimeSettings;
-use crate::mission::Legs;
-use crate::planner::Planner;
+use crate::mission::export::{write_mission_file, write_route_file, RouteFormat, RouteShape};
+use crate::mission::footprint::NO_VEHICLE;
+use crate::mission::{FlightParams, Legs};
+use crate::planner::{CheckedRoute, Planner};
 use crate::render::{render_png, Picture};
-use crate::request::{Names, PlanRequest, SearchSettings};
+use crate::request::{MissionSettings, Names, PlanRequest, SearchSettings, Threshold};
 
 pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> {
-    let settings =
-        SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags_of::<PlanArgs>()))?.with_runtime(runtime);
+    let flags = flags_of::<PlanArgs>();
+    let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags))?.with_runtime(runtime);
+    let mission = MissionSettings::new(&a.mission.raw(), false, Names::Flags(&flags))?;
+    let formats = a.out.iter().map(|p| RouteFormat::of(p)).collect::<Result<Vec<_>, _>>()?;
+    if let Some(p) = a.out.iter().find(|p| a.mission.fence && p.extension().is_some_and(|e| e == "waypoints")) {
+        return Err(InputError(format!(
+            "--out {} with --fence: a QGC WPL .waypoints file holds only a mission; write the fence to a .plan file",
+            p.display()
+        ))
+        .into());
+    }
     let map = load_map(&a.map.map, &a.map.load.options())?;
+    if !a.out.is_empty() {
+        map.require_georeference()?; // files hold latitudes and longitudes
+    }
     let req = PlanRequest::new(&map, a.from, a.to)?;
     let mut planner = Planner::new(settings)?;
     let res = planner.plan(&map.grid, &req, a.png.is_some())?;
@@ -31,6 +46,8 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
             route: cells.as_deref(),
             legs: legs.as_deref(),
             expansions: Some(&res.expansions),
+            cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
+            scale: a.png_scale,
         };
         render_png(&pic, png)?;
     }
@@ -95,7 +112,65 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
             say!("picture: {}", png.display());
         }
     }
+    if let Some(r) = route {
+        for (path, &format) in a.out.iter().zip(&formats) {
+            let said = write_out(&a, &map, r, &mission, s.threshold(), path, format)?;
+            if !a.json {
+                say!("{said}");
+            }
+        }
+    }
     Ok(if res.route.is_some() { EXIT_OK } else { EXIT_INFEASIBLE })
+}
+
+/// Writes `route` to `path`: a mission file only from the lists the gate
+/// passed (built for `--flavour` as an upload builds them, from the start
+/// cell), or the route as GeoJSON or KML. Returns what was written.
+fn write_out(
+    a: &PlanArgs,
+    map: &RiskMap,
+    route: &CheckedRoute,
+    mission: &MissionSettings,
+    threshold: Threshold,
+    path: &std::path::Path,
+    format: RouteFormat,
+) -> Result<String, Failure> {
+    let altitude_m = mission.altitude_over(map)?;
+    if format != RouteFormat::Mission {
+        let shape = RouteShape {
+            cells: route.cells(),
+            points: route.points(),
+            flown_safety: route.safety(),
+            grid_safety: route.grid_safety(),
+            threshold: threshold.get(),
+            altitude_m: altitude_m.into(),
+        };
+        write_route_file(map, &shape, path)?;
+        let kind = if format == RouteFormat::Kml { "KML" } else { "GeoJSON" };
+        return Ok(format!("route as {kind}: {}", path.display()));
+    }
+    let order = delivery::Order {
+        source: delivery::Source::Route { map, route, altitude_m },
+        mission,
+        threshold,
+        fence: a.mission.fence.then_some(a.mission.fence_max_vertices),
+        skip_plan_fence: false,
+        set_current: None,
+    };
+    let prepared = delivery::prepare(&order, a.flavour, None, FlightParams::defaults(a.flavour))?;
+    for n in prepared.notes.iter().chain(prepared.lists.warnings()).filter(|w| *w != NO_VEHICLE) {
+        eprintln!("note: {n}");
+    }
+    write_mission_file(&prepared.lists, path)?;
+    let l = &prepared.lists;
+    Ok(format!(
+        "mission for {}: {} ({} items{}; the gate checked it from a take-off at the start cell: \
+         `riskplan upload --plan` checks the stretch from wherever the vehicle is)",
+        a.flavour,
+        path.display(),
+        l.mission().len(),
+        l.fence().map_or(String::new(), |f| format!(", {} fence items", f.len()))
+    ))
 }
 
 pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
@@ -108,6 +183,8 @@ pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
         route: None,
         legs: None,
         expansions: None,
+        cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
+        scale: a.png_scale,
     };
     render_png(&pic, &a.png)?;
     say!("{}", a.png.display());

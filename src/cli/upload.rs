@@ -11,11 +11,10 @@ use crate::heuristic::onnx::RuntimeSettings;
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, TransferConfig};
+use crate::mission::export::{write_mission_file, RouteFormat};
 use crate::mission::{read_plan_file, write_plan_file, FlightParams, MissionItem, MissionType, PlanFile, VehicleFix};
 use crate::planner::{CheckedRoute, Planner};
-use crate::request::{
-    LinkSettings, MissionSettings, Names, PlanRequest, RawLink, RawMission, SearchSettings, Threshold,
-};
+use crate::request::{LinkSettings, MissionSettings, Names, PlanRequest, RawLink, SearchSettings, Threshold};
 use serde_json::json;
 use std::time::Duration;
 
@@ -77,7 +76,12 @@ fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate:
 }
 
 fn prepare(a: &UploadArgs, onnx: RuntimeSettings) -> Result<UploadRequest, Failure> {
-    let raw = RawMission { altitude_m: a.altitude_m, speed_mps: a.speed_mps, end: a.end, max_alt_m: a.max_alt_m };
+    if let Some(p) = &a.mission_out {
+        if RouteFormat::of(p)? != RouteFormat::Mission {
+            return Err(InputError(format!("--mission-out {}: write a .plan or .waypoints file", p.display())).into());
+        }
+    }
+    let raw = a.mission.raw();
     let flags = flags_of::<UploadArgs>();
     let mission = MissionSettings::new(&raw, a.allow_unchecked, Names::Flags(&flags))?;
     let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags))?.with_runtime(onnx);
@@ -174,14 +178,21 @@ fn position_wait(a: &UploadArgs) -> Duration {
 }
 
 pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure> {
+    let told = std::cell::Cell::new(false);
+    let r = upload_told(&a, onnx, &told);
+    super::json_failure(a.json, told.get(), r)
+}
+
+/// `upload`; `told` is set once a JSON result has been printed.
+fn upload_told(a: &UploadArgs, onnx: RuntimeSettings, told: &std::cell::Cell<bool>) -> Result<u8, Failure> {
     let (link_cfg, tcfg) = link_config(&a.link)?;
-    let req = prepare(&a, onnx)?;
+    let req = prepare(a, onnx)?;
     runtime().block_on(async {
         let (link, ap) = Link::connect(&link_cfg).await?;
         let refused = |e: Failure| {
             if a.json {
-                let out = json!({"status": "refused", "error": format!("{e:#}"), "vehicle_changed": false});
-                let _ = super::say(format_args!("{out}"));
+                let out = json!({"status": "refused", "error": e.to_string(), "exit_code": e.exit_code(), "vehicle_changed": false, "vehicle_state": "previous"});
+                told.set(super::say(format_args!("{out}")).is_ok());
             }
             e
         };
@@ -189,7 +200,7 @@ pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure
             eprintln!("warning: --start-elsewhere: the stretch from where the vehicle is to the mission's start is not checked");
             None
         } else {
-            match ops::vehicle_fix(&link, &ap, position_wait(&a)).await {
+            match ops::vehicle_fix(&link, &ap, position_wait(a)).await {
                 Some(f) => Some(f),
                 None => {
                     return Err(refused(
@@ -218,7 +229,7 @@ pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure
             source,
             mission: &req.mission,
             threshold: req.threshold,
-            fence: a.fence.then_some(a.fence_max_vertices),
+            fence: a.mission.fence.then_some(a.mission.fence_max_vertices),
             skip_plan_fence: a.skip_plan_fence,
             set_current: a.set_current,
         };
@@ -241,6 +252,7 @@ pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure
                         "vehicle_state": error.state.to_json(),
                         "held": after != delivery::AfterHold::NotHeld,
                     });
+                    told.set(true);
                     say!("{out}");
                 }
                 return Err(DeliverError::Upload { error, after }.into());
@@ -255,6 +267,13 @@ pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure
         let lists = &done.lists;
         for w in lists.warnings() {
             eprintln!("warning: {w}");
+        }
+        if let Some(p) = &a.mission_out {
+            // The vehicle holds these lists now: a file that cannot be written does not change that.
+            match write_mission_file(lists, p) {
+                Ok(()) => eprintln!("wrote what went up to {}", p.display()),
+                Err(e) => eprintln!("warning: the upload succeeded, but {e}"),
+            }
         }
         let report = &done.report;
         if a.json {
@@ -280,6 +299,7 @@ pub(super) fn upload(a: UploadArgs, onnx: RuntimeSettings) -> Result<u8, Failure
                 "vehicle_state": report.state.to_json(),
                 "duration_ms": report.duration.as_secs_f64() * 1e3,
             });
+            told.set(true);
             say!("{out}");
         } else {
             let mut parts = vec![format!("{} mission items", report.items.len())];
@@ -320,6 +340,11 @@ async fn connect(a: &LinkArgs) -> Result<(Link, Autopilot, TransferConfig), Fail
 }
 
 pub(super) fn download(a: DownloadArgs) -> Result<u8, Failure> {
+    let json = a.json;
+    super::json_failure(json, false, download_list(a))
+}
+
+fn download_list(a: DownloadArgs) -> Result<u8, Failure> {
     let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("");
     if !matches!(ext, "plan" | "waypoints") {
         return Err(InputError(format!("--out {}: use a .plan or .waypoints file", a.out.display())).into());
@@ -342,17 +367,31 @@ pub(super) fn download(a: DownloadArgs) -> Result<u8, Failure> {
             MissionType::Rally => PlanFile { rally: items.clone(), ..PlanFile::default() },
         };
         write_plan_file(&plan, &a.out, ap.flavour)?;
-        say!("downloaded {} {} items from system {} to {}", items.len(), t.name(), ap.endpoint.system, a.out.display());
+        if a.json {
+            let out = json!({"status": "downloaded", "type": t, "items": items.len(), "file": a.out.display().to_string(),
+                             "target_system": ap.endpoint.system, "autopilot": ap.flavour});
+            say!("{out}");
+        } else {
+            say!("downloaded {} {} items from system {} to {}", items.len(), t.name(), ap.endpoint.system, a.out.display());
+        }
         Ok(EXIT_OK)
     })
 }
 
 pub(super) fn clear(a: ClearArgs) -> Result<u8, Failure> {
     let t = a.kind;
-    runtime().block_on(async {
+    let r = runtime().block_on(async {
         let (link, ap, tcfg) = connect(&a.link).await?;
         ops::clear(&link, &ap, t, tcfg).await?;
-        say!("cleared the {} list of system {}", t.name(), ap.endpoint.system);
+        if a.json {
+            say!(
+                "{}",
+                json!({"status": "cleared", "type": t, "target_system": ap.endpoint.system, "autopilot": ap.flavour})
+            );
+        } else {
+            say!("cleared the {} list of system {}", t.name(), ap.endpoint.system);
+        }
         Ok(EXIT_OK)
-    })
+    });
+    super::json_failure(a.json, false, r)
 }

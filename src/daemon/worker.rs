@@ -147,7 +147,7 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &PlannedGoal, id: &str) -> 
     }
     let items = lists.mission().to_vec();
     st.active = Some(ActiveMission { id: id.into(), goal: p.goal, items: items.clone() });
-    let waypoints: Vec<Value> = items.iter().map(MissionItem::summary_json).collect();
+    let sent: Vec<Value> = items.iter().map(MissionItem::summary_json).collect();
     let report = &done.report;
     Ok(json!({
         "id": id,
@@ -155,7 +155,8 @@ async fn deliver(st: &mut State, s: &Session<'_>, p: &PlannedGoal, id: &str) -> 
         "start": [p.start.x, p.start.y],
         "goal": [p.goal.x, p.goal.y],
         "route": delivery::route_json(Some(&p.route), st.map.georef.cell_size_m),
-        "waypoints": waypoints,
+        // As in `upload --json`: the mission items; `route.waypoints` are the cells they fly through.
+        "items": sent,
         "flight_safety": lists.safety(),
         "vehicle": fix.map(|f| json!({"lat": f.position.lat, "lon": f.position.lon, "in_air": f.in_air})),
         "statistics": {

@@ -38,6 +38,10 @@ use super::{
 };
 use crate::grid::{GeoRef, LatLon};
 
+/// The gate's warning when it had no vehicle position to trace the first leg from.
+pub const NO_VEHICLE: &str =
+    "the leg from where the vehicle is to the mission's first point was not checked (no vehicle position)";
+
 /// The most items a mission's jumps may expand to before the gate gives up.
 pub const MAX_FLOWN_ITEMS: usize = 100_000;
 
@@ -401,10 +405,7 @@ pub fn flown_path(
         }
         points = rest;
     } else {
-        out.warnings.push(
-            "the leg from where the vehicle is to the mission's first point was not checked (no vehicle position)"
-                .into(),
-        );
+        out.warnings.push(NO_VEHICLE.into());
     }
     // What is wrong about where the vehicle is goes with the path, so that its trace is reported too.
     out.refusals = problems;

@@ -7,6 +7,7 @@
 //! needs no MAVLink library and the link only converts at its edge.
 
 pub mod commands;
+pub mod export;
 pub mod fence;
 pub mod footprint;
 pub mod gate;

@@ -48,13 +48,19 @@ impl PlanFile {
         plan
     }
 
+    /// The home position, or else the first positional item's place at
+    /// altitude 0 (a plan made without a vehicle takes off where it starts).
+    pub fn home_or_first(&self) -> [f64; 3] {
+        self.home.unwrap_or_else(|| {
+            self.mission.iter().find(|i| i.x != 0 || i.y != 0).map_or([0.0; 3], |i| [i.lat(), i.lon(), 0.0])
+        })
+    }
+
     /// The mission items to upload to an autopilot of `flavour`.
     pub fn mission_for(&self, flavour: Flavour) -> Vec<MissionItem> {
         let mut items = Vec::with_capacity(self.mission.len() + 1);
         if flavour == Flavour::ArduPilot {
-            let [lat, lon, alt] = self.home.unwrap_or_else(|| {
-                self.mission.iter().find(|i| i.x != 0 || i.y != 0).map_or([0.0; 3], |i| [i.lat(), i.lon(), 0.0])
-            });
+            let [lat, lon, alt] = self.home_or_first();
             items.push(MissionItem::at(CMD_NAV_WAYPOINT, FRAME_GLOBAL, lat, lon, alt as f32, MissionType::Mission));
         }
         items.extend_from_slice(&self.mission);
@@ -161,9 +167,7 @@ fn to_qgc_plan(plan: &PlanFile, flavour: Flavour) -> String {
         }
     }
     let rally: Vec<Value> = plan.rally.iter().map(|r| json!([r.lat(), r.lon(), r.z])).collect();
-    let home = plan.home.unwrap_or_else(|| {
-        plan.mission.iter().find(|i| i.x != 0 || i.y != 0).map_or([0.0; 3], |i| [i.lat(), i.lon(), 0.0])
-    });
+    let home = plan.home_or_first();
     let v = json!({
         "fileType": "Plan",
         "version": 1,
@@ -291,7 +295,7 @@ fn from_qgc_plan(text: &str, file: &str) -> Result<PlanFile, MissionError> {
 
 fn to_wpl(plan: &PlanFile) -> String {
     let mut s = String::from("QGC WPL 110\n");
-    let home = plan.home.unwrap_or([0.0; 3]);
+    let home = plan.home_or_first();
     s.push_str(&format!("0\t1\t0\t16\t0\t0\t0\t0\t{:.7}\t{:.7}\t{:.6}\t1\n", home[0], home[1], home[2]));
     for (k, i) in plan.mission.iter().enumerate() {
         let p: Vec<String> = i.params.iter().map(|v| format!("{v:.8}")).collect();

@@ -18,12 +18,13 @@ use super::{
 use crate::grid::{Cell, GeoRef, LatLon};
 
 /// The autopilot family, for its mission conventions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Flavour {
     /// PX4: items start at seq 0.
     Px4,
     /// ArduPilot: seq 0 is home, the plan starts at seq 1.
+    #[value(name = "ardupilot")]
     ArduPilot,
 }
 

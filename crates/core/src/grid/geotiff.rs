@@ -23,6 +23,10 @@ use std::io::Cursor;
 use tiff::decoder::{Decoder, DecodingResult, Limits};
 use tiff::tags::Tag;
 
+/// The keys of the density model, for messages.
+pub const DENSITY_KEYS: &str = "area=M2 or aircraft=CLASS | width=M,mass=KG,speed=M/S[,angle=DEG]; \
+    failure=P (per cell) or rate=PER_HOUR; shelter=S";
+
 /// How a band's values become risks.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum RiskModel {
@@ -38,12 +42,17 @@ pub enum RiskModel {
     /// risk (Annex F) builds on, with the Poisson chance of at least one
     /// casualty in place of the expected number.
     Density {
-        /// Lethal (critical) area of an impact, m².
+        /// Lethal (critical) area of an impact, m² (given, or from the
+        /// aircraft by [`super::ground_risk::Aircraft::critical_area_m2`]).
         area_m2: f64,
         /// Probability of an uncontrolled descent while crossing one cell.
         failure: f64,
         /// Share of people sheltered from the impact, [0, 1).
         shelter: f64,
+        /// Uncontrolled descents per metre flown, when given as a rate per
+        /// flight hour: `failure` is then this times the cell size
+        /// ([`RiskModel::at_cell_size`]).
+        failure_per_m: Option<f64>,
     },
 }
 
@@ -51,42 +60,141 @@ impl RiskModel {
     /// The density model's defaults: an 8 m² lethal area (a vehicle of about
     /// 1 m span, SORA's smallest class), a 1e-3 chance of coming down per
     /// cell crossed, no shelter.
-    pub const DENSITY_DEFAULTS: RiskModel = RiskModel::Density { area_m2: 8.0, failure: 1e-3, shelter: 0.0 };
+    pub const DENSITY_DEFAULTS: RiskModel =
+        RiskModel::Density { area_m2: 8.0, failure: 1e-3, shelter: 0.0, failure_per_m: None };
 
-    /// Parses `direct` or `density[:area=M2,failure=P,shelter=S]`.
+    /// Parses `direct` or `density[:KEY=VALUE,...]` with the keys of
+    /// [`DENSITY_KEYS`]: the lethal area given (`area`) or from an aircraft
+    /// (`aircraft` = an Annex F class of 1, 3, 8, 20 or 40 m, or `width`,
+    /// `mass`, `speed` and optionally `angle`); the chance of coming down
+    /// per cell (`failure`) or per flight hour (`rate`, at `speed` or the
+    /// class's cruise speed); `shelter`.
     pub fn parse(s: &str) -> Result<RiskModel, String> {
         let s = s.trim();
         if s == "direct" {
             return Ok(RiskModel::Direct);
         }
         let Some(rest) = s.strip_prefix("density") else {
-            return Err(format!("`{s}` is not a risk model; use direct or density[:area=M2,failure=P,shelter=S]"));
+            return Err(format!("`{s}` is not a risk model; use direct or density[:{DENSITY_KEYS}]"));
         };
-        let RiskModel::Density { mut area_m2, mut failure, mut shelter } = Self::DENSITY_DEFAULTS else {
+        let RiskModel::Density { mut area_m2, mut failure, mut shelter, mut failure_per_m } = Self::DENSITY_DEFAULTS
+        else {
             unreachable!("the defaults are a density model")
         };
+        let mut given = std::collections::BTreeMap::new();
         let rest = rest.strip_prefix(':').unwrap_or(rest);
         for part in rest.split(',').filter(|p| !p.is_empty()) {
             let (k, v) = part.split_once('=').ok_or_else(|| format!("`{part}` is not KEY=VALUE"))?;
-            let v: f64 = v.trim().parse().map_err(|_| format!("{k}: `{v}` is not a number"))?;
-            match k.trim() {
+            let k = k.trim();
+            let text = v.trim();
+            let v: f64 = text
+                .strip_suffix('m')
+                .filter(|_| k == "aircraft")
+                .unwrap_or(text)
+                .parse()
+                .map_err(|_| format!("{k}: `{text}` is not a number"))?;
+            if given.insert(k.to_string(), v).is_some() {
+                return Err(format!("{k} is given twice"));
+            }
+            match k {
                 "area" if v > 0.0 && v.is_finite() => area_m2 = v,
                 "failure" if v > 0.0 && v <= 1.0 => failure = v,
                 "shelter" if (0.0..1.0).contains(&v) => shelter = v,
+                "failure_per_m" if v > 0.0 && v.is_finite() => failure_per_m = Some(v),
+                "rate" if v > 0.0 && v.is_finite() => {}
+                "aircraft" | "width" | "mass" | "speed" | "angle" => {}
                 "area" => return Err(format!("area is {v}; it must be a positive number of m²")),
                 "failure" => return Err(format!("failure is {v}; it must be a probability in (0, 1]")),
                 "shelter" => return Err(format!("shelter is {v}; it must be in [0, 1)")),
-                other => return Err(format!("unknown density parameter `{other}` (area, failure, shelter)")),
+                "rate" | "failure_per_m" => return Err(format!("{k} is {v}; it must be a positive number")),
+                other => return Err(format!("unknown density parameter `{other}` ({DENSITY_KEYS})")),
             }
         }
-        Ok(RiskModel::Density { area_m2, failure, shelter })
+        let aircraft = Self::aircraft_of(&given)?;
+        if given.contains_key("speed") && aircraft.is_none() && !given.contains_key("rate") {
+            return Err("speed is the speed of an aircraft (with width and mass) or the one a rate is flown at".into());
+        }
+        if let Some(a) = &aircraft {
+            if given.contains_key("area") {
+                return Err(
+                    "give the lethal area (area) or the aircraft (aircraft, width, mass, speed), not both".into()
+                );
+            }
+            area_m2 = a.critical_area_m2();
+        }
+        if let Some(&rate) = given.get("rate") {
+            if given.contains_key("failure") || given.contains_key("failure_per_m") {
+                return Err(
+                    "give the chance of coming down per cell (failure) or per flight hour (rate), not both".into()
+                );
+            }
+            let speed = given.get("speed").copied().or(aircraft.map(|a| a.cruise_mps)).ok_or_else(|| {
+                "rate (descents per flight hour) needs the speed over the ground: give speed=M/S or aircraft=CLASS"
+                    .to_string()
+            })?;
+            failure_per_m = Some(rate / (speed * 3600.0));
+        }
+        Ok(RiskModel::Density { area_m2, failure, shelter, failure_per_m })
+    }
+
+    /// The aircraft the keys describe, if any: a class (`aircraft`), with
+    /// any of `width`, `mass`, `speed`, `angle` replacing its values, or all
+    /// of `width`, `mass` and `speed` without one.
+    fn aircraft_of(
+        given: &std::collections::BTreeMap<String, f64>,
+    ) -> Result<Option<super::ground_risk::Aircraft>, String> {
+        use super::ground_risk::{Aircraft, CLASSES, DEFAULT_IMPACT_ANGLE_DEG};
+        let keys = ["aircraft", "width", "mass", "angle"];
+        if !keys.iter().any(|k| given.contains_key(*k)) {
+            return Ok(None);
+        }
+        let mut a = match given.get("aircraft") {
+            Some(&w) => Aircraft::class(w).ok_or_else(|| {
+                let classes: Vec<String> = CLASSES.iter().map(|c| format!("{}m", c.0)).collect();
+                format!("aircraft={w}m is not an Annex F class ({}); or give width, mass and speed", classes.join(", "))
+            })?,
+            None => {
+                let need =
+                    |k: &str| given.get(k).copied().ok_or_else(|| format!("an aircraft without a class needs {k}"));
+                Aircraft {
+                    width_m: need("width")?,
+                    mass_kg: need("mass")?,
+                    cruise_mps: need("speed")?,
+                    impact_angle_deg: DEFAULT_IMPACT_ANGLE_DEG,
+                }
+            }
+        };
+        for (k, slot) in [("width", &mut a.width_m), ("mass", &mut a.mass_kg), ("speed", &mut a.cruise_mps)] {
+            if let Some(&v) = given.get(k) {
+                *slot = v;
+            }
+        }
+        if let Some(&v) = given.get("angle") {
+            a.impact_angle_deg = v;
+        }
+        a.check()?;
+        Ok(Some(a))
+    }
+
+    /// This model for cells of `cell_m` metres: a chance of coming down per
+    /// metre becomes one per cell crossed.
+    pub fn at_cell_size(self, cell_m: f64) -> RiskModel {
+        match self {
+            RiskModel::Density { area_m2, shelter, failure_per_m: Some(q), .. } => {
+                RiskModel::Density { area_m2, failure: (q * cell_m).min(1.0), shelter, failure_per_m: Some(q) }
+            }
+            m => m,
+        }
     }
 
     /// Its description, as `parse` reads it.
     pub fn describe(&self) -> String {
         match self {
             RiskModel::Direct => "direct".into(),
-            RiskModel::Density { area_m2, failure, shelter } => {
+            RiskModel::Density { area_m2, shelter, failure_per_m: Some(q), .. } => {
+                format!("density:area={area_m2},failure_per_m={q},shelter={shelter}")
+            }
+            RiskModel::Density { area_m2, failure, shelter, failure_per_m: None } => {
                 format!("density:area={area_m2},failure={failure},shelter={shelter}")
             }
         }
@@ -96,7 +204,7 @@ impl RiskModel {
     pub fn risk(&self, v: f64) -> f64 {
         match *self {
             RiskModel::Direct => v,
-            RiskModel::Density { area_m2, failure, shelter } => {
+            RiskModel::Density { area_m2, failure, shelter, .. } => {
                 let rho = v / 1e6;
                 (failure * -(-rho * area_m2 * (1.0 - shelter)).exp_m1()).min(0.999_999)
             }
@@ -377,6 +485,7 @@ pub fn resample(raster: &Raster, file: &str, cell_size_m: Option<f64>, model: Ri
         return Err(bad(file, format!("at {cell} m cells the grid would be {gw} x {gh}; use a larger --cell-size")));
     }
     let georef = GeoRef { origin: plane.enu_to_latlon(e0, n1), cell_size_m: cell };
+    let model = model.at_cell_size(cell);
     // Every grid corner in pixel coordinates.
     let mut corners = Vec::with_capacity((gw + 1) * (gh + 1));
     for y in 0..=gh {
@@ -438,13 +547,22 @@ mod tests {
         assert_eq!(RiskModel::parse("direct"), Ok(RiskModel::Direct));
         assert_eq!(RiskModel::parse("density"), Ok(RiskModel::DENSITY_DEFAULTS));
         let m = RiskModel::parse("density:area=20,failure=0.01,shelter=0.5").unwrap();
-        assert_eq!(m, RiskModel::Density { area_m2: 20.0, failure: 0.01, shelter: 0.5 });
+        assert_eq!(m, RiskModel::Density { area_m2: 20.0, failure: 0.01, shelter: 0.5, failure_per_m: None });
         // 10,000 people per km² = 0.01 per m²: 1 - exp(-0.01 * 20 * 0.5) = 0.0952.
         assert!((m.risk(10_000.0) - 0.01 * (1.0 - (-0.1f64).exp())).abs() < 1e-15);
         assert_eq!(m.risk(0.0), 0.0);
-        for bad in
-            ["densty", "density:area=0", "density:failure=2", "density:shelter=1", "density:speed=3", "density:area"]
-        {
+        for bad in [
+            "densty",
+            "density:area=0",
+            "density:failure=2",
+            "density:shelter=1",
+            "density:speed=3",
+            "density:area",
+            "density:colour=3",
+            "density:aircraft=5",
+            "density:area=8,aircraft=3",
+            "density:rate=1e-4",
+        ] {
             assert!(RiskModel::parse(bad).is_err(), "{bad}");
         }
         assert!(RiskModel::Direct.check(1.5).is_some() && RiskModel::Direct.check(0.5).is_none());

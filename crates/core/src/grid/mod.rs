@@ -10,6 +10,7 @@ mod error;
 pub mod geofence;
 pub mod georef;
 pub mod geotiff;
+pub mod ground_risk;
 mod io;
 pub mod line;
 pub mod npy;
