@@ -8,6 +8,7 @@ mod corpus;
 mod daemon;
 mod daemon_clock;
 mod geotiff;
+mod ground_risk;
 mod learned;
 mod link;
 mod parsers;

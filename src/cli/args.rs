@@ -126,13 +126,29 @@ pub fn flags_of<A: Args>() -> clap::Command {
     A::augment_args(clap::Command::new("riskplan"))
 }
 
+fn parse_positive(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number")),
+    }
+}
+
 impl SearchArgs {
+    /// `--threshold`, or the one `--tls` over `--flight-hours` gives (never
+    /// below the smallest positive number: no constraint at all).
+    pub fn threshold(&self) -> Threshold {
+        match self.tls.zip(self.flight_hours).and_then(|(t, h)| crate::grid::ground_risk::threshold_for(t, h)) {
+            Some(v) => Threshold::new(v.max(f64::MIN_POSITIVE)).unwrap_or(self.threshold),
+            None => self.threshold,
+        }
+    }
+
     /// The raw settings, for [`crate::request::SearchSettings::new`].
     pub fn raw(&self, heuristic: &str) -> crate::request::RawSearch {
         crate::request::RawSearch {
             heuristic: heuristic.into(),
             search: self.search,
-            threshold: self.threshold,
+            threshold: self.threshold(),
             risk_bound: !self.no_risk_bound,
             shortcut: !self.no_shortcut,
             focal_w: self.focal_w,
@@ -187,6 +203,16 @@ pub struct SearchArgs {
     /// Minimum accumulated safety, in (0, 1].
     #[arg(long, default_value = "0.9")]
     pub threshold: Threshold,
+    /// Instead of --threshold: a target level of safety in fatalities per
+    /// flight hour (SORA's is 1e-6), held over a flight of --flight-hours.
+    /// The threshold becomes exp(-TLS x HOURS): a route's expected
+    /// fatalities (the sum of its cells' risks in the density model) stay
+    /// within TLS x HOURS.
+    #[arg(long, value_name = "PER_HOUR", value_parser = parse_positive, conflicts_with = "threshold", requires = "flight_hours")]
+    pub tls: Option<f64>,
+    /// The flight's duration for --tls, hours.
+    #[arg(long, value_name = "H", value_parser = parse_positive, requires = "tls")]
+    pub flight_hours: Option<f64>,
     /// Turn off pruning by the least remaining risk (exact search).
     #[arg(long)]
     pub no_risk_bound: bool,
