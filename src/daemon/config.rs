@@ -93,9 +93,13 @@ pub struct PlannerSection {
     /// Search algorithm, as `--search`: `asd` or `asd-paper`.
     #[serde(default = "d_search")]
     pub search: String,
-    /// Minimum accumulated safety.
-    #[serde(default = "d_threshold")]
-    pub threshold: f64,
+    /// Minimum accumulated safety (default 0.9), or instead:
+    pub threshold: Option<f64>,
+    /// A target level of safety, fatalities per flight hour, as `--tls`:
+    /// the threshold becomes exp(-tls x flight_hours).
+    pub tls: Option<f64>,
+    /// The flight's duration for `tls`, hours, as `--flight-hours`.
+    pub flight_hours: Option<f64>,
     /// FOCAL bound, as `--focal-w` (1 keeps routes optimal).
     #[serde(default = "d_focal_w")]
     pub focal_w: f64,
@@ -215,9 +219,6 @@ fn d_backoff_max() -> u64 {
 fn d_heuristic() -> String {
     "exact".into()
 }
-fn d_threshold() -> f64 {
-    0.9
-}
 /// A named choice of the TOML, read by the same table as its flag (clap's
 /// [`clap::ValueEnum`] on the domain type).
 fn choice<T: clap::ValueEnum>(file: &str, key: &str, value: &str) -> Result<T, ConfigError> {
@@ -233,6 +234,22 @@ fn choice<T: clap::ValueEnum>(file: &str, key: &str, value: &str) -> Result<T, C
             reason: format!("unknown value \"{value}\"; use {}", names.join(", ")),
         }
     })
+}
+
+/// `planner.threshold`, or the one `planner.tls` gives over `planner.flight_hours`.
+fn threshold_of(p: &PlannerSection) -> Result<crate::search::Threshold, (&'static str, String)> {
+    use crate::search::Threshold;
+    match (p.threshold, p.tls, p.flight_hours) {
+        (Some(_), Some(_), _) => {
+            Err(("tls", "give planner.threshold or planner.tls (with flight_hours), not both".into()))
+        }
+        (_, Some(t), Some(h)) => crate::grid::ground_risk::threshold_for(t, h)
+            .map(|v| Threshold::new(v.max(f64::MIN_POSITIVE)).unwrap_or_default())
+            .ok_or(("tls", format!("tls {t} and flight_hours {h} must both be positive numbers"))),
+        (_, Some(_), None) => Err(("flight_hours", "planner.tls needs the flight's duration in hours".into())),
+        (_, None, Some(_)) => Err(("tls", "planner.flight_hours is the duration for planner.tls".into())),
+        (t, None, None) => Threshold::new(t.unwrap_or(0.9)).map_err(|e| ("threshold", e.to_string())),
+    }
 }
 
 fn d_search() -> String {
@@ -307,7 +324,11 @@ impl Config {
         let raw = RawSearch {
             heuristic: p.heuristic.clone(),
             search: choice(&file, "planner.search", &p.search)?,
-            threshold: crate::request::threshold(p.threshold, Names::Section("planner")).map_err(invalid)?,
+            threshold: threshold_of(p).map_err(|(key, reason)| ConfigError::Invalid {
+                file: file.clone(),
+                key: format!("planner.{key}"),
+                reason,
+            })?,
             risk_bound: p.risk_bound,
             shortcut: p.shortcut,
             focal_w: p.focal_w,
@@ -450,6 +471,9 @@ mod tests {
             ("", "speed_mps = 0.0", "", "`planner.speed_mps`"),
             ("", "models = \"no-such-dir\"", "", "`planner.models`"),
             ("", "threshold = 0.0", "", "`planner.threshold`"),
+            ("", "threshold = 0.9\ntls = 1e-6\nflight_hours = 1.0", "", "`planner.tls`"),
+            ("", "tls = 1e-6", "", "`planner.flight_hours`"),
+            ("", "tls = -1.0\nflight_hours = 1.0", "", "`planner.tls`"),
             ("", "", "poll_ms = 0", "`goals.poll_ms`"),
             ("system_id = 0", "", "", "`link.system_id`"),
             ("component_id = 0", "", "", "`link.component_id`"),
@@ -458,6 +482,9 @@ mod tests {
             let e = load(d.path(), link, planner, goals).unwrap_err().to_string();
             assert!(e.contains(key), "{link} {planner} {goals}: {e}");
         }
+        // A target level of safety instead of a threshold, as `--tls` and `--flight-hours`.
+        let c = load(d.path(), "", "tls = 1e-6\nflight_hours = 0.5", "").unwrap();
+        assert_eq!(c.search.threshold().get(), (-5e-7f64).exp());
         // An inbox that is a file.
         let map = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/city/demo.json");
         let text = format!(

@@ -350,7 +350,7 @@ impl Link {
         let autopilot = loop {
             tokio::select! {
                 _ = tick.tick() => {
-                    conn.send(&header, &heartbeat()).await.map_err(|e| LinkError::Send(e.to_string()))?;
+                    conn.send(&header, &heartbeat()).await.map_err(send_error)?;
                 }
                 r = conn.recv_raw() => {
                     let Ok(raw) = r else { continue };
@@ -510,12 +510,21 @@ impl LinkSender {
         if self.recorder.is_some() {
             record(&self.recorder, &frame_bytes(self.version, header, msg));
         }
-        self.conn.send(&header, msg).await.map(|_| ()).map_err(|e| LinkError::Send(e.to_string()))
+        self.conn.send(&header, msg).await.map(|_| ()).map_err(send_error)
     }
 
     /// Who we are on the link.
     pub fn me(&self) -> Endpoint {
         self.me
+    }
+}
+
+/// A send error in words: an I/O error as the system says it ("Connection
+/// refused (os error 111)"), not the mavlink crate's debug dump of it.
+fn send_error(e: mavlink::error::MessageWriteError) -> LinkError {
+    match e {
+        mavlink::error::MessageWriteError::Io(io) => LinkError::Send(io.to_string()),
+        other => LinkError::Send(other.to_string()),
     }
 }
 
@@ -537,5 +546,18 @@ impl crate::error::Kind for LinkError {
             Self::Open { .. } => crate::error::ErrorKind::Input,
             _ => crate::error::ErrorKind::Link,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_send_error_reads_as_the_system_says_it() {
+        let e = send_error(mavlink::error::MessageWriteError::Io(std::io::ErrorKind::ConnectionRefused.into()));
+        let said = e.to_string();
+        assert!(said.contains("connection refused") || said.contains("Connection refused"), "{said}");
+        assert!(!said.contains("Os {") && !said.contains("kind:"), "no debug dump: {said}");
     }
 }
