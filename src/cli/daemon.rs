@@ -110,6 +110,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
             route: None,
             legs: Some(&legs),
             expansions: Some(&track),
+            tint: "TRACK",
             cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
             scale: a.png_scale,
         };

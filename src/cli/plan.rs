@@ -46,6 +46,7 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
             route: cells.as_deref(),
             legs: legs.as_deref(),
             expansions: Some(&res.expansions),
+            tint: "LABELS",
             cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
             scale: a.png_scale,
         };
@@ -183,6 +184,7 @@ pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
         route: None,
         legs: None,
         expansions: None,
+        tint: "LABELS",
         cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
         scale: a.png_scale,
     };

@@ -27,8 +27,10 @@ pub struct Picture<'a> {
     pub route: Option<&'a [usize]>,
     /// The points the route is flown through in straight legs (cell indices).
     pub legs: Option<&'a [usize]>,
-    /// Labels expanded per cell.
+    /// Labels expanded per cell (or any count per cell, drawn as a blue tint).
     pub expansions: Option<&'a [u32]>,
+    /// What the blue tint counts, for the legend (`LABELS`, `TRACK`).
+    pub tint: &'a str,
     /// The side of a cell in metres, for the scale bar (none without it).
     pub cell_m: Option<f64>,
     /// How risk maps to colour.
@@ -381,7 +383,7 @@ fn legend(
         swatch(cv, LEGS, "FLOWN");
     }
     if pic.expansions.is_some_and(|e| e.iter().any(|&n| n > 0)) {
-        swatch(cv, LABELS, "LABELS");
+        swatch(cv, LABELS, pic.tint);
     }
     if pic.start.is_some() {
         swatch(cv, START, "START");
@@ -448,6 +450,7 @@ mod tests {
                 route: None,
                 legs: None,
                 expansions: None,
+                tint: "LABELS",
                 cell_m: Some(10.0),
                 scale,
             };
