@@ -252,7 +252,8 @@ pub struct PlanArgs {
     /// (exact f, the transformer orders the FOCAL list: optimal at w = 1) or
     /// lagrange (exact distance tightened by Lagrangian bounds on the
     /// label's remaining budget: optimal, fewer labels where the constraint binds).
-    /// Learned models come from $RISKPLAN_MODELS (default models/).
+    /// Learned models are looked for in --models, $RISKPLAN_MODELS, the installed
+    /// <prefix>/share/riskplan/models, then ./models (see the README).
     #[arg(long, default_value = "exact")]
     pub heuristic: String,
     #[command(flatten)]
