@@ -137,10 +137,7 @@ impl SearchArgs {
     /// `--threshold`, or the one `--tls` over `--flight-hours` gives (never
     /// below the smallest positive number: no constraint at all).
     pub fn threshold(&self) -> Threshold {
-        match self.tls.zip(self.flight_hours).and_then(|(t, h)| crate::grid::ground_risk::threshold_for(t, h)) {
-            Some(v) => Threshold::new(v.max(f64::MIN_POSITIVE)).unwrap_or(self.threshold),
-            None => self.threshold,
-        }
+        self.tls.zip(self.flight_hours).and_then(|(t, h)| Threshold::from_target(t, h)).unwrap_or(self.threshold)
     }
 
     /// The raw settings, for [`crate::request::SearchSettings::new`].

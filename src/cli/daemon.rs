@@ -103,16 +103,12 @@ pub(super) fn replay(a: ReplayArgs) -> Result<u8, Failure> {
             .unwrap_or_default();
         legs.dedup();
         let pic = Picture {
-            grid: &map.grid,
-            fenced: Some(&map.fenced),
             start: cells.first().copied(),
             goal: cells.last().copied(),
-            route: None,
             legs: Some(&legs),
             expansions: Some(&track),
             tint: "TRACK",
-            cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
-            scale: a.png_scale,
+            ..Picture::of(map, a.png_scale)
         };
         render_png(&pic, png)?;
     }

@@ -102,17 +102,22 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
 /// error says what it holds). The error goes on to stderr and the exit code.
 pub(super) fn json_failure(json: bool, told: bool, r: Result<u8, Failure>) -> Result<u8, Failure> {
     if let (true, false, Err(e)) = (json, told, &r) {
-        let changed = e.kind == ErrorKind::VehicleChanged;
-        let out = serde_json::json!({
-            "status": if e.kind == ErrorKind::Input { "refused" } else { "failed" },
-            "error": e.to_string(),
-            "exit_code": e.exit_code(),
-            "vehicle_changed": changed,
-            "vehicle_state": if changed { "unknown" } else { "previous" },
-        });
-        let _ = say(format_args!("{out}"));
+        let status = if e.kind == ErrorKind::Input { "refused" } else { "failed" };
+        let _ = say(format_args!("{}", failure_json(e, status)));
     }
     r
+}
+
+/// A failure as the JSON object of [`json_failure`], with `status`.
+pub(super) fn failure_json(e: &Failure, status: &str) -> serde_json::Value {
+    let changed = e.kind == ErrorKind::VehicleChanged;
+    serde_json::json!({
+        "status": status,
+        "error": e.to_string(),
+        "exit_code": e.exit_code(),
+        "vehicle_changed": changed,
+        "vehicle_state": if changed { "unknown" } else { "previous" },
+    })
 }
 
 /// Logs to stderr, filtered by `RUST_LOG` (default `level`): plain text,

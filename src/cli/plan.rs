@@ -7,6 +7,7 @@ use crate::grid::{load_map, Cell, RiskMap};
 use crate::heuristic::onnx::RuntimeSettings;
 use crate::mission::export::{write_mission_file, write_route_file, RouteFormat, RouteShape};
 use crate::mission::footprint::NO_VEHICLE;
+use crate::mission::plan_file::check_plan_path;
 use crate::mission::{FlightParams, Legs};
 use crate::planner::{CheckedRoute, Planner};
 use crate::render::{render_png, Picture};
@@ -17,12 +18,8 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
     let settings = SearchSettings::new(&a.search.raw(&a.heuristic), Names::Flags(&flags))?.with_runtime(runtime);
     let mission = MissionSettings::new(&a.mission.raw(), false, Names::Flags(&flags))?;
     let formats = a.out.iter().map(|p| RouteFormat::of(p)).collect::<Result<Vec<_>, _>>()?;
-    if let Some(p) = a.out.iter().find(|p| a.mission.fence && p.extension().is_some_and(|e| e == "waypoints")) {
-        return Err(InputError(format!(
-            "--out {} with --fence: a QGC WPL .waypoints file holds only a mission; write the fence to a .plan file",
-            p.display()
-        ))
-        .into());
+    for (p, _) in a.out.iter().zip(&formats).filter(|(_, f)| **f == RouteFormat::Mission) {
+        check_plan_path(p, a.mission.fence.then_some("a fence")).map_err(|e| InputError(format!("--out {e}")))?;
     }
     let map = load_map(&a.map.map, &a.map.load.options())?;
     if !a.out.is_empty() {
@@ -39,16 +36,12 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
         let legs: Option<Vec<usize>> =
             route.filter(|r| r.legs() == Legs::Straight).map(|r| r.points().iter().map(|&c| grid.index(c)).collect());
         let pic = Picture {
-            grid,
-            fenced: Some(&map.fenced),
             start: Some(grid.index(a.from)),
             goal: Some(grid.index(a.to)),
             route: cells.as_deref(),
             legs: legs.as_deref(),
             expansions: Some(&res.expansions),
-            tint: "LABELS",
-            cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
-            scale: a.png_scale,
+            ..Picture::of(&map, a.png_scale)
         };
         render_png(&pic, png)?;
     }
@@ -176,19 +169,7 @@ fn write_out(
 
 pub(super) fn render(a: RenderArgs) -> Result<u8, Failure> {
     let map = load_map(&a.map.map, &a.map.load.options())?;
-    let pic = Picture {
-        grid: &map.grid,
-        fenced: Some(&map.fenced),
-        start: None,
-        goal: None,
-        route: None,
-        legs: None,
-        expansions: None,
-        tint: "LABELS",
-        cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
-        scale: a.png_scale,
-    };
-    render_png(&pic, &a.png)?;
+    render_png(&Picture::of(&map, a.png_scale), &a.png)?;
     say!("{}", a.png.display());
     Ok(EXIT_OK)
 }

@@ -11,7 +11,8 @@ use crate::heuristic::onnx::RuntimeSettings;
 use crate::link::codec::check_items;
 use crate::link::ops::Cancel;
 use crate::link::{ops, Autopilot, Link, LinkConfig, TransferConfig};
-use crate::mission::export::{write_mission_file, RouteFormat};
+use crate::mission::export::write_mission_file;
+use crate::mission::plan_file::check_plan_path;
 use crate::mission::{read_plan_file, write_plan_file, FlightParams, MissionItem, MissionType, PlanFile, VehicleFix};
 use crate::planner::{CheckedRoute, Planner};
 use crate::request::{LinkSettings, MissionSettings, Names, PlanRequest, RawLink, SearchSettings, Threshold};
@@ -77,9 +78,7 @@ fn flyable_map(path: &std::path::Path, a: &UploadArgs) -> Result<RiskMap, crate:
 
 fn prepare(a: &UploadArgs, onnx: RuntimeSettings) -> Result<UploadRequest, Failure> {
     if let Some(p) = &a.mission_out {
-        if RouteFormat::of(p)? != RouteFormat::Mission {
-            return Err(InputError(format!("--mission-out {}: write a .plan or .waypoints file", p.display())).into());
-        }
+        check_plan_path(p, None).map_err(|e| InputError(format!("--mission-out {e}")))?;
     }
     let raw = a.mission.raw();
     let flags = flags_of::<UploadArgs>();
@@ -191,8 +190,7 @@ fn upload_told(a: &UploadArgs, onnx: RuntimeSettings, told: &std::cell::Cell<boo
         let (link, ap) = Link::connect(&link_cfg).await?;
         let refused = |e: Failure| {
             if a.json {
-                let out = json!({"status": "refused", "error": e.to_string(), "exit_code": e.exit_code(), "vehicle_changed": false, "vehicle_state": "previous"});
-                told.set(super::say(format_args!("{out}")).is_ok());
+                told.set(super::say(format_args!("{}", super::failure_json(&e, "refused"))).is_ok());
             }
             e
         };
@@ -345,19 +343,10 @@ pub(super) fn download(a: DownloadArgs) -> Result<u8, Failure> {
 }
 
 fn download_list(a: DownloadArgs) -> Result<u8, Failure> {
-    let ext = a.out.extension().and_then(|e| e.to_str()).unwrap_or("");
-    if !matches!(ext, "plan" | "waypoints") {
-        return Err(InputError(format!("--out {}: use a .plan or .waypoints file", a.out.display())).into());
-    }
     let t = a.kind;
-    if ext == "waypoints" && t != MissionType::Mission {
-        return Err(InputError(format!(
-            "--out {}: a QGC WPL .waypoints file holds only a mission, not a {} list; use a .plan file",
-            a.out.display(),
-            t.name()
-        ))
-        .into());
-    }
+    let list = format!("a {} list", t.name());
+    check_plan_path(&a.out, (t != MissionType::Mission).then_some(list.as_str()))
+        .map_err(|e| InputError(format!("--out {e}")))?;
     runtime().block_on(async {
         let (link, ap, tcfg) = connect(&a.link).await?;
         let items = ops::download(&link, &ap, t, tcfg).await?;

@@ -237,18 +237,20 @@ fn choice<T: clap::ValueEnum>(file: &str, key: &str, value: &str) -> Result<T, C
 }
 
 /// `planner.threshold`, or the one `planner.tls` gives over `planner.flight_hours`.
-fn threshold_of(p: &PlannerSection) -> Result<crate::search::Threshold, (&'static str, String)> {
-    use crate::search::Threshold;
+fn threshold_of(p: &PlannerSection) -> Result<crate::search::Threshold, RequestError> {
+    let names = Names::Section("planner");
+    let bad = |key: &str, reason: String| Err(RequestError { field: names.of(key), reason });
     match (p.threshold, p.tls, p.flight_hours) {
         (Some(_), Some(_), _) => {
-            Err(("tls", "give planner.threshold or planner.tls (with flight_hours), not both".into()))
+            bad("tls", "give planner.threshold or planner.tls (with flight_hours), not both".into())
         }
-        (_, Some(t), Some(h)) => crate::grid::ground_risk::threshold_for(t, h)
-            .map(|v| Threshold::new(v.max(f64::MIN_POSITIVE)).unwrap_or_default())
-            .ok_or(("tls", format!("tls {t} and flight_hours {h} must both be positive numbers"))),
-        (_, Some(_), None) => Err(("flight_hours", "planner.tls needs the flight's duration in hours".into())),
-        (_, None, Some(_)) => Err(("tls", "planner.flight_hours is the duration for planner.tls".into())),
-        (t, None, None) => Threshold::new(t.unwrap_or(0.9)).map_err(|e| ("threshold", e.to_string())),
+        (_, Some(t), Some(h)) => match crate::search::Threshold::from_target(t, h) {
+            Some(threshold) => Ok(threshold),
+            None => bad("tls", format!("tls {t} and flight_hours {h} must both be positive numbers")),
+        },
+        (_, Some(_), None) => bad("flight_hours", "planner.tls needs the flight's duration in hours".into()),
+        (_, None, Some(_)) => bad("tls", "planner.flight_hours is the duration for planner.tls".into()),
+        (t, None, None) => crate::request::threshold(t.unwrap_or(0.9), names),
     }
 }
 
@@ -324,11 +326,7 @@ impl Config {
         let raw = RawSearch {
             heuristic: p.heuristic.clone(),
             search: choice(&file, "planner.search", &p.search)?,
-            threshold: threshold_of(p).map_err(|(key, reason)| ConfigError::Invalid {
-                file: file.clone(),
-                key: format!("planner.{key}"),
-                reason,
-            })?,
+            threshold: threshold_of(p).map_err(invalid)?,
             risk_bound: p.risk_bound,
             shortcut: p.shortcut,
             focal_w: p.focal_w,

@@ -93,23 +93,31 @@ fn num(v: f32) -> Value {
     }
 }
 
+/// Whether a plan file can be written to `path`: a `.plan`, or a
+/// `.waypoints` when it is to hold a mission only (`beyond_mission` names
+/// what else it would hold, such as "a fence"). The one rule `download`,
+/// `plan --out` and [`write_plan_file`] check, before any work.
+pub fn check_plan_path(path: &Path, beyond_mission: Option<&str>) -> Result<(), MissionError> {
+    let file = path.display().to_string();
+    match (extension(path).as_deref(), beyond_mission) {
+        (Some("plan"), _) | (Some("waypoints") | Some("txt"), None) => Ok(()),
+        (Some("waypoints") | Some("txt"), Some(what)) => Err(MissionError::Format {
+            file,
+            reason: format!("a QGC WPL .waypoints file holds only a mission, not {what}; use a .plan file"),
+        }),
+        _ => Err(MissionError::Format { file, reason: "unknown plan format (use .plan or .waypoints)".into() }),
+    }
+}
+
 /// Writes `plan` to `path` (`.plan` or `.waypoints`).
 pub fn write_plan_file(plan: &PlanFile, path: &Path, flavour: Flavour) -> Result<(), MissionError> {
-    let file = path.display().to_string();
+    let beyond = (!plan.fence.is_empty() || !plan.rally.is_empty()).then_some("a fence or rally points");
+    check_plan_path(path, beyond)?;
     let text = match extension(path).as_deref() {
         Some("plan") => to_qgc_plan(plan, flavour),
-        Some("waypoints") | Some("txt") if !plan.fence.is_empty() || !plan.rally.is_empty() => {
-            return Err(MissionError::Format {
-                file,
-                reason:
-                    "a QGC WPL .waypoints file holds only a mission, not a fence or rally points; write a .plan file"
-                        .into(),
-            })
-        }
-        Some("waypoints") | Some("txt") => to_wpl(plan),
-        _ => return Err(MissionError::Format { file, reason: "unknown plan format (use .plan or .waypoints)".into() }),
+        _ => to_wpl(plan),
     };
-    std::fs::write(path, text).map_err(|cause| MissionError::Io { file, cause })
+    std::fs::write(path, text).map_err(|cause| MissionError::Io { file: path.display().to_string(), cause })
 }
 
 /// Reads a `.plan` or `.waypoints` file.

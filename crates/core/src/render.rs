@@ -37,6 +37,26 @@ pub struct Picture<'a> {
     pub scale: Scale,
 }
 
+impl<'a> Picture<'a> {
+    /// `map` alone: its grid, its geofence and (when it is georeferenced)
+    /// its cell size for the scale bar; add a route, markers or a tint with
+    /// `Picture { route: ..., ..Picture::of(map, scale) }`.
+    pub fn of(map: &'a crate::grid::RiskMap, scale: Scale) -> Picture<'a> {
+        Picture {
+            grid: &map.grid,
+            fenced: Some(&map.fenced),
+            start: None,
+            goal: None,
+            route: None,
+            legs: None,
+            expansions: None,
+            tint: "LABELS",
+            cell_m: map.georeferenced.then_some(map.georef.cell_size_m),
+            scale,
+        }
+    }
+}
+
 /// How a cell's risk becomes its shade.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]

@@ -76,6 +76,15 @@ impl Threshold {
         -self.0.ln()
     }
 
+    /// The threshold that holds a flight of `hours` to a target level of
+    /// safety of `tls` fatalities per flight hour
+    /// ([`crate::grid::ground_risk::threshold_for`]), never below the
+    /// smallest positive number (no constraint at all); `None` unless both
+    /// are positive and finite.
+    pub fn from_target(tls: f64, hours: f64) -> Option<Threshold> {
+        crate::grid::ground_risk::threshold_for(tls, hours).map(|v| Threshold(v.max(f64::MIN_POSITIVE)))
+    }
+
     /// What the rest of a route must keep once it has kept `safety` (in
     /// [threshold, 1]) so far: `threshold / safety`, at most 1.
     pub fn after(self, safety: f64) -> Threshold {
