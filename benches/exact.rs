@@ -177,6 +177,7 @@ fn generated(repeats: usize) {
                 goal: t,
                 budget: f64::INFINITY,
                 upper: f64::INFINITY,
+                upper_risk: f64::INFINITY,
             });
             let binding = route.length() > dt.distance(&grid, s) as usize;
             let mut times = Vec::with_capacity(repeats);

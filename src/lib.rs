@@ -8,7 +8,9 @@
 
 // The planner core (no tokio, no MAVLink), re-exported so that `riskplan::grid` and
 // `crate::grid` name the same module on both sides of the crate boundary.
-pub use riskplan_core::{bounded, check, dataset, error, grid, heuristic, mapgen, render, rng, search, strict_json};
+pub use riskplan_core::{
+    bounded, check, dataset, error, grid, heuristic, mapgen, radix_heap, render, rng, search, strict_json,
+};
 
 pub mod cli;
 pub mod daemon;

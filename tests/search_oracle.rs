@@ -8,6 +8,7 @@ use crate::util::oracle::optimal_length;
 use proptest::prelude::*;
 use riskplan::check::check_route;
 use riskplan::grid::RiskGrid;
+use riskplan::heuristic::lagrange::Lagrange;
 use riskplan::heuristic::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use riskplan::search::{by_name, solve, Algorithm, RiskTable, SearchOptions, Threshold};
 
@@ -293,7 +294,7 @@ proptest! {
         let grid = make_grid(w, h, recipe, &draws);
         let goal = gi % grid.len();
         prop_assume!(!grid.is_blocked(goal));
-        let q = Query { grid: &grid, start: goal, goal, budget: f64::INFINITY, upper: f64::INFINITY };
+        let q = Query { grid: &grid, start: goal, goal, budget: f64::INFINITY, upper: f64::INFINITY, upper_risk: f64::INFINITY };
         let (mut lazy, mut full) = (DistanceTable::default(), DistanceTable::default());
         lazy.start(&q);
         full.start(&q);
@@ -313,4 +314,80 @@ proptest! {
             prop_assert_eq!(lazy.exceeds(&grid, v, limit), all[v] > limit, "cell {} limit {}", v, limit);
         }
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+
+    /// The tuned Lagrangian bound (what `exact` uses on long binding
+    /// queries), made to tune on every query of a small map, against the
+    /// label-setting oracle: the same optimal length, a route the checker
+    /// passes, and the same verdict when none exists.
+    #[test]
+    fn the_tuned_bound_matches_the_oracle_on_every_query(
+        w in 1usize..=12,
+        h in 1usize..=12,
+        recipe in recipe(),
+        threshold in prop_oneof![Just(0.9), Just(0.8), Just(0.95)],
+        draws in prop::collection::vec((any::<u8>(), 0.0f64..1.0), 144),
+        si in 0usize..144,
+        gi in 0usize..144,
+    ) {
+        let grid = make_grid(w, h, recipe, &draws);
+        let ends = endpoints(&grid, si, gi);
+        prop_assume!(ends.is_some());
+        let (start, goal) = ends.unwrap();
+        let expected = optimal_length(&grid, start, goal, threshold);
+        let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..SearchOptions::default() };
+        for o in [opts, SearchOptions { shortcut: false, ..opts }] {
+            let mut heur = Lagrange::tuned_from(0);
+            let res = solve(&grid, start, goal, &mut heur, Algorithm::Asd, &o).unwrap();
+            match (&res.route, expected) {
+                (None, None) => {}
+                (Some(route), Some(len)) => {
+                    prop_assert_eq!(route.length(), len, "{:?}", o);
+                    let v = check_route(&grid, &route.to_cells(&grid), grid.cell(start), grid.cell(goal), threshold);
+                    prop_assert!(v.ok(), "{:?}: {:?}", o, v.violations);
+                }
+                (got, want) => prop_assert!(false, "{:?}: got {:?}, oracle says {:?}", o, got, want),
+            }
+        }
+    }
+}
+
+/// On long binding queries of a low-risk map (the regime `exact` tunes
+/// in), the tuned bound returns routes as long as the plain exact
+/// distance's (itself held to the oracle above), passes the checker, and
+/// expands fewer labels in all.
+#[test]
+fn the_tuned_bound_keeps_long_routes_optimal_with_fewer_labels() {
+    use riskplan::mapgen::{random_map, RandomParams};
+    let (mut tuned_labels, mut plain_labels, mut binding) = (0u64, 0u64, 0);
+    for seed in 0..6u64 {
+        let grid = random_map(&RandomParams { size: 96, low_max: 0.004, ..RandomParams::default() }, seed);
+        let free: Vec<usize> = (0..grid.len()).filter(|&c| !grid.is_blocked(c)).collect();
+        for k in 0..8usize {
+            let (start, goal) =
+                (free[(k * 131 + seed as usize * 17) % free.len()], free[free.len() - 1 - (k * 97) % free.len()]);
+            let opts = SearchOptions::default();
+            let plain = solve(&grid, start, goal, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
+            let mut heur = Lagrange::tuned_from(60);
+            let tuned = solve(&grid, start, goal, &mut heur, Algorithm::Asd, &opts).unwrap();
+            assert_eq!(
+                tuned.route.as_ref().map(|r| r.length()),
+                plain.route.as_ref().map(|r| r.length()),
+                "seed {seed} task {k}"
+            );
+            if let Some(route) = &tuned.route {
+                assert!(check_route(&grid, &route.to_cells(&grid), grid.cell(start), grid.cell(goal), 0.9).ok());
+            }
+            if heur.tried() > 0 {
+                binding += 1;
+                tuned_labels += tuned.stats.nodes_explored;
+                plain_labels += plain.stats.nodes_explored;
+            }
+        }
+    }
+    assert!(binding >= 5, "only {binding} queries tuned: the test maps no longer bind");
+    assert!(tuned_labels < plain_labels, "tuned {tuned_labels} labels, plain {plain_labels}");
 }

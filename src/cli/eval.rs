@@ -116,7 +116,14 @@ pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings)
 fn task_features(maps: &[RiskMap], task: &Task, budget: f64) -> Vec<f32> {
     let g = &maps[task.map].grid;
     let mut table = crate::heuristic::DistanceTable::default();
-    table.start(&crate::heuristic::Query { grid: g, start: task.start, goal: task.goal, budget, upper: f64::INFINITY });
+    table.start(&crate::heuristic::Query {
+        grid: g,
+        start: task.start,
+        goal: task.goal,
+        budget,
+        upper: f64::INFINITY,
+        upper_risk: f64::INFINITY,
+    });
     crate::heuristic::lagrange::query_features(g, &mut table, task.start, task.goal, budget).to_vec()
 }
 

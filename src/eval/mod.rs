@@ -208,6 +208,7 @@ pub fn reference(
         goal: task.goal,
         budget: f64::INFINITY,
         upper: f64::INFINITY,
+        upper_risk: f64::INFINITY,
     });
     let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);

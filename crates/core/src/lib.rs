@@ -94,6 +94,7 @@ pub mod error;
 pub mod grid;
 pub mod heuristic;
 pub mod mapgen;
+pub mod radix_heap;
 pub mod render;
 pub mod rng;
 pub mod search;

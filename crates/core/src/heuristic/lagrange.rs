@@ -28,9 +28,8 @@
 
 use super::exact::UNREACHABLE;
 use super::{DistanceTable, ExactDistance, Heuristic, HeuristicError, LabelRef, Properties, Query};
-use crate::grid::{RiskGrid, Stamps};
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
+use crate::grid::RiskGrid;
+use crate::radix_heap::RadixHeap;
 use std::path::PathBuf;
 
 /// The multipliers, in moves per unit of `-ln(safety)`: a route that
@@ -38,16 +37,27 @@ use std::path::PathBuf;
 pub const LAMBDAS: [f64; 3] = [95.0, 285.0, 950.0];
 
 /// Least `moves + lambda * risk` to the goal, settled on demand.
+/// One cell of a [`LagrangeTable`], in one place so that a relaxation
+/// touches one cache line: the value, the next cell towards the goal, and
+/// the stamp that says whether both are this query's (`2 * epoch`: seen,
+/// `2 * epoch + 1`: settled).
+#[derive(Debug, Default, Clone, Copy)]
+struct Slot {
+    dist: f64,
+    next: u32,
+    stamp: u32,
+}
+
 #[derive(Debug, Default, Clone)]
 struct LagrangeTable {
     lambda: f64,
-    seen: Stamps,
-    done: Stamps,
-    dist: Vec<f64>,
-    /// By `D_lambda` plus the Manhattan distance to `toward`.
-    heap: BinaryHeap<Reverse<(u64, u32)>>,
-    /// The query's start cell.
-    toward: crate::grid::Cell,
+    slots: Vec<Slot>,
+    epoch: u32,
+    /// By `D_lambda` plus the Manhattan distance to the start.
+    heap: RadixHeap,
+    /// The query's start cell, column and row.
+    toward: (i64, i64),
+    width: usize,
     /// Values beyond this are not needed exactly (see [`LagrangeTable::start`]).
     cap: f64,
 }
@@ -61,54 +71,93 @@ impl LagrangeTable {
     /// cap less `to_start(v)`, still a lower bound and still past `upper`.
     fn start(&mut self, grid: &RiskGrid, goal: usize, start: usize, upper: f64, budget: f64) {
         let n = grid.len();
-        self.toward = grid.cell(start);
+        let c = grid.cell(start);
+        self.toward = (i64::from(c.x), i64::from(c.y));
+        self.width = grid.width();
         self.cap = upper + self.lambda * budget + 1.0;
         if !self.cap.is_finite() {
             self.cap = f64::INFINITY;
         }
-        if self.seen.next_query(n) {
-            self.dist = vec![0.0; n];
+        if self.slots.len() != n || self.epoch >= u32::MAX / 2 - 1 {
+            // Zeroed (lazily mapped) memory: stamps of 0 belong to no query.
+            self.slots = vec![Slot::default(); n];
+            self.epoch = 0;
         }
-        self.done.next_query(n);
+        self.epoch += 1;
         self.heap.clear();
-        self.seen.set(goal);
-        self.dist[goal] = 0.0;
-        let key = self.to_start(grid, goal);
-        self.heap.push(Reverse((key.to_bits(), goal as u32)));
+        self.slots[goal] = Slot { dist: 0.0, next: u32::MAX, stamp: self.seen_stamp() };
+        let key = self.to_start(goal);
+        self.heap.push(key.to_bits(), goal as u32);
+    }
+
+    fn seen_stamp(&self) -> u32 {
+        2 * self.epoch
+    }
+
+    fn done(&self, v: usize) -> bool {
+        self.slots[v].stamp == self.seen_stamp() + 1
     }
 
     /// Manhattan distance from `v` to the start: a consistent lower bound
     /// on the rest of a backward route to it.
-    fn to_start(&self, grid: &RiskGrid, v: usize) -> f64 {
-        let c = grid.cell(v);
-        f64::from(c.x.abs_diff(self.toward.x) + c.y.abs_diff(self.toward.y))
+    fn to_start(&self, v: usize) -> f64 {
+        let (x, y) = ((v % self.width) as i64, (v / self.width) as i64);
+        ((x - self.toward.0).abs() + (y - self.toward.1).abs()) as f64
     }
 
     /// `D_lambda(v)`, or a lower bound on it when that is past the cap
     /// (infinite when the goal cannot be reached at all).
     fn value(&mut self, grid: &RiskGrid, v: usize) -> f64 {
         let cost = grid.costs();
-        while !self.done.has(v) {
-            let Some(Reverse((_, u))) = self.heap.pop() else { return self.cap - self.to_start(grid, v) };
+        let (seen, width) = (self.seen_stamp(), self.width);
+        while !self.done(v) {
+            let Some((_, u)) = self.heap.pop() else { return self.cap - self.to_start(v) };
             let u = u as usize;
-            if self.done.has(u) {
+            if self.done(u) {
                 continue;
             }
-            self.done.set(u);
+            self.slots[u].stamp = seen + 1;
             // Entering u from a neighbour costs one move and lambda * cost[u].
-            let step = 1.0 + self.lambda * cost[u];
-            let d = self.dist[u] + step;
+            let d = self.slots[u].dist + 1.0 + self.lambda * cost[u];
+            // A neighbour is one move nearer the start or one further.
+            let (ux, uy) = ((u % width) as i64, (u / width) as i64);
+            let here = (ux - self.toward.0).abs() + (uy - self.toward.1).abs();
             for &w in grid.open_neighbors(u) {
                 let w = w as usize;
-                let key = d + self.to_start(grid, w);
-                if key <= self.cap && (!self.seen.has(w) || d < self.dist[w]) {
-                    self.seen.set(w);
-                    self.dist[w] = d;
-                    self.heap.push(Reverse((key.to_bits(), w as u32)));
+                let nearer = if w + width == u {
+                    uy > self.toward.1
+                } else if w == u + width {
+                    uy < self.toward.1
+                } else if w + 1 == u {
+                    ux > self.toward.0
+                } else {
+                    ux < self.toward.0
+                };
+                let key = d + (if nearer { here - 1 } else { here + 1 }) as f64;
+                let slot = &mut self.slots[w];
+                if key <= self.cap && (slot.stamp < seen || d < slot.dist) {
+                    *slot = Slot { dist: d, next: u as u32, stamp: seen };
+                    self.heap.push(key.to_bits(), w as u32);
                 }
             }
         }
-        self.dist[v]
+        self.slots[v].dist
+    }
+
+    /// A least `moves + lambda * risk` route from `v` to the goal, `v`
+    /// first, when `v` is within the cap.
+    fn route_from(&mut self, grid: &RiskGrid, goal: usize, v: usize) -> Option<Vec<usize>> {
+        self.value(grid, v);
+        if !self.done(v) {
+            return None;
+        }
+        let mut route = vec![v];
+        let mut c = v;
+        while c != goal {
+            c = self.slots[c].next as usize;
+            route.push(c);
+        }
+        Some(route)
     }
 }
 
@@ -188,6 +237,9 @@ impl LambdaModel {
 
 /// Where a query's multipliers come from.
 enum Multipliers {
+    /// The query's own: the Lagrangian dual's best multiplier, found by
+    /// walking the hull of routes ([`Lagrange::tune`]).
+    Tuned,
     /// The same ones for every query.
     Fixed(Vec<f64>),
     /// One per query from the multiplier model (loaded on first use by the runtime).
@@ -200,6 +252,15 @@ pub struct Lagrange {
     tables: Vec<LagrangeTable>,
     budget: f64,
     multipliers: Multipliers,
+    /// The shortest feasible route the tuning met, start first.
+    incumbent: Option<Vec<usize>>,
+    /// Multipliers the last query tried while tuning.
+    tried: usize,
+    /// How many of `tables` this query reads (the tables are kept across
+    /// queries for their memory).
+    live: usize,
+    /// Tuned: the least shortest distance that tunes.
+    tune_from: u32,
 }
 
 impl Default for Lagrange {
@@ -209,9 +270,33 @@ impl Default for Lagrange {
     }
 }
 
+/// Queries whose shortest route is at least this many moves tune their
+/// multiplier; shorter ones search with the exact distance alone, whose
+/// labels are cheaper than a tuning pass (measured on the shared thirds
+/// maps: the tuned bound halves the labels of 32 to 256 binding tasks and
+/// costs 1.4 to 1.7 times their time).
+pub const TUNE_FROM_MOVES: u32 = 400;
+
+/// At most this many multipliers are tried per query while tuning; each is
+/// one backward search, aimed at the start.
+pub const TUNE_STEPS: usize = 16;
+
+/// Tuning stops once the bound at the start is within this share of the
+/// incumbent's length: the passes that would close the rest cost more than
+/// the labels they would save.
+pub const TUNE_GAP: f64 = 0.01;
+
+/// A route's moves and risk.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    moves: f64,
+    risk: f64,
+}
+
 impl std::fmt::Debug for Lagrange {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match &self.multipliers {
+            Multipliers::Tuned => f.debug_struct("Lagrange").field("tuned", &true).finish(),
             Multipliers::Fixed(l) => f.debug_struct("Lagrange").field("lambdas", l).finish(),
             Multipliers::Learned(..) => f.debug_struct("Lagrange").field("learned", &true).finish(),
         }
@@ -226,7 +311,101 @@ impl Lagrange {
             tables: Vec::new(),
             budget: 0.0,
             multipliers: Multipliers::Fixed(lambdas),
+            incumbent: None,
+            tried: 0,
+            live: 0,
+            tune_from: TUNE_FROM_MOVES,
         }
+    }
+
+    /// How many multipliers the last query tried while tuning (0 when it
+    /// did not tune).
+    pub fn tried(&self) -> usize {
+        self.tried
+    }
+
+    /// Tunes the multiplier to the query: the best lower bound at the start
+    /// of the form `D_lambda(start) - lambda * budget` is the Lagrangian
+    /// dual, whose optimum lies where the lower convex hull of the routes'
+    /// (moves, risk) points crosses the budget. It walks that hull (Handler
+    /// and Zang's method): from two routes on either side of the budget,
+    /// the least-risk shortest one (over it) and a feasible one, the next
+    /// multiplier is the slope between them; the least `moves + lambda *
+    /// risk` route either lies below that line, and replaces the end on its
+    /// side of the budget, or proves the multiplier optimal. Each step is
+    /// one backward search aimed at the start ([`LagrangeTable`]), and the
+    /// last one's table is what the search reads. Feasible routes met on
+    /// the way become the incumbent, whose length bounds the optimum.
+    ///
+    /// Returns `false` (nothing to tune) when no feasible route or no
+    /// binding constraint is known.
+    fn tune(&mut self, q: &Query) -> bool {
+        let budget = q.budget;
+        if !(budget.is_finite() && q.upper.is_finite() && q.upper_risk <= budget) {
+            return false;
+        }
+        let Some(table) = self.exact.distance_table() else { return false };
+        let moves = table.distance(q.grid, q.start);
+        if moves == UNREACHABLE {
+            return false;
+        }
+        if moves < self.tune_from {
+            return false;
+        }
+        let mut lo = Point { moves: f64::from(moves), risk: table.risk_to_go(q.grid, q.start) };
+        let mut hi = Point { moves: q.upper, risk: q.upper_risk };
+        if lo.risk <= budget {
+            return false; // the shortest route is feasible: nothing binds
+        }
+        // tables[0] keeps the pass with the best bound at the start, tables[1] is the next pass.
+        self.tables.resize_with(self.tables.len().max(2), Default::default);
+        let mut best = f64::NEG_INFINITY;
+        for _ in 0..TUNE_STEPS {
+            let lambda = (hi.moves - lo.moves) / (lo.risk - hi.risk);
+            if !(lambda.is_finite() && lambda > 0.0) {
+                break;
+            }
+            self.tried += 1;
+            let t = &mut self.tables[1];
+            t.lambda = lambda;
+            // Started with an upper bound no shorter than the final incumbent,
+            // so its cap prunes nothing the search will need.
+            t.start(q.grid, q.goal, q.start, hi.moves, budget);
+            let Some(route) = t.route_from(q.grid, q.goal, q.start) else { break };
+            let value = t.value(q.grid, q.start);
+            let p = Point { moves: route.len() as f64 - 1.0, risk: crate::search::route_risk(q.grid, &route) };
+            if value - lambda * budget > best {
+                best = value - lambda * budget;
+                self.tables.swap(0, 1);
+            }
+            let line = lo.moves + lambda * lo.risk;
+            if p.moves + lambda * p.risk >= line - 1e-9 * (1.0 + line.abs()) {
+                break; // nothing below the line: lambda is the dual's optimum
+            }
+            if p.risk <= budget {
+                hi = p;
+                self.incumbent = Some(route);
+            } else {
+                lo = p;
+            }
+            if hi.moves - best <= TUNE_GAP * hi.moves {
+                break; // close enough: the search closes the rest
+            }
+        }
+        self.tried > 0
+    }
+
+    /// The `exact` heuristic: the exact distance, and on long queries where
+    /// the constraint binds the Lagrangian bound with the query's own
+    /// multiplier ([`Lagrange::tune`]) and the feasible routes tuning meets.
+    pub fn tuned() -> Self {
+        Lagrange::tuned_from(TUNE_FROM_MOVES)
+    }
+
+    /// Like [`Lagrange::tuned`], tuning queries whose shortest route has at
+    /// least `moves` moves (tests tune small maps with it).
+    pub fn tuned_from(moves: u32) -> Self {
+        Lagrange { multipliers: Multipliers::Tuned, tune_from: moves, ..Lagrange::with_lambdas(Vec::new()) }
     }
 
     /// With one multiplier per query from the multiplier model, found and run by `runtime`.
@@ -238,14 +417,17 @@ impl Lagrange {
 impl Heuristic for Lagrange {
     fn name(&self) -> &str {
         match self.multipliers {
+            Multipliers::Tuned => "exact",
             Multipliers::Fixed(_) => "lagrange",
             Multipliers::Learned(..) => "lagrange-learned",
         }
     }
 
     fn properties(&self) -> Properties {
-        // Admissible; not consistent (the value depends on the label's risk).
-        Properties { admissible: true, consistent: false }
+        // Admissible; not consistent where a bound depends on the label's
+        // risk (tuned: only once a query has tuned).
+        let consistent = matches!(self.multipliers, Multipliers::Tuned) && self.live == 0;
+        Properties { admissible: true, consistent }
     }
 
     fn load(&mut self, _grid: &RiskGrid) -> Result<(), HeuristicError> {
@@ -257,12 +439,20 @@ impl Heuristic for Lagrange {
 
     fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
         self.budget = q.budget;
+        self.live = 0; // consistent until this query tunes
+        self.incumbent = None;
         self.exact.prepare(q)
     }
 
     fn begin_search(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        self.incumbent = None;
+        self.tried = 0;
         let predicted;
         let lambdas: &[f64] = match &mut self.multipliers {
+            Multipliers::Tuned => {
+                self.live = usize::from(self.tune(q));
+                return Ok(());
+            }
             Multipliers::Fixed(l) => l,
             Multipliers::Learned(runtime, model) => {
                 let model = match model {
@@ -275,6 +465,7 @@ impl Heuristic for Lagrange {
             }
         };
         self.tables.resize_with(lambdas.len(), Default::default);
+        self.live = lambdas.len();
         for (t, &lambda) in self.tables.iter_mut().zip(lambdas) {
             t.lambda = lambda;
             t.start(q.grid, q.goal, q.start, q.upper, q.budget);
@@ -285,7 +476,7 @@ impl Heuristic for Lagrange {
     fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         let start = out.len();
         self.exact.estimate(q, labels, out)?;
-        if !self.budget.is_finite() || self.tables.is_empty() {
+        if !self.budget.is_finite() || self.live == 0 {
             return Ok(());
         }
         for (k, l) in labels.iter().enumerate() {
@@ -294,7 +485,7 @@ impl Heuristic for Lagrange {
             if h.is_infinite() {
                 continue;
             }
-            for t in &mut self.tables {
+            for t in &mut self.tables[..self.live] {
                 let d = t.value(q.grid, l.cell);
                 // Round up, less a hair for the float sums: still a lower bound on whole moves.
                 h = h.max((d - t.lambda * remaining - 1e-6).ceil());
@@ -306,6 +497,10 @@ impl Heuristic for Lagrange {
 
     fn distance_table(&mut self) -> Option<&mut super::DistanceTable> {
         self.exact.distance_table()
+    }
+
+    fn incumbent(&mut self) -> Option<Vec<usize>> {
+        self.incumbent.take()
     }
 
     /// The multiplier model's file, for a learned one that ran.
@@ -321,6 +516,8 @@ impl Heuristic for Lagrange {
 mod tests {
     use super::*;
     use crate::mapgen::{random_map, RandomParams};
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
 
     /// Plain Dijkstra on `moves + lambda * risk` to the goal.
     fn full(grid: &RiskGrid, goal: usize, lambda: f64) -> Vec<f64> {

@@ -415,6 +415,10 @@ impl Heuristic for Focal {
         self.bound.begin_search(q)
     }
 
+    fn incumbent(&mut self) -> Option<Vec<usize>> {
+        self.bound.incumbent()
+    }
+
     fn retie_after(&self, q: &Query) -> Option<u64> {
         if self.no_model {
             return None;

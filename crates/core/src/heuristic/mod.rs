@@ -52,6 +52,8 @@ pub struct Query<'a> {
     /// before it knows one): labels whose estimate takes them past it are
     /// dropped, so a heuristic need not be exact beyond it.
     pub upper: f64,
+    /// The risk of that route (infinite before the search knows one).
+    pub upper_risk: f64,
 }
 
 /// What a heuristic guarantees.
@@ -98,7 +100,10 @@ pub enum HeuristicError {
 pub trait Heuristic: Send {
     /// The name used on the command line and in reports.
     fn name(&self) -> &str;
-    /// Its guarantees.
+    /// Its guarantees. Whether it is consistent may change once
+    /// [`Heuristic::begin_search`] has seen the query (the `exact`
+    /// heuristic turns label-dependent only on long binding queries); the
+    /// search asks again then.
     fn properties(&self) -> Properties;
     /// Loads what the heuristic needs for maps like `grid` (model
     /// sessions), so that no query pays for it; `prepare` loads it too when
@@ -142,6 +147,13 @@ pub trait Heuristic: Send {
     /// The exact distance table, for heuristics that compute one: lets the
     /// search settle a query in set-up when the shortest route is feasible.
     fn distance_table(&mut self) -> Option<&mut DistanceTable> {
+        None
+    }
+    /// A feasible route (start first, within the budget by the exact
+    /// forward sum) that [`Heuristic::begin_search`] found, taken once: the
+    /// search prunes by its length, and returns it at once when the start's
+    /// estimate reaches that length (it is then optimal).
+    fn incumbent(&mut self) -> Option<Vec<usize>> {
         None
     }
 }

@@ -252,7 +252,7 @@ pub(super) fn search(
     };
 
     // Set-up 1: the heuristic.
-    let mut query = Query { grid, start, goal, budget, upper: f64::INFINITY };
+    let mut query = Query { grid, start, goal, budget, upper: f64::INFINITY, upper_risk: f64::INFINITY };
     let th = Instant::now();
     h.prepare(&query)?;
     stats.heuristic_time += th.elapsed();
@@ -294,24 +294,15 @@ pub(super) fn search(
     let mut upper = f64::INFINITY;
     if opts.risk_bound && props.admissible {
         if let Some(route) = bound.route_from(grid, start) {
-            if route_risk(grid, &route) <= budget {
+            let risk = route_risk(grid, &route);
+            if risk <= budget {
                 upper = route.len() as f64 - 1.0;
+                query.upper_risk = risk;
             }
         }
     }
 
     query.upper = upper;
-    let n = grid.len();
-    expanded.next_query(n);
-    let mut frontier = if props.consistent && opts.focal_w <= 1.0 {
-        if least_risk.len() != n {
-            *least_risk = vec![0.0; n]; // read only where stamped
-        }
-        Frontier::LeastRisk(least_risk, expanded)
-    } else {
-        pareto.resize_with(n, Vec::new);
-        Frontier::Pareto(pareto, expanded)
-    };
     labels.clear();
     open.reset(opts.focal_w);
     batch.clear();
@@ -322,7 +313,33 @@ pub(super) fn search(
     h.begin_search(&query)?;
     h.estimate(&query, batch, hs)?;
     let retie_at = h.retie_after(&query);
+    // Set-up 5: a shorter feasible route the heuristic met (the tuned
+    // Lagrangian bound's) bounds the optimum tighter, and is optimal when
+    // the start's estimate reaches its length.
+    let incumbent = if props.admissible { h.incumbent() } else { None };
     stats.heuristic_time += th.elapsed();
+    if let Some(route) = &incumbent {
+        let len = route.len() as f64 - 1.0;
+        if hs[0] >= len - 1e-9 {
+            return finish(incumbent, stats, expansions);
+        }
+        upper = upper.min(len);
+        query.upper = upper;
+    }
+
+    // Whether the heuristic is consistent may depend on the query (the
+    // tuned bound is label-dependent only where it tuned): asked again now.
+    let n = grid.len();
+    expanded.next_query(n);
+    let mut frontier = if h.properties().consistent && opts.focal_w <= 1.0 {
+        if least_risk.len() != n {
+            *least_risk = vec![0.0; n]; // read only where stamped
+        }
+        Frontier::LeastRisk(least_risk, expanded)
+    } else {
+        pareto.resize_with(n, Vec::new);
+        Frontier::Pareto(pareto, expanded)
+    };
     if hs[0].is_finite() {
         labels.push(Label { cell: start as u32, g: 0, risk: 0.0, parent: u32::MAX });
         open.push(Entry { f: hs[0], tie: h.tiebreak(start), g: 0, risk: 0.0, id: 0 });
@@ -384,5 +401,7 @@ pub(super) fn search(
             stats.nodes_generated += 1;
         }
     }
-    finish(None, stats, expansions)
+    // Unreachable with an admissible heuristic (the incumbent's labels stay
+    // within the bound), but never lose a feasible route.
+    finish(incumbent, stats, expansions)
 }

@@ -20,7 +20,7 @@
 use crate::grid::{RiskGrid, Stamps};
 
 /// Resolution of the rounded costs: the budget is split into this many steps.
-pub const QUANTA: u32 = 1024;
+pub const QUANTA: u32 = 65536;
 
 const WALL: u32 = u32::MAX;
 

@@ -76,7 +76,7 @@ pub(super) fn search(
     let mut stats = SearchStats::default();
     let mut expansions = if opts.record_expansions { vec![0u32; grid.len()] } else { Vec::new() };
     let th = Instant::now();
-    let query = Query { grid, start, goal, budget: opts.budget(), upper: f64::INFINITY };
+    let query = Query { grid, start, goal, budget: opts.budget(), upper: f64::INFINITY, upper_risk: f64::INFINITY };
     h.prepare(&query)?;
     h.begin_search(&query)?;
     stats.heuristic_time += th.elapsed();

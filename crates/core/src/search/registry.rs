@@ -33,7 +33,7 @@ pub fn by_name_with(
     use heuristic::learned::{Decode, Focal, Riskmap2, State};
     let rt = || runtime.clone();
     match name {
-        "exact" => Ok(Box::new(heuristic::ExactDistance::default())),
+        "exact" => Ok(Box::new(heuristic::lagrange::Lagrange::tuned())),
         "manhattan" => Ok(Box::new(heuristic::Manhattan::default())),
         "riskmap2" => Ok(Box::new(Riskmap2::new(rt(), Decode::Expected))),
         "riskmap2-argmax" => Ok(Box::new(Riskmap2::new(rt(), Decode::Argmax))),
