@@ -19,8 +19,19 @@
 
 use crate::grid::{RiskGrid, Stamps};
 
-/// Resolution of the rounded costs: the budget is split into this many steps.
-pub const QUANTA: u32 = 65536;
+/// Resolution of the rounded costs: the budget is split into
+/// `quanta_for(grid)` steps, from this many on small maps...
+pub const MIN_QUANTA: u32 = 1024;
+/// ...to this many on maps of 1024 cells a side and more.
+pub const MAX_QUANTA: u32 = 65536;
+
+/// Steps for a grid: 32 per cell of width plus height, so that rounding
+/// each step down loses at most 1/32 of the budget over a route across the
+/// map and back (a long route over many small risks is where a loose bound
+/// costs labels), but small maps do not walk empty buckets.
+pub fn quanta_for(grid: &RiskGrid) -> u32 {
+    (32 * (grid.width() + grid.height())).clamp(MIN_QUANTA as usize, MAX_QUANTA as usize) as u32
+}
 
 const WALL: u32 = u32::MAX;
 
@@ -37,10 +48,14 @@ pub struct RiskTable {
     buckets: Vec<Vec<u32>>,
     /// The bucket being settled, and the position in it.
     cur: u32,
+    /// The highest bucket pushed to this query: a new query clears only
+    /// `cur..=top` (those below `cur` are emptied as it passes them).
+    top: u32,
     pos: usize,
     pending: usize,
     delta: f64,
     budget: f64,
+    quanta: u32,
 }
 
 impl RiskTable {
@@ -54,16 +69,20 @@ impl RiskTable {
             }
         }
         self.done.next_query(n);
-        self.buckets.resize_with(QUANTA as usize + 1, Vec::new);
-        self.buckets.iter_mut().for_each(Vec::clear);
+        if let Some(used) = self.buckets.get_mut(self.cur as usize..=self.top as usize) {
+            used.iter_mut().for_each(Vec::clear);
+        }
+        self.quanta = quanta_for(grid);
+        self.buckets.resize_with(self.quanta as usize + 1, Vec::new);
         self.budget = budget;
-        self.delta = budget / QUANTA as f64;
+        self.delta = budget / self.quanta as f64;
         self.seen.set(goal);
         self.dist[goal] = 0;
         self.moves[goal] = 0;
         self.next[goal] = WALL;
         self.buckets[0].push(goal as u32);
         self.cur = 0;
+        self.top = 0;
         self.pos = 0;
         self.pending = 1;
     }
@@ -73,7 +92,7 @@ impl RiskTable {
         if c == 0.0 {
             0
         } else if self.delta > 0.0 && c <= self.budget {
-            ((c / self.delta) as u32).min(QUANTA) // truncation is floor for c >= 0
+            ((c / self.delta) as u32).min(self.quanta) // truncation is floor for c >= 0
         } else {
             WALL
         }
@@ -82,7 +101,7 @@ impl RiskTable {
     /// Settles one more cell; false when nothing within the budget is left.
     fn step(&mut self, grid: &RiskGrid) -> bool {
         loop {
-            if self.pending == 0 || self.cur > QUANTA {
+            if self.pending == 0 || self.cur > self.quanta {
                 return false;
             }
             let b = self.cur as usize;
@@ -102,7 +121,7 @@ impl RiskTable {
         }
         self.done.set(u);
         let qu = self.quantize(grid.costs()[u]);
-        if qu == WALL || b + qu > QUANTA {
+        if qu == WALL || b + qu > self.quanta {
             return true;
         }
         let (nd, nm) = (b + qu, self.moves[u] + 1);
@@ -114,6 +133,7 @@ impl RiskTable {
                 if !known || nd < self.dist[v] {
                     // FIFO within a bucket, so zero-cost spreads in BFS order (fewer moves).
                     self.buckets[nd as usize].push(v as u32);
+                    self.top = self.top.max(nd);
                     self.pending += 1;
                 }
                 self.seen.set(v);
@@ -189,7 +209,7 @@ mod tests {
         let exact = [0.0, c[0], c[0] + c[1], c[0] + c[1] + c[2]];
         for (i, e) in exact.iter().enumerate() {
             let m = t.min_risk(&g, i);
-            assert!(m <= *e && m >= e - 4.0 * budget / QUANTA as f64, "{i}");
+            assert!(m <= *e && m >= e - 4.0 * budget / MIN_QUANTA as f64, "{i}");
         }
         assert_eq!(t.route_from(&g, 3), Some(vec![3, 2, 1, 0]));
     }
