@@ -9,7 +9,7 @@ PYTHON ?= python3
 
 PREFIX ?= $(HOME)/.local
 
-.PHONY: docs all build install uninstall setup test test-install test-sitl demo bench maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
+.PHONY: docs all build install uninstall setup test test-install test-sitl demo bench bench-peers maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -95,6 +95,27 @@ bench: setup
 	$(CARGO) bench --bench exact
 	$(CARGO) bench --bench search
 	$(CARGO) bench --bench inference
+
+## riskplan beside WC-A* and WC-EBBA* in one interleaved run (build the peers first, as
+## ../shared/bench/peers/README.md says, and name the binary: ROADHOG=.../bin/roadhog). The hard
+## family (seeded low-risk maps, long binding tasks), the small binding tasks and the shared set;
+## the table in out/bench-peers/table.md, per-task JSON beside it.
+ROADHOG ?= ../peers/wc/biobj/src/bin/roadhog
+TO_ROADHOG ?= ../shared/bench/peers/to_roadhog.py
+EXACT_SET ?= ../shared/bench/exact
+SBS = $(VENV)/bin/python benches/side_by_side.py --riskplan $(BIN) --roadhog $(ROADHOG) --to-roadhog $(TO_ROADHOG) \
+  --python $(VENV)/bin/python --out $(OUT)/bench-peers
+bench-peers: build setup
+	@[ -x "$(ROADHOG)" ] || { echo "bench-peers needs the peers: build them as ../shared/bench/peers/README.md says and set ROADHOG=" >&2; exit 1; }
+	@mkdir -p $(OUT)/bench-peers
+	@printf '| family | tasks | riskplan median / mean / worst ms | WC-A* | WC-EBBA* | per task riskplan / WC-A*, / WC-EBBA*, / better peer (medians) | mean / worst against the better peer | length mismatches |\n|---|---|---|---|---|---|---|---|\n' > $(OUT)/bench-peers/table.md
+	$(SBS) --family hard1024-u001 --size 1024 --maps 5 --tasks 4 --min-manhattan 500 --low-max 0.001 --seed 24001 --binding | tee -a $(OUT)/bench-peers/table.md
+	$(SBS) --family hard1024-u0005 --size 1024 --maps 5 --tasks 2 --min-manhattan 900 --low-max 0.0005 --seed 24002 --binding | tee -a $(OUT)/bench-peers/table.md
+	$(SBS) --family hard2048-u001 --size 2048 --maps 5 --tasks 2 --min-manhattan 800 --low-max 0.001 --seed 24003 --binding | tee -a $(OUT)/bench-peers/table.md
+	for s in 16 32 64; do $(SBS) --family binding$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --binding --reps 20 | tee -a $(OUT)/bench-peers/table.md; done
+	for s in 16 32 64 128 256 1024; do $(SBS) --family shared$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --reps 5 | tee -a $(OUT)/bench-peers/table.md; done
+	$(SBS) --family hard4096-u001 --size 4096 --maps 2 --tasks 3 --min-manhattan 1500 --low-max 0.001 --seed 24004 --binding | tee -a $(OUT)/bench-peers/table.md
+	@cat $(OUT)/bench-peers/table.md
 
 ## Regenerate the bundled map sets (the same bytes for the same seeds).
 maps: build

@@ -165,7 +165,7 @@ impl NoRoute {
                     NoRoute::TooRisky { safest, threshold }
                 };
             }
-            for &v in grid.open_neighbors(u) {
+            for &v in &grid.open_neighbors(u) {
                 let v = v as usize;
                 let dv = d + grid.costs()[v];
                 if dv < best[v] {

@@ -154,11 +154,11 @@ fn bad_input_exits_2_naming_file_field_and_place() {
     assert_eq!(code, 2);
     let big = write(
         "big.json",
-        r#"{"width": 5000, "height": 1, "cell_size_m": 1, "origin": {"lat": 0, "lon": 0}, "flight_alt_m": 1, "risk": []}"#,
+        r#"{"width": 20000, "height": 1, "cell_size_m": 1, "origin": {"lat": 0, "lon": 0}, "flight_alt_m": 1, "risk": []}"#,
     );
     let (code, err) = stderr_of(&["plan", "--map", &big, "--from", "0,0", "--to", "1,0"]);
     assert_eq!(code, 2);
-    assert!(err.contains("5000 x 1") && err.contains("is not allowed"), "{err}");
+    assert!(err.contains("20000 x 1") && err.contains("1 to 16384 cells"), "{err}");
 }
 
 #[test]

@@ -9,7 +9,7 @@ use serde_json::json;
 fn check(a: &GenMapsArgs) -> Result<(), InputError> {
     let bad = |m: String| Err(InputError(m));
     if a.size == 0 || a.size > crate::grid::MAX_SIDE {
-        return bad(format!("--size {} must be 1 to 4096", a.size));
+        return bad(format!("--size {} must be 1 to {}", a.size, crate::grid::MAX_SIDE));
     }
     if a.count == 0 {
         return bad("--count must be at least 1".into());

@@ -6,8 +6,8 @@
 use std::io::{self, Read};
 use std::path::Path;
 
-/// Largest map file (a 4096 x 4096 `.npy` of f64 is 128 MiB; its JSON is larger).
-pub const MAX_MAP_BYTES: u64 = 1 << 30;
+/// Largest map file (a 16384 x 16384 `.npy` of f64 is 2 GiB; its JSON is larger).
+pub const MAX_MAP_BYTES: u64 = 4 << 30;
 /// Largest plan file (`.plan`, `.waypoints`): 65,535 items fit in far less.
 pub const MAX_PLAN_BYTES: u64 = 64 << 20;
 

@@ -63,9 +63,9 @@ pub enum GridError {
         /// Why.
         reason: &'static str,
     },
-    /// Width or height is zero or larger than 4096.
+    /// Width or height is zero or larger than [`super::MAX_SIDE`].
     #[error(
-        "{file}: map size {width} x {height} (`width` x `height`) is not allowed (each side must be 1 to 4096 cells)"
+        "{file}: map size {width} x {height} (`width` x `height`) is not allowed (each side must be 1 to {max} cells)", max = super::MAX_SIDE
     )]
     BadSize {
         /// The file.

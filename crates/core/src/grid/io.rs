@@ -58,6 +58,7 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<RiskMap, GridError> {
     let mut map = match ext.as_deref() {
         Some("npy") => {
             let a = npy::parse(&bytes, &file)?;
+            drop(bytes); // before the grid's own arrays: a big map's peak is one copy less
             if a.rows == 0 || a.cols == 0 || a.rows > MAX_SIDE || a.cols > MAX_SIDE {
                 return Err(GridError::BadSize { file, width: a.cols, height: a.rows });
             }

@@ -22,8 +22,9 @@ pub use georef::{GeoRef, LatLon};
 pub use io::{check_cell_size, load_map, save_map_json, LoadOptions};
 pub use stamps::Stamps;
 
-/// Largest accepted side length (cells).
-pub const MAX_SIDE: usize = 4096;
+/// Largest accepted side length (cells): a 16384 x 16384 map holds 17
+/// bytes a cell (risk, its log cost, a byte of open neighbours), 4.6 GB.
+pub const MAX_SIDE: usize = 16384;
 
 /// Largest cell, metres: 4096 cells of 1 km span 4096 km, where the local
 /// tangent plane the georeference uses is already far off the ellipsoid
@@ -63,11 +64,10 @@ pub struct RiskGrid {
     risk: Vec<f64>,
     /// `-ln(1 - r)` per cell, cached: every search needs it.
     cost: Vec<f64>,
-    /// Non-blocked 4-neighbours of each cell (north, east, south, west
-    /// order), padded; `degree` says how many are real. Searches walk this
-    /// instead of recomputing coordinates.
-    adjacent: Vec<[u32; 4]>,
-    degree: Vec<u8>,
+    /// Which 4-neighbours of each cell are inside the grid and not blocked,
+    /// one bit each (north, east, south, west): one byte a cell instead of
+    /// a neighbour table, and searches still never divide by the width.
+    open: Vec<u8>,
     /// The generator's kind (`random`, `city`) when known: learned
     /// heuristics pick their model by it.
     kind: Option<String>,
@@ -91,7 +91,7 @@ impl RiskGrid {
             check_risk(r, source, i / width, i % width)?;
         }
         let cost = risk.iter().map(|&r| step_cost(r)).collect();
-        let mut g = RiskGrid { width, height, risk, cost, adjacent: Vec::new(), degree: Vec::new(), kind: None };
+        let mut g = RiskGrid { width, height, risk, cost, open: Vec::new(), kind: None };
         g.build_adjacency();
         Ok(g)
     }
@@ -109,21 +109,18 @@ impl RiskGrid {
     }
 
     fn build_adjacency(&mut self) {
-        let n = self.risk.len();
-        self.adjacent.clear();
-        self.adjacent.resize(n, [u32::MAX; 4]);
-        self.degree.clear();
-        self.degree.resize(n, 0);
-        for i in 0..n {
-            let mut k = 0;
-            for &j in self.neighbors(i).as_slice() {
-                if self.risk[j] < 1.0 {
-                    self.adjacent[i][k] = j as u32;
-                    k += 1;
-                }
-            }
-            self.degree[i] = k as u8;
-        }
+        let (w, h) = (self.width, self.height);
+        let free = |j: usize| self.risk[j] < 1.0;
+        let open: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                u8::from(y > 0 && free(i - w))
+                    | u8::from(x + 1 < w && free(i + 1)) << 1
+                    | u8::from(y + 1 < h && free(i + w)) << 2
+                    | u8::from(x > 0 && free(i - 1)) << 3
+            })
+            .collect();
+        self.open = open;
     }
 
     /// Width in cells.
@@ -192,10 +189,20 @@ impl RiskGrid {
     }
 
     /// The non-blocked 4-connected neighbours of index `i` (north, east,
-    /// south, west order).
+    /// south, west order): `for &n in &grid.open_neighbors(i)`.
     #[inline]
-    pub fn open_neighbors(&self, i: usize) -> &[u32] {
-        &self.adjacent[i][..self.degree[i] as usize]
+    pub fn open_neighbors(&self, i: usize) -> OpenNeighbors {
+        let bits = self.open[i];
+        let mut n = OpenNeighbors { cells: [0; 4], len: 0 };
+        let i = i as u32;
+        let w = self.width as u32;
+        for (k, j) in [i.wrapping_sub(w), i + 1, i + w, i.wrapping_sub(1)].into_iter().enumerate() {
+            if bits >> k & 1 == 1 {
+                n.cells[n.len as usize] = j;
+                n.len += 1;
+            }
+        }
+        n
     }
 
     /// The 4-connected neighbours of index `i` in the order north, east,
@@ -226,6 +233,13 @@ impl RiskGrid {
     #[inline]
     pub fn costs(&self) -> &[f64] {
         &self.cost
+    }
+
+    /// Sum of `-ln(1 - r)` over the cells a route (flattened indices, start
+    /// first) enters, in route order: the sum every exact component
+    /// compares with the budget (`search::route_risk`).
+    pub fn route_risk(&self, cells: &[usize]) -> f64 {
+        cells.iter().skip(1).map(|&c| self.cost[c]).sum()
     }
 
     /// Validates a start or goal cell: inside the grid and not blocked.
@@ -298,6 +312,32 @@ impl Neighbors {
     #[inline]
     pub fn as_slice(&self) -> &[usize] {
         &self.cells[..self.len as usize]
+    }
+}
+
+/// The open neighbours of a cell, by value (see [`RiskGrid::open_neighbors`]).
+#[derive(Debug, Clone, Copy)]
+pub struct OpenNeighbors {
+    cells: [u32; 4],
+    len: u8,
+}
+
+impl std::ops::Deref for OpenNeighbors {
+    type Target = [u32];
+
+    #[inline]
+    fn deref(&self) -> &[u32] {
+        &self.cells[..self.len as usize]
+    }
+}
+
+impl<'a> IntoIterator for &'a OpenNeighbors {
+    type Item = &'a u32;
+    type IntoIter = std::slice::Iter<'a, u32>;
+
+    #[inline]
+    fn into_iter(self) -> Self::IntoIter {
+        self.cells[..self.len as usize].iter()
     }
 }
 
@@ -420,7 +460,7 @@ mod tests {
         let mut risk = vec![0.0; 256];
         risk[18] = 1.0;
         let g = RiskGrid::new(16, 16, risk, "t").unwrap();
-        assert_eq!(g.open_neighbors(17), &[1, 33, 16]);
+        assert_eq!(&*g.open_neighbors(17), &[1, 33, 16]);
     }
 
     #[test]

@@ -83,7 +83,7 @@ impl DistanceTable {
         self.head += 1;
         let du = self.dist[u] + 1;
         let via = grid.costs()[u] + self.risk_to_go[u];
-        for &w in grid.open_neighbors(u) {
+        for &w in &grid.open_neighbors(u) {
             let w = w as usize;
             if !self.seen.has(w) {
                 self.seen.set(w);

@@ -122,7 +122,7 @@ impl LagrangeTable {
             // A neighbour is one move nearer the start or one further.
             let (ux, uy) = ((u % width) as i64, (u / width) as i64);
             let here = (ux - self.toward.0).abs() + (uy - self.toward.1).abs();
-            for &w in grid.open_neighbors(u) {
+            for &w in &grid.open_neighbors(u) {
                 let w = w as usize;
                 let nearer = if w + width == u {
                     uy > self.toward.1
@@ -373,7 +373,7 @@ impl Lagrange {
             t.start(q.grid, q.goal, q.start, hi.moves, budget);
             let Some(route) = t.route_from(q.grid, q.goal, q.start) else { break };
             let value = t.value(q.grid, q.start);
-            let p = Point { moves: route.len() as f64 - 1.0, risk: crate::search::route_risk(q.grid, &route) };
+            let p = Point { moves: route.len() as f64 - 1.0, risk: q.grid.route_risk(&route) };
             if value - lambda * budget > best {
                 best = value - lambda * budget;
                 self.tables.swap(0, 1);
@@ -530,7 +530,7 @@ mod tests {
             if du > d[u] {
                 continue;
             }
-            for &w in grid.open_neighbors(u) {
+            for &w in &grid.open_neighbors(u) {
                 let nd = du + 1.0 + lambda * grid.costs()[u];
                 if nd < d[w as usize] {
                     d[w as usize] = nd;

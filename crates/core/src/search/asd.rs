@@ -316,7 +316,9 @@ pub(super) fn search(
     // Set-up 5: a shorter feasible route the heuristic met (the tuned
     // Lagrangian bound's) bounds the optimum tighter, and is optimal when
     // the start's estimate reaches its length.
-    let incumbent = if props.admissible { h.incumbent() } else { None };
+    // Only a route within the budget by the exact forward sum is taken.
+    let incumbent = if props.admissible { h.incumbent() } else { None }
+        .filter(|r| r.first() == Some(&start) && r.last() == Some(&goal) && route_risk(grid, r) <= budget);
     stats.heuristic_time += th.elapsed();
     if let Some(route) = &incumbent {
         let len = route.len() as f64 - 1.0;
@@ -369,7 +371,7 @@ pub(super) fn search(
         }
         let g = l.g + 1;
         batch.clear();
-        for &n in grid.open_neighbors(c) {
+        for &n in &grid.open_neighbors(c) {
             let n = n as usize;
             let risk = l.risk + cost[n];
             if risk > budget {

@@ -126,7 +126,7 @@ impl RiskTable {
         }
         let (nd, nm) = (b + qu, self.moves[u] + 1);
         // A cell too risky to enter may still be where a route starts.
-        for &v in grid.open_neighbors(u) {
+        for &v in &grid.open_neighbors(u) {
             let v = v as usize;
             let known = self.seen.has(v);
             if !known || nd < self.dist[v] || (nd == self.dist[v] && nm < self.moves[v]) {

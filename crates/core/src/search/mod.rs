@@ -284,7 +284,7 @@ fn trace_back(mut id: u32, node: impl Fn(u32) -> (u32, u32)) -> Vec<usize> {
 /// is the quantity every exact component compares with the budget, summed
 /// in the same order, so they agree to the last bit.
 pub fn route_risk(grid: &RiskGrid, cells: &[usize]) -> f64 {
-    cells.iter().skip(1).map(|&c| grid.costs()[c]).sum()
+    grid.route_risk(cells)
 }
 
 // What kind of failure this is, for the exit code (`crate::error`).
