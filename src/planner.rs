@@ -90,7 +90,7 @@ impl CheckedRoute {
     /// cell its straight legs touch (with their margin), each once.
     pub fn flown_cells(&self) -> Vec<Cell> {
         let mut out = self.cells.clone();
-        if self.legs == Legs::Straight {
+        if self.legs != Legs::Grid {
             for pair in self.points.windows(2) {
                 let touched = crate::grid::line::leg_cells(pair[0], pair[1], self.margin);
                 out.extend(touched.into_iter().map(|(x, y)| Cell::new(x as u32, y as u32)));
@@ -146,17 +146,19 @@ impl NoRoute {
     /// safest route by an exact Dijkstra on `-ln(1 - r)` from the start,
     /// stopping at the goal (only run once a search has found none).
     pub fn of(grid: &RiskGrid, start: usize, goal: usize, threshold: Threshold, search: &'static str) -> NoRoute {
-        use std::cmp::Reverse;
-        // Costs are >= 0, so their bit patterns order as the numbers do.
-        let mut best = vec![f64::INFINITY; grid.len()];
-        let mut heap = std::collections::BinaryHeap::new();
-        best[start] = 0.0;
-        heap.push(Reverse((0f64.to_bits(), start)));
-        while let Some(Reverse((bits, u))) = heap.pop() {
-            let d = f64::from_bits(bits);
-            if d > best[u] {
+        // Costs are >= 0, so their bit patterns order as the numbers do. `best`
+        // holds bits + 1 (0: not reached), so its zeroed pages are mapped only
+        // where the Dijkstra goes (a 16384 x 16384 map would touch 2 GB).
+        let mut best = vec![0u64; grid.len()];
+        let mut heap = crate::radix_heap::RadixHeap::default();
+        best[start] = 1;
+        heap.push(0f64.to_bits(), start as u32);
+        while let Some((bits, u)) = heap.pop() {
+            let u = u as usize;
+            if bits + 1 > best[u] {
                 continue;
             }
+            let d = f64::from_bits(bits);
             if u == goal {
                 let safest = (-d).exp();
                 return if safest >= threshold.get() {
@@ -167,10 +169,10 @@ impl NoRoute {
             }
             for &v in &grid.open_neighbors(u) {
                 let v = v as usize;
-                let dv = d + grid.costs()[v];
-                if dv < best[v] {
-                    best[v] = dv;
-                    heap.push(Reverse((dv.to_bits(), v)));
+                let dv = (d + grid.costs()[v]).to_bits();
+                if best[v] == 0 || dv + 1 < best[v] {
+                    best[v] = dv + 1;
+                    heap.push(dv, v as u32);
                 }
             }
         }
@@ -258,6 +260,10 @@ impl Planner {
                 Some(match self.settings.legs() {
                     Legs::Grid => on_grid,
                     Legs::Straight => straight_legs(grid, on_grid, req, opts.threshold.get()),
+                    Legs::Shortest => {
+                        let straight = straight_legs(grid, on_grid, req, opts.threshold.get());
+                        shortest_flight(grid, straight, req, opts.threshold)
+                    }
                 })
             }
         };
@@ -296,6 +302,37 @@ fn straight_legs(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, thresh
     match checked_straight_legs(grid, &route.cells, &route.points, threshold, req.margin()) {
         Some((points, safety)) => CheckedRoute { points, legs: Legs::Straight, safety, ..route },
         None => route,
+    }
+}
+
+/// The shortest flight ([`riskplan_core::search::flight`]) when it is
+/// shorter than `route` flies and the independent checker accepts its legs;
+/// else `route` as it is (the search gave up, or nothing is shorter).
+fn shortest_flight(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, threshold: Threshold) -> CheckedRoute {
+    use crate::search::flight::{self, FlightOptions, NoFlight};
+    let (start, goal) = (route.cells[0], route.cells[route.cells.len() - 1]);
+    let opts = FlightOptions {
+        threshold,
+        margin: req.margin(),
+        reach: flight::REACH,
+        upper: route.flown_length(),
+        max_labels: flight::MAX_LABELS,
+    };
+    match flight::shortest_flight(grid, grid.index(start), grid.index(goal), &opts) {
+        Ok(f) => {
+            let verdict = check_legs(grid, &f.points, start, goal, threshold.get(), req.margin());
+            if verdict.ok() {
+                CheckedRoute { points: f.points, legs: Legs::Shortest, safety: verdict.safety, ..route }
+            } else {
+                tracing::warn!(why = %verdict.explain(), "the shortest flight failed the independent check; flying {} legs", route.legs.name());
+                route
+            }
+        }
+        Err(NoFlight::NoneShorter) => route,
+        Err(NoFlight::GaveUp(n)) => {
+            tracing::warn!("the shortest-flight search gave up after {n} labels; flying {} legs", route.legs.name());
+            route
+        }
     }
 }
 

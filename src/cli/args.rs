@@ -291,6 +291,10 @@ pub struct EvalArgs {
     /// to make the multiplier model's training data (models/train/train_lambda.py).
     #[arg(long, value_name = "L,L,...", value_delimiter = ',')]
     pub lambdas: Vec<f64>,
+    /// Also find the shortest flight of each feasible task's optimal route
+    /// (`plan --legs shortest`) and report what it saves against straight legs.
+    #[arg(long)]
+    pub flight: bool,
     /// Run `focal`'s model once a search has expanded this many labels
     /// (default 4 per map cell, about where the call pays for itself; 0: as
     /// soon as a search starts, to measure what the model's ordering does).

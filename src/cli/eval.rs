@@ -60,6 +60,7 @@ pub(super) fn run(a: EvalArgs, runtime: crate::heuristic::onnx::RuntimeSettings)
         min_manhattan: a.min_manhattan,
         repeat: a.repeat,
         lambdas: a.lambdas.clone(),
+        flight: a.flight,
         focal_model_after: a.focal_model_after,
         runtime,
     };

@@ -34,7 +34,7 @@ pub(super) fn run(a: PlanArgs, runtime: RuntimeSettings) -> Result<u8, Failure> 
     if let Some(png) = &a.png {
         let cells: Option<Vec<usize>> = route.map(|r| r.cells().iter().map(|&c| grid.index(c)).collect());
         let legs: Option<Vec<usize>> =
-            route.filter(|r| r.legs() == Legs::Straight).map(|r| r.points().iter().map(|&c| grid.index(c)).collect());
+            route.filter(|r| r.legs() != Legs::Grid).map(|r| r.points().iter().map(|&c| grid.index(c)).collect());
         let pic = Picture {
             start: Some(grid.index(a.from)),
             goal: Some(grid.index(a.to)),

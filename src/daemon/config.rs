@@ -103,7 +103,7 @@ pub struct PlannerSection {
     /// FOCAL bound, as `--focal-w` (1 keeps routes optimal).
     #[serde(default = "d_focal_w")]
     pub focal_w: f64,
-    /// How routes are flown, as `--legs`: `straight` (default) or `grid`.
+    /// How routes are flown, as `--legs`: `straight` (default), `grid` or `shortest`.
     #[serde(default = "d_legs")]
     pub legs: String,
     /// Prune by the least remaining risk (`--no-risk-bound` turns it off).

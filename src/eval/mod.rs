@@ -76,6 +76,8 @@ pub struct EvalConfig {
     pub repeat: usize,
     /// The `lagrange` heuristic's multipliers (empty: its defaults).
     pub lambdas: Vec<f64>,
+    /// Also find each feasible task's shortest flight (`--legs shortest`).
+    pub flight: bool,
     /// After how many expanded labels `focal` runs its model (`None`: its default).
     pub focal_model_after: Option<u64>,
     /// Where learned heuristics find their models and ONNX Runtime.
@@ -148,17 +150,36 @@ pub struct LegSaving {
     pub grid_waypoints: usize,
     /// Waypoints of the straight legs.
     pub straight_waypoints: usize,
+    /// The shortest flight's length, metres (`--flight`; the straight legs'
+    /// when nothing is shorter).
+    pub shortest_m: Option<f64>,
+    /// The shortest flight's waypoints (`--flight`).
+    pub shortest_waypoints: Option<usize>,
 }
 
 /// Straight legs for a checked grid route (the checker traces them too).
-fn leg_saving(map: &RiskMap, cells: &[crate::grid::Cell], threshold: f64) -> LegSaving {
+fn leg_saving(map: &RiskMap, cells: &[crate::grid::Cell], threshold: Threshold, flight: bool) -> LegSaving {
+    let threshold_v = threshold.get();
     use crate::mission::legs::{flown_length, planning_margin_cells};
     let margin = planning_margin_cells(map.georef.cell_size_m);
     let corners = crate::mission::waypoints::turning_points(cells);
-    let points = crate::planner::checked_straight_legs(&map.grid, cells, &corners, threshold, margin)
+    let points = crate::planner::checked_straight_legs(&map.grid, cells, &corners, threshold_v, margin)
         .map_or_else(|| corners.clone(), |(points, _)| points);
     let cell = map.georef.cell_size_m;
+    let shortest = flight.then(|| {
+        use crate::search::flight::{shortest_flight, FlightOptions, MAX_LABELS, REACH};
+        let g = &map.grid;
+        let opts =
+            FlightOptions { threshold, margin, reach: REACH, upper: flown_length(&points), max_labels: MAX_LABELS };
+        let (s, t) = (cells[0], cells[cells.len() - 1]);
+        match shortest_flight(g, g.index(s), g.index(t), &opts) {
+            Ok(f) if crate::check::check_legs(g, &f.points, s, t, threshold_v, margin).ok() => f.points,
+            _ => points.clone(),
+        }
+    });
     LegSaving {
+        shortest_m: shortest.as_ref().map(|p| flown_length(p) * cell),
+        shortest_waypoints: shortest.as_ref().map(Vec::len),
         grid_m: (cells.len() - 1) as f64 * cell,
         flown_m: flown_length(&points) * cell,
         grid_waypoints: corners.len(),
@@ -196,6 +217,7 @@ pub fn reference(
     maps: &[RiskMap],
     task: &Task,
     threshold: Threshold,
+    flight: bool,
 ) -> Result<Reference, EvalError> {
     let grid = &maps[task.map].grid;
     let mut exact = ExactDistance::default();
@@ -212,7 +234,7 @@ pub fn reference(
     });
     let d = table.distance(grid, task.start);
     let unconstrained = (d != crate::heuristic::exact::UNREACHABLE).then_some(d as usize);
-    let legs = res.route.as_ref().map(|r| leg_saving(&maps[task.map], &r.to_cells(grid), threshold.get()));
+    let legs = res.route.as_ref().map(|r| leg_saving(&maps[task.map], &r.to_cells(grid), threshold, flight));
     Ok(Reference { optimal: res.route.map(|r| r.length()), unconstrained, legs })
 }
 
@@ -281,7 +303,7 @@ pub fn evaluate_tasks(
     let mut these = Vec::with_capacity(heuristics.len());
     let mut models = vec![std::collections::BTreeSet::new(); heuristics.len()];
     for task in tasks {
-        let r = reference(&mut solver, maps, task, cfg.options.threshold)?;
+        let r = reference(&mut solver, maps, task, cfg.options.threshold, cfg.flight)?;
         these.clear();
         for (k, h) in heuristics.iter_mut().enumerate() {
             // Loading a model is a one-off, not a query's cost: outside the timing.

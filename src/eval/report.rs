@@ -91,6 +91,10 @@ pub struct StraightLegs {
     pub straight_waypoints_mean: f64,
     /// Mean waypoints saved.
     pub waypoints_saved_mean: f64,
+    /// Mean length of the shortest flights, metres (`eval --flight`).
+    pub shortest_m_mean: Option<f64>,
+    /// Mean waypoints of the shortest flights (`eval --flight`).
+    pub shortest_waypoints_mean: Option<f64>,
 }
 
 fn mean(xs: impl Iterator<Item = f64>) -> f64 {
@@ -179,6 +183,14 @@ impl Report {
                     grid_waypoints_mean: m(&|l| l.grid_waypoints as f64),
                     straight_waypoints_mean: m(&|l| l.straight_waypoints as f64),
                     waypoints_saved_mean: m(&|l| l.grid_waypoints as f64 - l.straight_waypoints as f64),
+                    shortest_m_mean: legs
+                        .iter()
+                        .all(|l| l.shortest_m.is_some())
+                        .then(|| m(&|l| l.shortest_m.unwrap_or(0.0))),
+                    shortest_waypoints_mean: legs
+                        .iter()
+                        .all(|l| l.shortest_waypoints.is_some())
+                        .then(|| m(&|l| l.shortest_waypoints.unwrap_or(0) as f64)),
                 }
             },
         }
@@ -262,6 +274,13 @@ pub fn format_table(r: &Report) -> String {
             l.grid_waypoints_mean,
             l.waypoints_saved_mean
         ));
+        if let (Some(m), Some(w)) = (l.shortest_m_mean, l.shortest_waypoints_mean) {
+            s.push_str(&format!(
+                "Shortest flights (--legs shortest): {m:.1} m flown, {:.1} m ({:.1}%) less than straight legs, {w:.2} waypoints\n",
+                l.flown_m_mean - m,
+                100.0 * (l.flown_m_mean - m) / l.flown_m_mean,
+            ));
+        }
     }
     s
 }

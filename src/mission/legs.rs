@@ -12,7 +12,8 @@
 //! conservative than the grid route it replaces. The result is checked
 //! again by the independent checker ([`crate::check::check_legs`]).
 
-use crate::grid::line::{leg_cells, leg_length};
+use crate::grid::line::leg_length;
+pub use crate::grid::line::leg_risk;
 use crate::grid::{step_cost, Cell, RiskGrid};
 
 /// How a route is flown.
@@ -24,6 +25,9 @@ pub enum Legs {
     /// Straight legs where they stay free and safe enough (fewer waypoints, shorter flight).
     #[default]
     Straight,
+    /// The shortest flight: straight legs in any of 48 directions, found by an exact search held
+    /// to the safety over every cell the legs touch; never longer than `straight`.
+    Shortest,
 }
 
 impl Legs {
@@ -32,6 +36,7 @@ impl Legs {
         match self {
             Legs::Grid => "grid",
             Legs::Straight => "straight",
+            Legs::Shortest => "shortest",
         }
     }
 }
@@ -58,27 +63,6 @@ pub fn margin_cells(cell_size_m: f64) -> f64 {
 pub fn planning_margin_cells(cell_size_m: f64) -> f64 {
     let extra = if cell_size_m > 0.0 && cell_size_m.is_finite() { 0.05 / cell_size_m } else { 0.0 };
     (margin_cells(cell_size_m) + extra).min(crate::grid::line::MAX_MARGIN)
-}
-
-/// The risk (`-ln` safety) of flying from `a` to `b` in a straight line:
-/// the sum over every cell the leg touches besides `a`; `None` when it
-/// touches a blocked cell or leaves the grid.
-pub fn leg_risk(grid: &RiskGrid, a: Cell, b: Cell, margin: f64) -> Option<f64> {
-    let (w, h) = (grid.width() as i64, grid.height() as i64);
-    let mut sum = 0.0;
-    for (x, y) in leg_cells(a, b, margin) {
-        if x < 0 || y < 0 || x >= w || y >= h {
-            return None;
-        }
-        let i = (y * w + x) as usize;
-        if grid.is_blocked(i) {
-            return None;
-        }
-        if (x, y) != (a.x as i64, a.y as i64) {
-            sum += step_cost(grid.risk(i));
-        }
-    }
-    Some(sum)
 }
 
 /// The leg end points (start first, goal last) that fly `route` (a checked
@@ -178,6 +162,48 @@ mod tests {
         /// Straight legs are never less safe than the threshold: on random
         /// maps, every shortened route passes the independent checker and
         /// the mission gate's own trace, and is never longer than the grid route.
+        /// The shortest flight is never longer than the straight legs, and
+        /// its legs pass the independent checker and the gate's trace.
+        #[test]
+        fn the_shortest_flight_passes_the_checker_and_beats_straight_legs((n, risk, threshold, seed) in arb_map(), cell_m in prop_oneof![Just(1.0f64), Just(10.0), Just(200.0)]) {
+            use crate::search::flight::{shortest_flight, FlightOptions, NoFlight};
+            let margin = planning_margin_cells(cell_m);
+            let mut risk = risk;
+            let (s, t) = ((seed as usize) % (n * n), (seed as usize / 7) % (n * n));
+            risk[s] = 0.0;
+            risk[t] = 0.0;
+            let g = RiskGrid::new(n, n, risk, "t").unwrap();
+            let th = Threshold::new(threshold).unwrap();
+            let opts = SearchOptions { threshold: th, ..SearchOptions::default() };
+            let res = Solver::new().solve(&g, s, t, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
+            if let Some(r) = res.route {
+                let cells = r.to_cells(&g);
+                let straight = flown_length(&straighten(&g, &cells, threshold, margin));
+                let fo = FlightOptions { threshold: th, margin, reach: 4, upper: straight, max_labels: 1_000_000 };
+                match shortest_flight(&g, s, t, &fo) {
+                    Ok(f) => {
+                        prop_assert!(f.length < straight && (flown_length(&f.points) - f.length).abs() < 1e-9);
+                        let v = check_legs(&g, &f.points, g.cell(s), g.cell(t), threshold, margin);
+                        prop_assert!(v.ok(), "{:?} for {:?}", v.violations, f.points);
+                        let map = crate::grid::RiskMap::new(g.clone(), crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: cell_m }, 30.0, "t");
+                        let mo = crate::mission::MissionOptions {
+                            altitude_m: 30.0,
+                            end: crate::mission::EndAction::None,
+                            speed_mps: None,
+                            flavour: crate::mission::Flavour::Px4,
+                            home: None,
+                        };
+                        if let Ok(m) = crate::mission::route_to_mission(&f.points, &map.georef, &mo) {
+                            let trace = crate::mission::trace_mission(&m, crate::mission::Flavour::Px4, &map, threshold);
+                            prop_assert!(trace.violations.is_empty(), "{:?}", trace.violations);
+                        }
+                    }
+                    Err(NoFlight::NoneShorter) => {}
+                    Err(e) => prop_assert!(false, "{:?}", e),
+                }
+            }
+        }
+
         #[test]
         fn straight_legs_pass_the_independent_checker((n, risk, threshold, seed) in arb_map(), cell_m in prop_oneof![Just(1.0f64), Just(5.0), Just(10.0), Just(25.0), Just(200.0)]) {
             let margin = planning_margin_cells(cell_m);

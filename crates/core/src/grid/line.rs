@@ -11,7 +11,7 @@
 //! bounds are widened by a hair against rounding, so the answer can hold a
 //! cell too many, never one too few.
 
-use super::Cell;
+use super::{Cell, RiskGrid};
 
 /// Slack against floating-point rounding, in cells.
 const SLACK: f64 = 1e-9;
@@ -77,6 +77,27 @@ pub fn band_cells(a: (f64, f64), b: (f64, f64), radius: f64) -> Vec<(i64, i64)> 
 /// Length of the leg between the centres of `a` and `b`, in cells.
 pub fn leg_length(a: Cell, b: Cell) -> f64 {
     (a.x as f64 - b.x as f64).hypot(a.y as f64 - b.y as f64)
+}
+
+/// The risk (`-ln` safety) of flying from `a` to `b` in a straight line:
+/// the sum over every cell the leg touches besides `a`; `None` when it
+/// touches a blocked cell or leaves the grid.
+pub fn leg_risk(grid: &RiskGrid, a: Cell, b: Cell, margin: f64) -> Option<f64> {
+    let (w, h) = (grid.width() as i64, grid.height() as i64);
+    let mut sum = 0.0;
+    for (x, y) in leg_cells(a, b, margin) {
+        if x < 0 || y < 0 || x >= w || y >= h {
+            return None;
+        }
+        let i = (y * w + x) as usize;
+        if grid.is_blocked(i) {
+            return None;
+        }
+        if (x, y) != (a.x as i64, a.y as i64) {
+            sum += grid.costs()[i];
+        }
+    }
+    Some(sum)
 }
 
 #[cfg(test)]

@@ -205,6 +205,13 @@ impl RiskGrid {
         n
     }
 
+    /// Which neighbours of index `i` are open, one bit each: north (1),
+    /// east (2), south (4), west (8).
+    #[inline]
+    pub fn open_bits(&self, i: usize) -> u8 {
+        self.open[i]
+    }
+
     /// The 4-connected neighbours of index `i` in the order north, east,
     /// south, west (blocked ones included; callers filter).
     #[inline]

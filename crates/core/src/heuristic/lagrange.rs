@@ -119,21 +119,20 @@ impl LagrangeTable {
             self.slots[u].stamp = seen + 1;
             // Entering u from a neighbour costs one move and lambda * cost[u].
             let d = self.slots[u].dist + 1.0 + self.lambda * cost[u];
-            // A neighbour is one move nearer the start or one further.
-            let (ux, uy) = ((u % width) as i64, (u / width) as i64);
-            let here = (ux - self.toward.0).abs() + (uy - self.toward.1).abs();
-            for &w in &grid.open_neighbors(u) {
-                let w = w as usize;
-                let nearer = if w + width == u {
-                    uy > self.toward.1
-                } else if w == u + width {
-                    uy < self.toward.1
-                } else if w + 1 == u {
-                    ux > self.toward.0
-                } else {
-                    ux < self.toward.0
-                };
-                let key = d + (if nearer { here - 1 } else { here + 1 }) as f64;
+            // The neighbours' Manhattan distances to the start, from u's coordinates.
+            let (dx, dy) = ((u % width) as i64 - self.toward.0, (u / width) as i64 - self.toward.1);
+            let bits = grid.open_bits(u);
+            let near = [
+                (u.wrapping_sub(width), dx.abs() + (dy - 1).abs()),
+                (u + 1, (dx + 1).abs() + dy.abs()),
+                (u + width, dx.abs() + (dy + 1).abs()),
+                (u.wrapping_sub(1), (dx - 1).abs() + dy.abs()),
+            ];
+            for (k, &(w, m)) in near.iter().enumerate() {
+                if bits >> k & 1 == 0 {
+                    continue;
+                }
+                let key = d + m as f64;
                 let slot = &mut self.slots[w];
                 if key <= self.cap && (slot.stamp < seen || d < slot.dist) {
                     *slot = Slot { dist: d, next: u as u32, stamp: seen };
@@ -374,6 +373,12 @@ impl Lagrange {
             let Some(route) = t.route_from(q.grid, q.goal, q.start) else { break };
             let value = t.value(q.grid, q.start);
             let p = Point { moves: route.len() as f64 - 1.0, risk: q.grid.route_risk(&route) };
+                eprintln!(
+                    "lambda {lambda:.0} p {p:?} lb {:.1} settled {}",
+                    value - lambda * budget,
+                    (0..q.grid.len()).filter(|&i| t.done(i)).count()
+                );
+            }
             if value - lambda * budget > best {
                 best = value - lambda * budget;
                 self.tables.swap(0, 1);

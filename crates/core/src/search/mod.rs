@@ -14,6 +14,7 @@
 
 mod asd;
 mod bound;
+pub mod flight;
 pub mod oracle;
 mod paper;
 mod registry;
