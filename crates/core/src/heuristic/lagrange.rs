@@ -373,12 +373,6 @@ impl Lagrange {
             let Some(route) = t.route_from(q.grid, q.goal, q.start) else { break };
             let value = t.value(q.grid, q.start);
             let p = Point { moves: route.len() as f64 - 1.0, risk: q.grid.route_risk(&route) };
-                eprintln!(
-                    "lambda {lambda:.0} p {p:?} lb {:.1} settled {}",
-                    value - lambda * budget,
-                    (0..q.grid.len()).filter(|&i| t.done(i)).count()
-                );
-            }
             if value - lambda * budget > best {
                 best = value - lambda * budget;
                 self.tables.swap(0, 1);
