@@ -112,7 +112,8 @@ bench-peers: build setup
 	$(SBS) --family hard1024-u001 --size 1024 --maps 5 --tasks 4 --min-manhattan 500 --low-max 0.001 --seed 24001 --binding | tee -a $(OUT)/bench-peers/table.md
 	$(SBS) --family hard1024-u0005 --size 1024 --maps 5 --tasks 2 --min-manhattan 900 --low-max 0.0005 --seed 24002 --binding | tee -a $(OUT)/bench-peers/table.md
 	$(SBS) --family hard2048-u001 --size 2048 --maps 5 --tasks 2 --min-manhattan 800 --low-max 0.001 --seed 24003 --binding | tee -a $(OUT)/bench-peers/table.md
-	for s in 16 32 64; do $(SBS) --family binding$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --binding --reps 20 | tee -a $(OUT)/bench-peers/table.md; done
+	$(SBS) --family binding16 --size 16 --maps 30 --tasks 3 --low-max 0.01 --seed 24016 --binding --reps 20 | tee -a $(OUT)/bench-peers/table.md
+	for s in 32 64; do $(SBS) --family binding$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --binding --reps 20 | tee -a $(OUT)/bench-peers/table.md; done
 	for s in 16 32 64 128 256 1024; do $(SBS) --family shared$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --reps 5 | tee -a $(OUT)/bench-peers/table.md; done
 	$(SBS) --family hard4096-u001 --size 4096 --maps 2 --tasks 3 --min-manhattan 1500 --low-max 0.001 --seed 24004 --binding | tee -a $(OUT)/bench-peers/table.md
 	@cat $(OUT)/bench-peers/table.md

@@ -41,15 +41,17 @@ def sample(a, fam):
         run([a.riskplan, "gen-maps", "--kind", "random", "--size", str(a.size), "--count", str(a.maps), "--seed",
              str(a.seed), "--low-max", str(a.low_max), "--format", "npy", "--out", str(maps)])
         want = {m: [] for m in sorted(glob.glob(str(maps / "*.npy")))}
+        total = lambda: sum(len(v) for v in want.values())
         seed = a.seed
-        while any(len(v) < a.tasks for v in want.values()) and seed < a.seed + 40:
+        # --tasks per map where the maps have them, as many tasks in all, at most 12 rounds of sampling.
+        while total() < a.tasks * a.maps and seed < a.seed + 12:
             pt = fam / "sample.jsonl"
             run([a.riskplan, "eval", "--maps", str(maps / "*.npy"), "--tasks", str(4 * a.tasks * a.maps), "--seed",
                  str(seed), "--min-manhattan", str(a.min_manhattan), "--heuristic", "exact", "--per-task", str(pt)])
             for line in open(pt):
                 d = json.loads(line)
                 keep = d["optimal_length"] is not None and (d["binding"] or not a.binding)
-                if keep and len(want[d["map"]]) < a.tasks and [d["start"], d["goal"]] not in [[t["start"], t["goal"]] for t in want[d["map"]]]:
+                if keep and total() < a.tasks * a.maps and len(want[d["map"]]) < 2 * a.tasks and [d["start"], d["goal"]] not in [[t["start"], t["goal"]] for t in want[d["map"]]]:
                     want[d["map"]].append({k: d[k] for k in ("start", "goal", "optimal_length", "shortest_ignoring_risk", "binding")})
             seed += 1
         for m, tasks in want.items():
@@ -131,6 +133,9 @@ def main():
                     mismatches += 1
                 o.write(json.dumps(row) + "\n")
     n = len(per["riskplan"])
+    if n == 0:
+        print(f"| {a.family} | 0 | no such tasks | | | | | |")
+        return
     ms = lambda v: f"{statistics.median(v) / 1e3:.3g} / {statistics.mean(v) / 1e3:.3g} / {max(v) / 1e3:.3g}"
     best = [min(x, y) for x, y in zip(per["WC_A"], per["WC_EBBA"])]
     ratio = lambda peer: statistics.median(r / q for r, q in zip(per["riskplan"], peer))

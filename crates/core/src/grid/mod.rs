@@ -87,10 +87,11 @@ impl RiskGrid {
                 reason: format!("has {} values, expected width * height = {}", risk.len(), width * height),
             });
         }
-        for (i, &r) in risk.iter().enumerate() {
-            check_risk(r, source, i / width, i % width)?;
+        // The place of a bad value is worked out only for the first one (NaN fails `contains` too).
+        if let Some(i) = risk.iter().position(|r| !(0.0..=1.0).contains(r)) {
+            check_risk(risk[i], source, i / width, i % width)?;
         }
-        let cost = risk.iter().map(|&r| step_cost(r)).collect();
+        let cost = par_map(&risk, step_cost);
         let mut g = RiskGrid { width, height, risk, cost, open: Vec::new(), kind: None };
         g.build_adjacency();
         Ok(g)
@@ -111,15 +112,18 @@ impl RiskGrid {
     fn build_adjacency(&mut self) {
         let (w, h) = (self.width, self.height);
         let free = |j: usize| self.risk[j] < 1.0;
-        let open: Vec<u8> = (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                u8::from(y > 0 && free(i - w))
-                    | u8::from(x + 1 < w && free(i + 1)) << 1
-                    | u8::from(y + 1 < h && free(i + w)) << 2
-                    | u8::from(x > 0 && free(i - 1)) << 3
-            })
-            .collect();
+        let mut open = Vec::with_capacity(w * h);
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                open.push(
+                    u8::from(y > 0 && free(i - w))
+                        | u8::from(x + 1 < w && free(i + 1)) << 1
+                        | u8::from(y + 1 < h && free(i + w)) << 2
+                        | u8::from(x > 0 && free(i - 1)) << 3,
+                );
+            }
+        }
         self.open = open;
     }
 
@@ -266,6 +270,24 @@ impl RiskGrid {
         }
         Ok(i)
     }
+}
+
+/// `f` over `xs`, in order, on every core when there are enough values to
+/// pay for the threads (a 4096 x 4096 map's log costs take half the time).
+fn par_map(xs: &[f64], f: fn(f64) -> f64) -> Vec<f64> {
+    const CHUNK_MIN: usize = 1 << 20;
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(xs.len() / CHUNK_MIN).max(1);
+    if threads == 1 {
+        return xs.iter().map(|&x| f(x)).collect();
+    }
+    let mut out = vec![0.0; xs.len()];
+    let chunk = xs.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        for (src, dst) in xs.chunks(chunk).zip(out.chunks_mut(chunk)) {
+            s.spawn(move || src.iter().zip(dst).for_each(|(&x, y)| *y = f(x)));
+        }
+    });
+    out
 }
 
 /// `-ln(1 - r)`: the log-space cost of entering a cell of risk `r`.
