@@ -499,7 +499,7 @@ mod tests {
         assert!(msg.contains("m.json") && msg.contains("row 1") && msg.contains("column 0"), "{msg}");
         let e = RiskGrid::new(2, 1, vec![f64::NAN, 0.0], "m.json").unwrap_err();
         assert!(e.to_string().contains("NaN"));
-        assert!(RiskGrid::new(4097, 1, vec![0.0; 4097], "m").is_err());
+        assert!(RiskGrid::new(MAX_SIDE + 1, 1, vec![0.0; MAX_SIDE + 1], "m").is_err());
     }
 
     #[test]
