@@ -43,8 +43,10 @@ pub struct FlightOptions {
 /// The default reach: 48 directions.
 pub const REACH: u32 = 4;
 
-/// The default label limit.
-pub const MAX_LABELS: u64 = 4_000_000;
+/// The default label limit: about a second. Long routes whose constraint
+/// binds (a 1243-move route on a 1024 x 1024 map, risks up to 0.001) pass
+/// it; the planner then flies the straight legs and says so.
+pub const MAX_LABELS: u64 = 300_000;
 
 /// A flight found.
 #[derive(Debug, Clone, PartialEq)]
