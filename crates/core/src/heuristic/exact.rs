@@ -149,6 +149,10 @@ pub struct ExactDistance {
 }
 
 impl Heuristic for ExactDistance {
+    fn costly_estimates(&self) -> bool {
+        false
+    }
+
     fn name(&self) -> &str {
         "exact"
     }

@@ -414,6 +414,10 @@ impl Lagrange {
 }
 
 impl Heuristic for Lagrange {
+    fn costly_estimates(&self) -> bool {
+        self.live > 0 // the tables settle cells while estimating
+    }
+
     fn name(&self) -> &str {
         match self.multipliers {
             Multipliers::Tuned => "exact",

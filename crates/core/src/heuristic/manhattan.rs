@@ -11,6 +11,10 @@ pub struct Manhattan {
 }
 
 impl Heuristic for Manhattan {
+    fn costly_estimates(&self) -> bool {
+        false
+    }
+
     fn name(&self) -> &str {
         "manhattan"
     }

@@ -138,6 +138,14 @@ pub trait Heuristic: Send {
     fn model(&self) -> Option<std::path::PathBuf> {
         None
     }
+    /// Whether the search should time each [`Heuristic::estimate`] call
+    /// into `heuristic_time`: true where an estimate does real work (a model
+    /// call, a lazy table). Reading the clock twice costs more than an exact
+    /// distance lookup (12% of a small binding query, measured), so cheap
+    /// heuristics say false and their estimates count as search time.
+    fn costly_estimates(&self) -> bool {
+        true
+    }
     /// Order among labels of equal f (lower first); 0 for most heuristics.
     /// `focal` puts the transformer's value here, so the search stays
     /// optimal and the model only decides among equally good labels.

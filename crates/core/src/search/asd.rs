@@ -329,6 +329,7 @@ pub(super) fn search(
         query.upper = upper;
     }
 
+    let timed = h.costly_estimates();
     // Whether the heuristic is consistent may depend on the query (the
     // tuned bound is label-dependent only where it tuned): asked again now.
     let n = grid.len();
@@ -389,9 +390,13 @@ pub(super) fn search(
             continue;
         }
         hs.clear();
-        let th = Instant::now();
-        h.estimate(&query, batch, hs)?;
-        stats.heuristic_time += th.elapsed();
+        if timed {
+            let th = Instant::now();
+            h.estimate(&query, batch, hs)?;
+            stats.heuristic_time += th.elapsed();
+        } else {
+            h.estimate(&query, batch, hs)?;
+        }
         for (b, &hv) in batch.iter().zip(hs.iter()) {
             let f = g as f64 + hv;
             if !f.is_finite() || f > upper + 1e-9 {

@@ -25,12 +25,12 @@ pub const MIN_QUANTA: u32 = 1024;
 /// ...to this many on maps of 1024 cells a side and more.
 pub const MAX_QUANTA: u32 = 65536;
 
-/// Steps for a grid: 32 per cell of width plus height, so that rounding
-/// each step down loses at most 1/32 of the budget over a route across the
+/// Steps for a grid: 16 per cell of width plus height, so that rounding
+/// each step down loses at most 1/16 of the budget over a route across the
 /// map and back (a long route over many small risks is where a loose bound
 /// costs labels), but small maps do not walk empty buckets.
 pub fn quanta_for(grid: &RiskGrid) -> u32 {
-    (32 * (grid.width() + grid.height())).clamp(MIN_QUANTA as usize, MAX_QUANTA as usize) as u32
+    (16 * (grid.width() + grid.height())).clamp(MIN_QUANTA as usize, MAX_QUANTA as usize) as u32
 }
 
 const WALL: u32 = u32::MAX;
