@@ -227,6 +227,9 @@ pub struct SearchArgs {
     /// 2 m, included) is free and inside the fence and the whole route's
     /// safety still meets the threshold; the independent checker traces every
     /// leg. grid: fly the 4-connected route, turning at its corners.
+    /// shortest: the fewest metres flown, by an exact search over straight
+    /// legs in 48 directions held to the same rules (never longer than
+    /// straight; it falls back to straight after about a second of search).
     #[arg(long, value_enum, default_value = "straight")]
     pub legs: Legs,
 }
@@ -242,7 +245,8 @@ pub struct PlanArgs {
     /// Goal cell as column,row.
     #[arg(long, value_name = "X,Y", value_parser = parse_cell)]
     pub to: Cell,
-    /// Heuristic: exact (backward BFS distance, default, optimal), manhattan
+    /// Heuristic: exact (backward BFS distance, with a Lagrangian bound tuned to
+    /// the query on long binding ones; default, optimal), manhattan
     /// (optimal), riskmap2 (the paper's Riskmap2.0 transformer, per cell, its
     /// expected class value; not admissible), riskmap2-argmax (the same model's
     /// most likely class, as the paper decodes), state (Riskmap-state, per label, not admissible) or focal
