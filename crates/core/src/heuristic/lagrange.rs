@@ -277,8 +277,11 @@ impl Default for Lagrange {
 pub const TUNE_FROM_MOVES: u32 = 400;
 
 /// At most this many multipliers are tried per query while tuning; each is
-/// one backward search, aimed at the start.
-pub const TUNE_STEPS: usize = 16;
+/// one backward search, aimed at the start. Measured on the 30 hard 1024
+/// tasks of `make bench-peers` (three rounds, interleaved): two passes take
+/// 0.65 to 0.8x the time of walking the hull to its end (labels 22,716
+/// against 19,765 a task), one pass lets the labels grow to 73,145.
+pub const TUNE_STEPS: usize = 2;
 
 /// Tuning stops once the bound at the start is within this share of the
 /// incumbent's length: the passes that would close the rest cost more than

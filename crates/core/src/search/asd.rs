@@ -29,7 +29,10 @@
 //! least risky route breaks the budget, prunes labels that cannot finish
 //! feasibly, and its least-risk route, when feasible, bounds the optimal
 //! length from above (pruning labels whose f exceeds it when the heuristic
-//! is admissible).
+//! is admissible). Last, a heuristic may hand over a shorter feasible route
+//! it met while preparing (the `exact` heuristic's tuned Lagrangian bound
+//! does): it tightens that upper bound, and ends the search at once when
+//! the start's estimate reaches its length.
 
 use super::{route_risk, trace_back, RiskTable, Route, SearchError, SearchOptions, SearchResult, SearchStats};
 use crate::grid::{RiskGrid, Stamps};
