@@ -96,10 +96,12 @@ bench: setup
 	$(CARGO) bench --bench search
 	$(CARGO) bench --bench inference
 
-## riskplan beside WC-A* and WC-EBBA* in one interleaved run (build the peers first, as
-## ../shared/bench/peers/README.md says, and name the binary: ROADHOG=.../bin/roadhog). The hard
+## riskplan beside WC-A* and WC-EBBA* in one interleaved run. Build the peers first, as
+## ../shared/bench/peers/README.md says, and name the binary: ROADHOG=.../bin/roadhog. The hard
 ## family (seeded low-risk maps, long binding tasks), the small binding tasks and the shared set;
-## the table in out/bench-peers/table.md, per-task JSON beside it.
+## the table in out/bench-peers/table.md, per-task JSON beside it. About an hour on 2 cores, most
+## of it sampling the hard tasks (a 4096 family, --size 4096 --min-manhattan 1500, found no task
+## in 25 minutes of sampling and is left out).
 ROADHOG ?= ../peers/wc/biobj/src/bin/roadhog
 TO_ROADHOG ?= ../shared/bench/peers/to_roadhog.py
 EXACT_SET ?= ../shared/bench/exact
@@ -115,7 +117,6 @@ bench-peers: build setup
 	$(SBS) --family binding16 --size 16 --maps 30 --tasks 3 --low-max 0.01 --seed 24016 --binding --reps 20 | tee -a $(OUT)/bench-peers/table.md
 	for s in 32 64; do $(SBS) --family binding$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --binding --reps 20 | tee -a $(OUT)/bench-peers/table.md; done
 	for s in 16 32 64 128 256 1024; do $(SBS) --family shared$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --reps 5 | tee -a $(OUT)/bench-peers/table.md; done
-	$(SBS) --family hard4096-u001 --size 4096 --maps 2 --tasks 3 --min-manhattan 1500 --low-max 0.001 --seed 24004 --binding | tee -a $(OUT)/bench-peers/table.md
 	@cat $(OUT)/bench-peers/table.md
 
 ## Regenerate the bundled map sets (the same bytes for the same seeds).
