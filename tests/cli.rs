@@ -616,3 +616,52 @@ fn long_jobs_report_progress_in_lines_off_a_terminal() {
     assert_eq!(sparse.lines().filter(|l| l.contains("tasks (")).count(), 1, "{sparse}");
     assert!(sparse.contains("3/3 tasks (100%)"), "{sparse}");
 }
+
+/// `--legs shortest` end to end: the JSON says so, flies fewer metres than
+/// the straight legs with the same grid route, its waypoints pass the
+/// independent leg checker, and the mission file `plan --out` writes
+/// (passed by the same gate as an upload) holds one waypoint per leg end.
+#[test]
+fn the_shortest_flight_flies_fewer_metres_and_passes_the_checker_and_the_gate() {
+    use riskplan::check::check_legs;
+    use riskplan::mission::legs::planning_margin_cells;
+    let map = root().join("maps/city/demo.json").display().to_string();
+    let (code, straight) = plan_json(&map, "2,15", "11,7", &[]);
+    assert_eq!(code, 0);
+    let (code, shortest) = plan_json(&map, "2,15", "11,7", &["--legs", "shortest"]);
+    assert_eq!(code, 0);
+    assert_eq!(shortest["legs"], "shortest");
+    assert_eq!(shortest["path"], straight["path"], "the grid route, the query's optimum, is the same");
+    let (s, f) = (straight["flown_m"].as_f64().unwrap(), shortest["flown_m"].as_f64().unwrap());
+    assert!(f < s - 1.0, "shortest {f} m, straight {s} m");
+    let m = load_map(Path::new(&map), &LoadOptions::default()).unwrap();
+    let points = cells_of(&shortest["waypoints"]);
+    let v = check_legs(
+        &m.grid,
+        &points,
+        Cell::new(2, 15),
+        Cell::new(11, 7),
+        0.9,
+        planning_margin_cells(m.georef.cell_size_m),
+    );
+    assert!(v.ok(), "{:?}", v.violations);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.plan");
+    let o = riskplan(&[
+        "plan",
+        "--map",
+        &map,
+        "--from",
+        "2,15",
+        "--to",
+        "11,7",
+        "--legs",
+        "shortest",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let file = riskplan::mission::plan_file::read_plan_file(&out).unwrap();
+    let waypoints = file.mission.iter().filter(|i| i.command == 16).count(); // MAV_CMD_NAV_WAYPOINT
+    assert_eq!(waypoints, points.len() - 1, "one waypoint per leg end after the take-off");
+}
