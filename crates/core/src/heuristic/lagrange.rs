@@ -336,11 +336,13 @@ impl Lagrange {
     /// risk` route either lies below that line, and replaces the end on its
     /// side of the budget, or proves the multiplier optimal. Each step is
     /// one backward search aimed at the start ([`LagrangeTable`]), and the
-    /// last one's table is what the search reads. Feasible routes met on
-    /// the way become the incumbent, whose length bounds the optimum.
+    /// table of the pass with the best bound at the start is what the search
+    /// reads (`tables[0]`). Feasible routes met on the way become the
+    /// incumbent, whose length bounds the optimum.
     ///
     /// Returns `false` (nothing to tune) when no feasible route or no
-    /// binding constraint is known.
+    /// binding constraint is known, or no pass finished: `tables[0]` then
+    /// holds nothing this query may read.
     fn tune(&mut self, q: &Query) -> bool {
         let budget = q.budget;
         if !(budget.is_finite() && q.upper.is_finite() && q.upper_risk <= budget) {
@@ -394,7 +396,7 @@ impl Lagrange {
                 break; // close enough: the search closes the rest
             }
         }
-        self.tried > 0
+        best.is_finite()
     }
 
     /// The `exact` heuristic: the exact distance, and on long queries where
