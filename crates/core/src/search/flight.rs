@@ -36,17 +36,19 @@ pub struct FlightOptions {
     pub reach: u32,
     /// Only flights shorter than this many cells are of interest.
     pub upper: f64,
-    /// Give up after expanding this many labels.
+    /// Give up after expanding this many labels, or creating 8 times as many.
     pub max_labels: u64,
 }
 
 /// The default reach: 48 directions.
 pub const REACH: u32 = 4;
 
-/// The default label limit: about a second. Long routes whose constraint
-/// binds (a 1243-move route on a 1024 x 1024 map, risks up to 0.001) pass
-/// it; the planner then flies the straight legs and says so.
-pub const MAX_LABELS: u64 = 300_000;
+/// The default label limit: well under a second, and at most 8 times as
+/// many labels created (about 90 MB with the open list, for a companion
+/// board). Long routes whose constraint binds (a 1243-move route on a 1024
+/// x 1024 map, risks up to 0.001) pass it; the planner then flies the
+/// straight legs and says so.
+pub const MAX_LABELS: u64 = 200_000;
 
 /// A flight found.
 #[derive(Debug, Clone, PartialEq)]
@@ -181,7 +183,7 @@ pub fn shortest_flight(grid: &RiskGrid, start: usize, goal: usize, opts: &Flight
         seen.set(c);
         least[c] = l.risk;
         expanded += 1;
-        if expanded > opts.max_labels {
+        if expanded > opts.max_labels || labels.len() as u64 > 8 * opts.max_labels {
             return Err(NoFlight::GaveUp(expanded - 1));
         }
         let (x, y) = (c as i64 % w, c as i64 / w);
