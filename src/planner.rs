@@ -305,32 +305,42 @@ fn straight_legs(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, thresh
     }
 }
 
-/// The shortest flight ([`riskplan_core::search::flight`]) when it is
-/// shorter than `route` flies and the independent checker accepts its legs;
-/// else `route` as it is (the search gave up, or nothing is shorter).
-fn shortest_flight(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, threshold: Threshold) -> CheckedRoute {
+/// The shortest flight ([`riskplan_core::search::flight`]) from `start` to
+/// `goal` shorter than `upper` cells, with its safety, when the independent
+/// checker accepts its legs; `Ok(None)` when nothing is shorter, `Err(why)`
+/// when the search gave up or the checker refused (fly what you had).
+pub fn checked_shortest_flight(
+    grid: &RiskGrid,
+    (start, goal): (Cell, Cell),
+    threshold: Threshold,
+    margin: f64,
+    upper: f64,
+) -> Result<Option<(Vec<Cell>, f64)>, String> {
     use crate::search::flight::{self, FlightOptions, NoFlight};
-    let (start, goal) = (route.cells[0], route.cells[route.cells.len() - 1]);
-    let opts = FlightOptions {
-        threshold,
-        margin: req.margin(),
-        reach: flight::REACH,
-        upper: route.flown_length(),
-        max_labels: flight::MAX_LABELS,
-    };
+    let opts = FlightOptions { threshold, margin, reach: flight::REACH, upper, max_labels: flight::MAX_LABELS };
     match flight::shortest_flight(grid, grid.index(start), grid.index(goal), &opts) {
         Ok(f) => {
-            let verdict = check_legs(grid, &f.points, start, goal, threshold.get(), req.margin());
+            let verdict = check_legs(grid, &f.points, start, goal, threshold.get(), margin);
             if verdict.ok() {
-                CheckedRoute { points: f.points, legs: Legs::Shortest, safety: verdict.safety, ..route }
+                Ok(Some((f.points, verdict.safety)))
             } else {
-                tracing::warn!(why = %verdict.explain(), "the shortest flight failed the independent check; flying {} legs", route.legs.name());
-                route
+                Err(format!("the shortest flight failed the independent check ({})", verdict.explain()))
             }
         }
-        Err(NoFlight::NoneShorter) => route,
-        Err(NoFlight::GaveUp(n)) => {
-            tracing::warn!("the shortest-flight search gave up after {n} labels; flying {} legs", route.legs.name());
+        Err(NoFlight::NoneShorter) => Ok(None),
+        Err(NoFlight::GaveUp(n)) => Err(format!("the shortest-flight search gave up after {n} labels")),
+    }
+}
+
+/// `route` flown as the [`checked_shortest_flight`] when there is one; else
+/// `route` as it is (saying why when the search gave up or failed the check).
+fn shortest_flight(grid: &RiskGrid, route: CheckedRoute, req: &PlanRequest, threshold: Threshold) -> CheckedRoute {
+    let ends = (route.cells[0], route.cells[route.cells.len() - 1]);
+    match checked_shortest_flight(grid, ends, threshold, req.margin(), route.flown_length()) {
+        Ok(Some((points, safety))) => CheckedRoute { points, legs: Legs::Shortest, safety, ..route },
+        Ok(None) => route,
+        Err(why) => {
+            tracing::warn!("{why}; flying {} legs", route.legs.name());
             route
         }
     }

@@ -87,6 +87,31 @@ fn exact_modes() -> Vec<(&'static str, SearchOptions)> {
     ]
 }
 
+/// Solves one query with `heur` and holds the answer to the oracle's
+/// `expected` optimum: the same length and a route the checker passes, or
+/// no route when none exists.
+fn agrees_with_oracle(
+    grid: &RiskGrid,
+    (start, goal): (usize, usize),
+    expected: Option<usize>,
+    heur: &mut dyn Heuristic,
+    opts: &SearchOptions,
+    name: &str,
+) -> Result<(), TestCaseError> {
+    let res = solve(grid, start, goal, heur, Algorithm::Asd, opts).unwrap();
+    match (&res.route, expected) {
+        (None, None) => {}
+        (Some(route), Some(len)) => {
+            prop_assert_eq!(route.length(), len, "{} {:?}", name, opts);
+            let cells = route.to_cells(grid);
+            let v = check_route(grid, &cells, grid.cell(start), grid.cell(goal), opts.threshold.get());
+            prop_assert!(v.ok(), "{} {:?}: {:?}", name, opts, v.violations);
+        }
+        (got, want) => prop_assert!(false, "{} {:?}: got {:?}, oracle says {:?}", name, opts, got, want),
+    }
+    Ok(())
+}
+
 /// The exact distance with an arbitrary (seeded, adversarial) FOCAL order,
 /// standing in for a learned one.
 struct ScrambledFocal {
@@ -184,17 +209,7 @@ proptest! {
         for (name, opts) in exact_modes() {
             let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..opts };
             let mut heur: Box<dyn Heuristic> = by_name(name).unwrap();
-            let res = solve(&grid, start, goal, heur.as_mut(), Algorithm::Asd, &opts).unwrap();
-            match (&res.route, expected) {
-                (None, None) => {}
-                (Some(route), Some(len)) => {
-                    prop_assert_eq!(route.length(), len, "{} {:?}", name, opts);
-                    let cells = route.to_cells(&grid);
-                    let v = check_route(&grid, &cells, grid.cell(start), grid.cell(goal), threshold);
-                    prop_assert!(v.ok(), "{} {:?}: {:?}", name, opts, v.violations);
-                }
-                (got, want) => prop_assert!(false, "{} {:?}: got {:?}, oracle says {:?}", name, opts, got, want),
-            }
+            agrees_with_oracle(&grid, (start, goal), expected, heur.as_mut(), &opts, name)?;
         }
     }
 
@@ -340,17 +355,7 @@ proptest! {
         let expected = optimal_length(&grid, start, goal, threshold);
         let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..SearchOptions::default() };
         for o in [opts, SearchOptions { shortcut: false, ..opts }] {
-            let mut heur = Lagrange::tuned_from(0);
-            let res = solve(&grid, start, goal, &mut heur, Algorithm::Asd, &o).unwrap();
-            match (&res.route, expected) {
-                (None, None) => {}
-                (Some(route), Some(len)) => {
-                    prop_assert_eq!(route.length(), len, "{:?}", o);
-                    let v = check_route(&grid, &route.to_cells(&grid), grid.cell(start), grid.cell(goal), threshold);
-                    prop_assert!(v.ok(), "{:?}: {:?}", o, v.violations);
-                }
-                (got, want) => prop_assert!(false, "{:?}: got {:?}, oracle says {:?}", o, got, want),
-            }
+            agrees_with_oracle(&grid, (start, goal), expected, &mut Lagrange::tuned_from(0), &o, "tuned")?;
         }
     }
 }

@@ -159,21 +159,16 @@ pub struct LegSaving {
 
 /// Straight legs for a checked grid route (the checker traces them too).
 fn leg_saving(map: &RiskMap, cells: &[crate::grid::Cell], threshold: Threshold, flight: bool) -> LegSaving {
-    let threshold_v = threshold.get();
     use crate::mission::legs::{flown_length, planning_margin_cells};
     let margin = planning_margin_cells(map.georef.cell_size_m);
     let corners = crate::mission::waypoints::turning_points(cells);
-    let points = crate::planner::checked_straight_legs(&map.grid, cells, &corners, threshold_v, margin)
+    let points = crate::planner::checked_straight_legs(&map.grid, cells, &corners, threshold.get(), margin)
         .map_or_else(|| corners.clone(), |(points, _)| points);
     let cell = map.georef.cell_size_m;
     let shortest = flight.then(|| {
-        use crate::search::flight::{shortest_flight, FlightOptions, MAX_LABELS, REACH};
-        let g = &map.grid;
-        let opts =
-            FlightOptions { threshold, margin, reach: REACH, upper: flown_length(&points), max_labels: MAX_LABELS };
-        let (s, t) = (cells[0], cells[cells.len() - 1]);
-        match shortest_flight(g, g.index(s), g.index(t), &opts) {
-            Ok(f) if crate::check::check_legs(g, &f.points, s, t, threshold_v, margin).ok() => f.points,
+        let ends = (cells[0], cells[cells.len() - 1]);
+        match crate::planner::checked_shortest_flight(&map.grid, ends, threshold, margin, flown_length(&points)) {
+            Ok(Some((flown, _))) => flown,
             _ => points.clone(),
         }
     });

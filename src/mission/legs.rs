@@ -12,8 +12,8 @@
 //! conservative than the grid route it replaces. The result is checked
 //! again by the independent checker ([`crate::check::check_legs`]).
 
-use crate::grid::line::leg_length;
 pub use crate::grid::line::leg_risk;
+use crate::grid::line::{leg_length, merge_collinear};
 use crate::grid::{step_cost, Cell, RiskGrid};
 
 /// How a route is flown.
@@ -96,21 +96,7 @@ pub fn straighten(grid: &RiskGrid, route: &[Cell], threshold: f64, margin: f64) 
         i = best;
     }
     // Points on one straight line between their neighbours say nothing.
-    let mut out: Vec<Cell> = Vec::with_capacity(points.len());
-    for &p in &points {
-        if out.len() >= 2 {
-            let (a, b) = (out[out.len() - 2], out[out.len() - 1]);
-            let cross = (b.x as i64 - a.x as i64) * (p.y as i64 - a.y as i64)
-                - (b.y as i64 - a.y as i64) * (p.x as i64 - a.x as i64);
-            let forward = (b.x as i64 - a.x as i64) * (p.x as i64 - b.x as i64)
-                + (b.y as i64 - a.y as i64) * (p.y as i64 - b.y as i64);
-            if cross == 0 && forward > 0 && leg_risk(grid, a, p, margin).is_some() {
-                out.pop();
-            }
-        }
-        out.push(p);
-    }
-    out
+    merge_collinear(&points, |a, p| leg_risk(grid, a, p, margin).is_some())
 }
 
 /// The length flown along `points`, in cells.
@@ -157,46 +143,60 @@ mod tests {
         })
     }
 
+    /// The map drawn, its task (start and goal freed) and the exact
+    /// search's optimal route, if any.
+    fn planned(n: usize, mut risk: Vec<f64>, threshold: f64, seed: u64) -> (RiskGrid, usize, usize, Option<Vec<Cell>>) {
+        let (s, t) = ((seed as usize) % (n * n), (seed as usize / 7) % (n * n));
+        risk[s] = 0.0;
+        risk[t] = 0.0;
+        let g = RiskGrid::new(n, n, risk, "t").unwrap();
+        let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..SearchOptions::default() };
+        let res = Solver::new().solve(&g, s, t, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
+        let cells = res.route.map(|r| r.to_cells(&g));
+        (g, s, t, cells)
+    }
+
+    /// What the mission gate's trace (supercover, no margin) finds wrong with
+    /// a PX4 mission through `points` at `cell_m` metres a cell.
+    fn gate_violations(g: &RiskGrid, points: &[Cell], cell_m: f64, threshold: f64) -> Vec<String> {
+        let georef = crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: cell_m };
+        let map = crate::grid::RiskMap::new(g.clone(), georef, 30.0, "t");
+        let opts = crate::mission::MissionOptions {
+            altitude_m: 30.0,
+            end: crate::mission::EndAction::None,
+            speed_mps: None,
+            flavour: crate::mission::Flavour::Px4,
+            home: None,
+        };
+        match crate::mission::route_to_mission(points, &map.georef, &opts) {
+            Ok(m) => crate::mission::trace_mission(&m, crate::mission::Flavour::Px4, &map, threshold)
+                .violations
+                .iter()
+                .map(|v| format!("{v:?}"))
+                .collect(),
+            Err(_) => Vec::new(),
+        }
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(256))]
-        /// Straight legs are never less safe than the threshold: on random
-        /// maps, every shortened route passes the independent checker and
-        /// the mission gate's own trace, and is never longer than the grid route.
         /// The shortest flight is never longer than the straight legs, and
         /// its legs pass the independent checker and the gate's trace.
         #[test]
         fn the_shortest_flight_passes_the_checker_and_beats_straight_legs((n, risk, threshold, seed) in arb_map(), cell_m in prop_oneof![Just(1.0f64), Just(10.0), Just(200.0)]) {
             use crate::search::flight::{shortest_flight, FlightOptions, NoFlight};
             let margin = planning_margin_cells(cell_m);
-            let mut risk = risk;
-            let (s, t) = ((seed as usize) % (n * n), (seed as usize / 7) % (n * n));
-            risk[s] = 0.0;
-            risk[t] = 0.0;
-            let g = RiskGrid::new(n, n, risk, "t").unwrap();
-            let th = Threshold::new(threshold).unwrap();
-            let opts = SearchOptions { threshold: th, ..SearchOptions::default() };
-            let res = Solver::new().solve(&g, s, t, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
-            if let Some(r) = res.route {
-                let cells = r.to_cells(&g);
+            let (g, s, t, route) = planned(n, risk, threshold, seed);
+            if let Some(cells) = route {
                 let straight = flown_length(&straighten(&g, &cells, threshold, margin));
-                let fo = FlightOptions { threshold: th, margin, reach: 4, upper: straight, max_labels: 1_000_000 };
+                let fo = FlightOptions { threshold: Threshold::new(threshold).unwrap(), margin, reach: 4, upper: straight, max_labels: 1_000_000 };
                 match shortest_flight(&g, s, t, &fo) {
                     Ok(f) => {
                         prop_assert!(f.length < straight && (flown_length(&f.points) - f.length).abs() < 1e-9);
                         let v = check_legs(&g, &f.points, g.cell(s), g.cell(t), threshold, margin);
                         prop_assert!(v.ok(), "{:?} for {:?}", v.violations, f.points);
-                        let map = crate::grid::RiskMap::new(g.clone(), crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: cell_m }, 30.0, "t");
-                        let mo = crate::mission::MissionOptions {
-                            altitude_m: 30.0,
-                            end: crate::mission::EndAction::None,
-                            speed_mps: None,
-                            flavour: crate::mission::Flavour::Px4,
-                            home: None,
-                        };
-                        if let Ok(m) = crate::mission::route_to_mission(&f.points, &map.georef, &mo) {
-                            let trace = crate::mission::trace_mission(&m, crate::mission::Flavour::Px4, &map, threshold);
-                            prop_assert!(trace.violations.is_empty(), "{:?}", trace.violations);
-                        }
+                        let trace = gate_violations(&g, &f.points, cell_m, threshold);
+                        prop_assert!(trace.is_empty(), "{:?}", trace);
                     }
                     Err(NoFlight::NoneShorter) => {}
                     Err(e) => prop_assert!(false, "{:?}", e),
@@ -204,35 +204,20 @@ mod tests {
             }
         }
 
+        /// Straight legs are never less safe than the threshold: on random
+        /// maps, every shortened route passes the independent checker and
+        /// the mission gate's own trace, and is never longer than the grid route.
         #[test]
         fn straight_legs_pass_the_independent_checker((n, risk, threshold, seed) in arb_map(), cell_m in prop_oneof![Just(1.0f64), Just(5.0), Just(10.0), Just(25.0), Just(200.0)]) {
             let margin = planning_margin_cells(cell_m);
-            let mut risk = risk;
-            let (s, t) = ((seed as usize) % (n * n), (seed as usize / 7) % (n * n));
-            risk[s] = 0.0;
-            risk[t] = 0.0;
-            let g = RiskGrid::new(n, n, risk, "t").unwrap();
-            let opts = SearchOptions { threshold: Threshold::new(threshold).unwrap(), ..SearchOptions::default() };
-            let res = Solver::new().solve(&g, s, t, &mut ExactDistance::default(), Algorithm::Asd, &opts).unwrap();
-            if let Some(r) = res.route {
-                let cells = r.to_cells(&g);
+            let (g, s, t, route) = planned(n, risk, threshold, seed);
+            if let Some(cells) = route {
                 let p = straighten(&g, &cells, threshold, margin);
                 let v = check_legs(&g, &p, g.cell(s), g.cell(t), threshold, margin);
                 prop_assert!(v.ok(), "{:?} for {:?}", v.violations, p);
                 prop_assert!(flown_length(&p) <= (cells.len() - 1) as f64 + 1e-9);
-                // The mission gate's trace (supercover, no margin) agrees.
-                let map = crate::grid::RiskMap::new(g.clone(), crate::grid::GeoRef { origin: crate::grid::LatLon { lat: 47.0, lon: 8.0 }, cell_size_m: cell_m }, 30.0, "t");
-                let opts = crate::mission::MissionOptions {
-                    altitude_m: 30.0,
-                    end: crate::mission::EndAction::None,
-                    speed_mps: None,
-                    flavour: crate::mission::Flavour::Px4,
-                    home: None,
-                };
-                if let Ok(m) = crate::mission::route_to_mission(&p, &map.georef, &opts) {
-                    let trace = crate::mission::trace_mission(&m, crate::mission::Flavour::Px4, &map, threshold);
-                    prop_assert!(trace.violations.is_empty(), "{:?}", trace.violations);
-                }
+                let trace = gate_violations(&g, &p, cell_m, threshold);
+                prop_assert!(trace.is_empty(), "{:?}", trace);
             }
         }
     }

@@ -100,6 +100,26 @@ pub fn leg_risk(grid: &RiskGrid, a: Cell, b: Cell, margin: f64) -> Option<f64> {
     Some(sum)
 }
 
+/// `points` with every point left out that lies on the straight line
+/// between its neighbours, going on in the same direction, where
+/// `can_merge(a, c)` allows flying straight from the one before it to the
+/// one after.
+pub fn merge_collinear(points: &[Cell], can_merge: impl Fn(Cell, Cell) -> bool) -> Vec<Cell> {
+    let mut out: Vec<Cell> = Vec::with_capacity(points.len());
+    for &p in points {
+        if out.len() >= 2 {
+            let (a, b) = (out[out.len() - 2], out[out.len() - 1]);
+            let (ux, uy) = (b.x as i64 - a.x as i64, b.y as i64 - a.y as i64);
+            let (vx, vy) = (p.x as i64 - b.x as i64, p.y as i64 - b.y as i64);
+            if ux * vy - uy * vx == 0 && ux * vx + uy * vy > 0 && can_merge(a, p) {
+                out.pop();
+            }
+        }
+        out.push(p);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -21,7 +21,8 @@
 //! search answers only "is there a shorter one, and which".
 
 use super::{RiskTable, Threshold};
-use crate::grid::{line::leg_cells, Cell, RiskGrid};
+use crate::grid::line::{leg_cells, merge_collinear};
+use crate::grid::{Cell, RiskGrid};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -175,7 +176,7 @@ pub fn shortest_flight(grid: &RiskGrid, start: usize, goal: usize, opts: &Flight
                 id = labels[id as usize].parent;
             }
             cells.reverse();
-            return Ok(Flight { points: merge_collinear(&cells), length: l.g, labels: expanded });
+            return Ok(Flight { points: merge_collinear(&cells, |_, _| true), length: l.g, labels: expanded });
         }
         if seen.has(c) && l.risk >= least[c] {
             continue; // an expanded label here was no longer and no riskier
@@ -215,24 +216,6 @@ pub fn shortest_flight(grid: &RiskGrid, start: usize, goal: usize, opts: &Flight
         }
     }
     Err(NoFlight::NoneShorter)
-}
-
-/// `points` with every point that lies on the straight line between its
-/// neighbours, in the same direction, left out.
-pub fn merge_collinear(points: &[Cell]) -> Vec<Cell> {
-    let mut out: Vec<Cell> = Vec::with_capacity(points.len());
-    for &p in points {
-        if out.len() >= 2 {
-            let (a, b) = (out[out.len() - 2], out[out.len() - 1]);
-            let (ux, uy) = (b.x as i64 - a.x as i64, b.y as i64 - a.y as i64);
-            let (vx, vy) = (p.x as i64 - b.x as i64, p.y as i64 - b.y as i64);
-            if ux * vy - uy * vx == 0 && ux * vx + uy * vy > 0 {
-                out.pop();
-            }
-        }
-        out.push(p);
-    }
-    out
 }
 
 #[cfg(test)]
@@ -326,7 +309,9 @@ mod tests {
     #[test]
     fn collinear_points_merge_only_going_on() {
         let c = |x, y| Cell::new(x, y);
-        assert_eq!(merge_collinear(&[c(0, 0), c(1, 1), c(2, 2), c(3, 2)]), vec![c(0, 0), c(2, 2), c(3, 2)]);
-        assert_eq!(merge_collinear(&[c(0, 0), c(2, 0), c(1, 0)]), vec![c(0, 0), c(2, 0), c(1, 0)]);
+        let any = |_, _| true;
+        assert_eq!(merge_collinear(&[c(0, 0), c(1, 1), c(2, 2), c(3, 2)], any), vec![c(0, 0), c(2, 2), c(3, 2)]);
+        assert_eq!(merge_collinear(&[c(0, 0), c(2, 0), c(1, 0)], any), vec![c(0, 0), c(2, 0), c(1, 0)]);
+        assert_eq!(merge_collinear(&[c(0, 0), c(1, 1), c(2, 2)], |_, _| false), vec![c(0, 0), c(1, 1), c(2, 2)]);
     }
 }
