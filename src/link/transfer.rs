@@ -550,9 +550,14 @@ impl Transfer {
         if self.retries_left == 0 && self.restarts_left > 0 && matches!(out, Outgoing::Item(_)) {
             // The autopilot stopped asking midway (an outage longer than its own
             // timeout: PX4 gives up after 5 s, ArduPilot after 8 s, long before
-            // our retries run out): start the upload again from the count.
+            // our retries run out): start the upload again from the count. So
+            // too after every item was asked for when the autopilot answers our
+            // repeated last item with MAV_MISSION_ERROR: PX4 gave up ("Operation
+            // timeout") before that item reached it, holds its previous list
+            // and answers any item with that error until a new count comes (a
+            // repeat of a last item it had gets ACCEPTED instead).
             if let Operation::Upload(items) = &self.op {
-                if self.items_requested() < items.len() {
+                if self.items_requested() < items.len() || self.suspect_error {
                     self.restarts_left -= 1;
                     let n = items.len();
                     self.requested = vec![false; n];

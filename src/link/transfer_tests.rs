@@ -373,6 +373,27 @@ fn an_upload_the_autopilot_gave_up_midway_starts_again_from_the_count() {
 }
 
 #[test]
+fn an_error_after_every_item_was_asked_for_starts_the_upload_again() {
+    // PX4 on a slow radio: it asked for the last item, gave up before our
+    // answer reached it, and answers every repeat with MAV_MISSION_ERROR.
+    let mut t = upload(3);
+    t.start();
+    for seq in 0..3 {
+        t.on_message(&req(seq));
+    }
+    let r = TransferConfig::default().retries;
+    for _ in 0..r {
+        assert!(matches!(&sent(&t.on_timeout())[..], [Outgoing::Item(it)] if it.seq == 2));
+        assert_eq!(finished(&t.on_message(&ack(MISSION_ERROR))), None);
+    }
+    assert_eq!(sent(&t.on_timeout()), vec![Outgoing::Count(3)], "the upload starts again");
+    for seq in 0..3 {
+        assert!(matches!(&sent(&t.on_message(&req(seq)))[..], [Outgoing::Item(it)] if it.seq == seq));
+    }
+    assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
+}
+
+#[test]
 fn a_generic_error_is_believed_only_when_the_autopilot_then_stops_asking() {
     // PX4 answers a repeated MISSION_COUNT (ours, resent on a slow link) with
     // MAV_MISSION_ERROR while it goes on receiving the upload.
