@@ -853,6 +853,9 @@ fn holds_over(addr: &str, sent: &[MissionItem]) -> bool {
 /// autopilot has one (ArduPilot's SERIAL1), the last one over the companion
 /// port itself once the faulty link is gone.
 fn real_fault_run(kind: Kind, name: &str, faults: Faults, n: usize, len: usize) {
+    if std::env::var_os("RISKPLAN_TEST_LOG").is_some() {
+        let _ = tracing_subscriber::fmt().with_env_filter("riskplan=debug").with_writer(std::io::stderr).try_init();
+    }
     let s = RealSitl::start(kind, 1);
     let last = std::sync::Mutex::new(Vec::new());
     let radio = FaultyLink::start(s.upstream(), faults);

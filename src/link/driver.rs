@@ -35,7 +35,10 @@ pub async fn drive(
     loop {
         for a in actions.drain(..) {
             match a {
-                Action::Send(out) => link.send(&encode(&out, target, mission_type)).await?,
+                Action::Send(out) => {
+                    tracing::debug!(?out, "mission protocol: sent");
+                    link.send(&encode(&out, target, mission_type)).await?
+                }
                 Action::StartTimer(d) => deadline = Instant::now() + d,
                 Action::Finished(r) => return r.map_err(DriveError::from),
             }
@@ -44,6 +47,7 @@ pub async fn drive(
             r = rx.recv() => match r {
                 Ok(m) => {
                     if let Some(env) = decode(m.system, m.component, &m.msg) {
+                        tracing::debug!(msg = ?env.msg, "mission protocol: received");
                         actions = transfer.on_message(&env);
                     }
                 }
@@ -52,7 +56,10 @@ pub async fn drive(
                 }
                 Err(RecvError::Closed) => return Err(LinkError::Closed.into()),
             },
-            _ = sleep_until(deadline) => actions = transfer.on_timeout(),
+            _ = sleep_until(deadline) => {
+                tracing::debug!("mission protocol: timeout");
+                actions = transfer.on_timeout();
+            }
             _ = &mut cancel, if !cancelled => {
                 cancelled = true;
                 actions = transfer.cancel();

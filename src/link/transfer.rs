@@ -33,7 +33,8 @@ pub struct TransferConfig {
     /// Waiting for the autopilot to answer a COUNT, REQUEST_LIST, an item,
     /// CLEAR_ALL or SET_CURRENT.
     pub timeout: Duration,
-    /// Waiting for an item we requested during a download.
+    /// Waiting for an item we requested during a download, and for the
+    /// next request after an item we sent during an upload.
     pub item_timeout: Duration,
     /// How many times a message is sent again before giving up.
     pub retries: u32,
@@ -458,10 +459,14 @@ impl Transfer {
                     // Asked again for an item it had: answer, but only a new item
                     // restarts the timer and the retries, so an autopilot that
                     // asks for the same items forever runs out of them.
-                    self.last = Some((Outgoing::Item(item), self.cfg.timeout));
+                    self.last = Some((Outgoing::Item(item), self.cfg.item_timeout));
                     return vec![Action::Send(Outgoing::Item(item))];
                 }
-                self.send(Outgoing::Item(item), self.cfg.timeout)
+                // An item unanswered goes again after the item timeout, as often
+                // as the autopilot itself asks again (PX4 every 250 ms), with the
+                // same patience in time as a count (see `send`): on a radio that
+                // drops most frames one copy in 1.5 s rarely beats PX4's 5 s.
+                self.send(Outgoing::Item(item), self.cfg.item_timeout)
             }
             (State::Sending, Incoming::Ack { result, .. }) if *result == MISSION_INVALID_SEQUENCE => {
                 // ArduPilot's answer to an item it did not ask for just then (a

@@ -41,6 +41,13 @@ fn upload(n: usize) -> Transfer {
     Transfer::new(Operation::Upload(items(n)), MissionType::Mission, ME, AP, TransferConfig::default())
 }
 
+/// How often an unanswered upload item is sent again before the upload
+/// gives up or starts again: the count's patience in time, in item timeouts.
+fn item_retries() -> u32 {
+    let c = TransferConfig::default();
+    (c.timeout.as_millis() * (u128::from(c.retries) + 1) / c.item_timeout.as_millis() - 1) as u32
+}
+
 fn sent(actions: &[Action]) -> Vec<Outgoing> {
     actions.iter().filter_map(|a| if let Action::Send(o) = a { Some(o.clone()) } else { None }).collect()
 }
@@ -60,7 +67,7 @@ fn upload_sends_count_then_each_requested_item_then_finishes_on_ack() {
             [Outgoing::Item(it)] => assert_eq!(it.seq, seq),
             other => panic!("{other:?}"),
         }
-        assert!(a.contains(&Action::StartTimer(Duration::from_millis(1500))));
+        assert!(a.contains(&Action::StartTimer(Duration::from_millis(250))), "an item waits the item timeout");
     }
     assert_eq!(finished(&t.on_message(&ack(0))), Some(Ok(Outcome::Uploaded(3))));
     assert!(t.is_done());
@@ -100,7 +107,8 @@ fn progress_restores_the_retries() {
         t.on_timeout();
     }
     t.on_message(&req(0));
-    for _ in 0..TransferConfig::default().retries {
+    assert_eq!(item_retries(), 65, "16.5 s in 250 ms waits");
+    for _ in 0..item_retries() {
         let a = t.on_timeout();
         assert!(matches!(&sent(&a)[..], [Outgoing::Item(it)] if it.seq == 0), "resends item 0");
     }
@@ -361,8 +369,7 @@ fn an_upload_the_autopilot_gave_up_midway_starts_again_from_the_count() {
     t.on_message(&req(0));
     t.on_message(&req(1));
     // An outage longer than the autopilot's own timeout: item 1 goes unanswered.
-    let r = TransferConfig::default().retries;
-    for _ in 0..r {
+    for _ in 0..item_retries() {
         assert!(matches!(&sent(&t.on_timeout())[..], [Outgoing::Item(it)] if it.seq == 1));
     }
     assert_eq!(sent(&t.on_timeout()), vec![Outgoing::Count(3)], "the upload starts again");
@@ -381,8 +388,7 @@ fn an_error_after_every_item_was_asked_for_starts_the_upload_again() {
     for seq in 0..3 {
         t.on_message(&req(seq));
     }
-    let r = TransferConfig::default().retries;
-    for _ in 0..r {
+    for _ in 0..item_retries() {
         assert!(matches!(&sent(&t.on_timeout())[..], [Outgoing::Item(it)] if it.seq == 2));
         assert_eq!(finished(&t.on_message(&ack(MISSION_ERROR))), None);
     }
