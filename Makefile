@@ -9,7 +9,7 @@ PYTHON ?= python3
 
 PREFIX ?= $(HOME)/.local
 
-.PHONY: docs all build install uninstall setup test test-install test-sitl demo bench bench-peers maps eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
+.PHONY: docs all build install uninstall setup test test-install test-sitl demo bench bench-peers bench-hard maps eval-maps eval-val eval-table eval-general clean train-setup train-riskmap2 train-riskmap2-more train-city train-city-general train-state train-lambda
 
 TRAIN_VENV := .venv-train
 SIZE ?= 16
@@ -119,33 +119,74 @@ bench-peers: build setup
 	for s in 16 32 64 128 256 1024; do $(SBS) --family shared$$s --tasks-from "$(EXACT_SET)/thirds$$s-m*.tasks.jsonl" --reps 5 | tee -a $(OUT)/bench-peers/table.md; done
 	@cat $(OUT)/bench-peers/table.md
 
+## The hard tasks (bench-peers' hard 1024 families, binding only): exact beside lagrange and the
+## learned mode (lagrange-learned), interleaved, 3 rounds; the table in out/bench-hard/table.md.
+## About 15 minutes on 2 cores, most of it sampling the tasks (kept in out/bench-hard).
+bench-hard: build setup
+	@mkdir -p $(OUT)/bench-hard
+	$(VENV)/bin/python benches/hard_table.py --riskplan $(BIN) --out $(OUT)/bench-hard | tee $(OUT)/bench-hard/table.md
+
 ## Regenerate the bundled map sets (the same bytes for the same seeds).
 maps: build
 	for s in 16 24 32 64; do rm -rf maps/random$$s; $(BIN) gen-maps --kind random --size $$s --count 30 --seed $$s --out maps/random$$s > /dev/null; done
 	rm -rf maps/city16; $(BIN) gen-maps --kind city --size 16 --count 30 --seed 1016 --out maps/city16 > /dev/null
 	$(BIN) gen-maps --kind city --size 16 --count 1 --seed 2026 --wind-dir 250 --name demo --geofence maps/city/demo-fence.geojson --out maps/city
 
-## The paper's Table I on 100 unseen maps per size (generated, not bundled), every heuristic,
-## both searches; tables in out/eval/*.txt, JSON next to them; the paper's table beside ours in
-## out/eval/table1.md and as bars in out/eval/table1.png (riskmap2-oracle: Riskmap2.0 with perfect
-## labels, what training can reach).
-EVAL_H ?= manhattan,exact,riskmap2,riskmap2-argmax,state,focal,lagrange,riskmap2-oracle
-eval-table: build setup
-	@mkdir -p $(OUT)/eval
-	for s in 16 24 32; do \
-	  $(BIN) gen-maps --kind random --size $$s --count 100 --seed $$((9000 + s)) --out $(OUT)/eval/random$$s > /dev/null; \
-	done
-	$(BIN) gen-maps --kind city --size 16 --count 100 --seed 9116 --out $(OUT)/eval/city16 > /dev/null
-	for set in random16 random24 random32 city16; do \
-	  for search in asd-paper asd; do \
-	    $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic $(EVAL_H) --search $$search \
-	      --json-out $(OUT)/eval/$$set-$$search.json | tee $(OUT)/eval/$$set-$$search.txt; \
-	  done; \
-	  $(BIN) eval --maps "$(OUT)/eval/$$set/*.json" --tasks 1000 --seed 1 --heuristic exact,focal,lagrange --no-shortcut \
-	    --json-out $(OUT)/eval/$$set-asd-noshortcut.json | tee $(OUT)/eval/$$set-asd-noshortcut.txt; \
-	done
+## Maps for the learned models' evaluation, split by seed and generated (not bundled): the
+## validation maps (seeds 7016, 7024, 7032, 7116), where every choice of decoding, weight,
+## checkpoint or threshold is made (make eval-val), and the test maps (seeds 8016, 8024, 8032,
+## 8116), used once per model for the README's Table I (make eval-table). EVAL_MAPS maps per set,
+## the paper's recipe (a third safe, a third U(1e-6, 0.01), a third blocked; the city generator
+## for city16); a set already there is kept. Training data uses seeds 1-6 (make train-*).
+EVAL_MAPS ?= 1000
+EVAL_TASKS ?= 10000
+EVAL_SETS := random16 random24 random32 city16
+eval_seed = $(if $(filter city16,$(2)),$(1)116,$(1)0$(patsubst random%,%,$(2)))
+eval_kind = $(if $(filter city16,$(1)),city,random)
+eval_size = $(if $(filter city16,$(1)),16,$(patsubst random%,%,$(1)))
+eval-maps: build
+	@set -e; $(foreach split,val test,$(foreach set,$(EVAL_SETS), \
+	  if [ ! -d $(OUT)/eval/$(split)/$(set) ]; then mkdir -p $(OUT)/eval/$(split); rm -rf $(OUT)/eval/$(split)/$(set).part; \
+	  $(BIN) gen-maps --kind $(call eval_kind,$(set)) --size $(call eval_size,$(set)) --count $(EVAL_MAPS) \
+	    --seed $(call eval_seed,$(if $(filter val,$(split)),7,8),$(set)) --out $(OUT)/eval/$(split)/$(set).part > /dev/null; \
+	  mv $(OUT)/eval/$(split)/$(set).part $(OUT)/eval/$(split)/$(set); fi;))
+	@echo "evaluation maps: $(OUT)/eval/val (seeds 7016, 7024, 7032, 7116), $(OUT)/eval/test (seeds 8016, 8024, 8032, 8116)"
+
+## The choices, on the validation maps only: riskmap2's off-route weight (--off-route-weight, each
+## of SWEEP_W) against Manhattan, asd-paper, EVAL_TASKS tasks per set; the table in
+## out/eval/val/sweep.md; and the validation column of Table I (EVAL_H, asd-paper). SWEEP_W= skips
+## the sweep.
+SWEEP_W ?= 1 1.5 2 3 4
+EVAL_H ?= manhattan,exact,riskmap2,riskmap2-argmax,focal,lagrange,riskmap2-oracle
+## Riskmap-state (10-20 ms a query) runs on the sets the paper reports it for, into <set>-<search>+state.json.
+STATE_SETS ?= random16
+eval-val: eval-maps setup
+	@$(foreach set,$(STATE_SETS), \
+	  $(BIN) eval --maps "$(OUT)/eval/val/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic state --search asd-paper \
+	    --json-out $(OUT)/eval/val/$(set)-asd-paper+state.json > $(OUT)/eval/val/$(set)-asd-paper+state.txt &&) true
+	@$(foreach set,$(EVAL_SETS), \
+	  $(BIN) eval --maps "$(OUT)/eval/val/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic $(EVAL_H) --search asd-paper \
+	    --json-out $(OUT)/eval/val/$(set)-asd-paper.json > $(OUT)/eval/val/$(set)-asd-paper.txt && \
+	  $(foreach w,$(SWEEP_W),$(BIN) eval --maps "$(OUT)/eval/val/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic riskmap2 \
+	    --search asd-paper --off-route-weight $(w) --json-out $(OUT)/eval/val/$(set)-w$(w).json > /dev/null &&)) true
+	$(if $(SWEEP_W),$(VENV)/bin/python models/eval_table.py $(OUT)/eval/val --sweep $(SWEEP_W) | tee $(OUT)/eval/val/sweep.md)
+
+## The paper's Table I on the test maps (make eval-maps; run once per model, after every choice
+## was made on the validation maps): every heuristic of EVAL_H, both searches, EVAL_TASKS tasks per
+## set; tables in out/eval/test/*.txt, JSON next to them; the paper's table beside ours, with the
+## validation figures (make eval-val) beside the test ones, in out/eval/table1.md and as bars in
+## out/eval/table1.png (riskmap2-oracle: Riskmap2.0 with perfect labels, what training can reach).
+eval-table: eval-maps setup
+	@$(foreach set,$(STATE_SETS),$(foreach search,asd-paper asd, \
+	  $(BIN) eval --maps "$(OUT)/eval/test/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic state --search $(search) \
+	    --json-out $(OUT)/eval/test/$(set)-$(search)+state.json > $(OUT)/eval/test/$(set)-$(search)+state.txt &&)) true
+	@$(foreach set,$(EVAL_SETS),$(foreach search,asd-paper asd, \
+	  $(BIN) eval --maps "$(OUT)/eval/test/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic $(EVAL_H) --search $(search) \
+	    --json-out $(OUT)/eval/test/$(set)-$(search).json > $(OUT)/eval/test/$(set)-$(search).txt &&) \
+	  $(BIN) eval --maps "$(OUT)/eval/test/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic exact,focal,lagrange --no-shortcut \
+	    --json-out $(OUT)/eval/test/$(set)-asd-noshortcut.json > $(OUT)/eval/test/$(set)-asd-noshortcut.txt &&) true
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check matplotlib
-	$(VENV)/bin/python models/eval_table.py $(OUT)/eval --png $(OUT)/eval/table1.png | tee $(OUT)/eval/table1.md
+	$(VENV)/bin/python models/eval_table.py $(OUT)/eval/test --val $(OUT)/eval/val --png $(OUT)/eval/table1.png | tee $(OUT)/eval/table1.md
 
 ## Generalisation of the city model: 100 unseen city maps per set, each set changing one thing
 ## against its training maps (wind speed, a fixed direction, building layout, the wake model, the
@@ -207,16 +248,19 @@ train-riskmap2: build train-setup
 	$(TRAIN_VENV)/bin/python models/train/card.py models/$(R2NAME) --notes models/notes/$(R2NAME).md
 
 ## Riskmap-state for 16 x 16 and 64 x 64 together: datasets (train STATE_MAPS maps x 64 labels per
-## size, val 100 x 20), training with resumable checkpoints, ONNX export (full and cached pair),
-## golden file. The committed model: 16000 maps, 4 epochs on 1 thread (the first one: 4000, 8 on 2).
+## size, val and test 100 x 20 each, every label with its Lagrangian bound), training with
+## resumable checkpoints (the model learns a correction to the bound), the test split measured
+## once after training, ONNX export (full and cached pair), golden file and card.
 STATE_MAPS ?= 16000
-STATE_ARGS ?= --epochs 4 --threads 1
+STATE_ARGS ?= --epochs 2 --threads 2
 train-state: build train-setup
 	@mkdir -p $(OUT)/data
-	$(BIN) dataset state --sizes 16,64 --maps $(STATE_MAPS) --labels-per-map 64 --seed 1 --split train --out $(OUT)/data/state$(STATE_MAPS)-train.npz
-	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split val --out $(OUT)/data/state-val.npz
-	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state$(STATE_MAPS)-train.npz \
-	  --val $(OUT)/data/state-val.npz --out models/riskmap-state --work $(OUT)/train-state$(STATE_MAPS) $(STATE_ARGS) \
+	$(BIN) dataset state --sizes 16,64 --maps $(STATE_MAPS) --labels-per-map 64 --seed 1 --split train --out $(OUT)/data/state2-$(STATE_MAPS)-train.npz
+	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split val --out $(OUT)/data/state2-val.npz
+	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split test --out $(OUT)/data/state2-test.npz
+	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state2-$(STATE_MAPS)-train.npz \
+	  --val $(OUT)/data/state2-val.npz --test $(OUT)/data/state2-test.npz --out models/riskmap-state \
+	  --work $(OUT)/train-state2-$(STATE_MAPS) $(STATE_ARGS) \
 	  --data "riskplan dataset state --sizes 16,64 --maps $(STATE_MAPS) --labels-per-map 64 --seed 1 --split train" \
 	  --make "make train-state" $(TRAIN_ARGS)
 	$(TRAIN_VENV)/bin/python models/train/card.py models/riskmap-state --notes models/notes/riskmap-state.md

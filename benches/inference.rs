@@ -35,6 +35,9 @@ fn main() {
     }
     c.bench_function("state encode (per query)", |b| b.iter(|| s.encode(risk.clone(), [15.0, 15.0]).unwrap()));
     let labels = [[3.0, 4.0, 0.97], [4.0, 3.0, 0.96], [2.0, 3.0, 0.99], [3.0, 2.0, 0.95]];
-    c.bench_function("state step, 4 labels (per expansion)", |b| b.iter(|| black_box(s.costs(&labels).unwrap())));
+    let bounds = [22.0, 22.0, 24.0, 24.0];
+    c.bench_function("state step, 4 labels (per expansion)", |b| {
+        b.iter(|| black_box(s.costs(&labels, &bounds).unwrap()))
+    });
     c.final_summary();
 }

@@ -1,19 +1,24 @@
 #!/usr/bin/env python3
 """The paper's Table I beside ours, from `make eval-table`'s JSON.
 
-    python3 models/eval_table.py out/eval [--png out/eval/table1.png]
+    python3 models/eval_table.py out/eval/test [--val out/eval/val] [--png out/eval/table1.png]
+    python3 models/eval_table.py out/eval/val --sweep 1 1.5 2 3 4
 
-Reads out/eval/<set>-<search>.json (riskplan eval --json-out) for the sets
+Reads DIR/<set>-<search>.json (riskplan eval --json-out) for the sets
 random16, random24, random32, city16 and the searches asd-paper and asd,
 prints one Markdown table per search (labels expanded on feasible tasks
 and on the binding subset, search and heuristic ms, SPL, the change
 against Manhattan, and the paper's figures where it has them), and draws
 labels expanded per heuristic per size as grouped bars with the paper's
 bars beside ours (matplotlib when it is installed; otherwise the picture
-is skipped and said so).
+is skipped and said so). With --val, the validation maps' cut and SPL
+stand beside the test maps' (asd-paper). With --sweep, it prints instead
+riskmap2's cut and SPL per off-route weight on DIR (<set>-w<W>.json, the
+Manhattan baseline from <set>-asd-paper.json): the validation sweep.
 """
 
 import argparse
+import glob
 import json
 import os
 import sys
@@ -34,27 +39,48 @@ SETS = ["random16", "random24", "random32", "city16"]
 
 
 def load(d, s, search):
+    """DIR/<set>-<search>.json, with the heuristics of DIR/<set>-<search>+<name>.json (the same
+    tasks, run apart: `state` on random16) appended to its results."""
+    if d is None:
+        return None
     p = os.path.join(d, f"{s}-{search}.json")
-    return json.load(open(p)) if os.path.exists(p) else None
+    if not os.path.exists(p):
+        return None
+    rep = json.load(open(p))
+    for extra in sorted(glob.glob(os.path.join(d, f"{s}-{search}+*.json"))):
+        have = {h["heuristic"] for h in rep["results"]}
+        rep["results"] += [h for h in json.load(open(extra))["results"] if h["heuristic"] not in have]
+    return rep
 
 
-def table(d, search):
+def cut_of(h, base):
+    """The cut in labels against Manhattan, in percent (positive: fewer)."""
+    b = base["feasible"]["nodes_explored_mean"] if base else 0
+    return 100 * (1 - h["feasible"]["nodes_explored_mean"] / b) if b > 0 else None
+
+
+def manhattan(rep):
+    return next((h for h in rep["results"] if h["heuristic"] == "manhattan"), None) if rep else None
+
+
+def table(d, search, val=None):
     rows = []
+    with_val = val is not None and search == "asd-paper"
     head = ("| map (feasible / binding) | heuristic | labels | vs Manhattan | paper's cut | binding labels | "
-            "search ms | heuristic ms | SPL | paper SPL |")
+            "search ms | heuristic ms | SPL | paper SPL |" + (" val: vs Manhattan | val SPL |" if with_val else ""))
     rows.append(head)
     rows.append("|---" * (head.count("|") - 1) + "|")
     for s in SETS:
         rep = load(d, s, search)
         if rep is None:
             continue
-        base = next((h for h in rep["results"] if h["heuristic"] == "manhattan"), None)
+        base = manhattan(rep)
+        vrep = load(val, s, search) if with_val else None
+        vbase = manhattan(vrep)
         for h in rep["results"]:
             f, b = h["feasible"], h["binding"]
-            vs = ""
-            if base and h is not base and base["feasible"]["nodes_explored_mean"] > 0:
-                cut = 100 * (1 - f["nodes_explored_mean"] / base["feasible"]["nodes_explored_mean"])
-                vs = f"{-cut:+.1f}%"
+            cut = cut_of(h, base) if h is not base else None
+            vs = "" if cut is None else f"{-cut:+.1f}%"
             # The paper's Riskmap2.0 row is beside both decodes of our model.
             key = (s, h["heuristic"].removesuffix("-argmax"))
             paper = PAPER.get(key) if search == "asd-paper" else None
@@ -63,7 +89,31 @@ def table(d, search):
                 f"| {s} ({f['tasks']} / {b['tasks']}) | {h['heuristic']} | {f['nodes_explored_mean']:.2f} | {vs} | "
                 f"{'-' + format(pcut, '.2f') + '%' if pcut else ''} | {b['nodes_explored_mean']:.2f} | "
                 f"{f['search_ms_mean']:.3f} | {f['heuristic_ms_mean']:.3f} | {100 * f['spl']:.2f}% | "
-                f"{format(100 * paper[2], '.2f') + '%' if paper else ''} |")
+                f"{format(100 * paper[2], '.2f') + '%' if paper else ''} |" + (valcells(h, vrep, vbase) if with_val else ""))
+    return "\n".join(rows)
+
+
+def valcells(h, vrep, vbase):
+    """The validation maps' cut and SPL of the row's heuristic (blank when it was not run there)."""
+    v = next((x for x in vrep["results"] if x["heuristic"] == h["heuristic"]), None) if vrep else None
+    if v is None:
+        return "  |  |"
+    c = cut_of(v, vbase) if v is not vbase else None
+    return f" {'' if c is None else format(-c, '+.1f') + '%'} | {100 * v['feasible']['spl']:.2f}% |"
+
+
+def sweep(d, weights):
+    rows = ["| map | off-route weight | riskmap2 labels | vs Manhattan | SPL |", "|---|---|---|---|---|"]
+    for s in SETS:
+        base = manhattan(load(d, s, "asd-paper"))
+        for w in weights:
+            p = os.path.join(d, f"{s}-w{w}.json")
+            if not os.path.exists(p):
+                continue
+            h = json.load(open(p))["results"][0]
+            c = cut_of(h, base)
+            rows.append(f"| {s} | {w} | {h['feasible']['nodes_explored_mean']:.2f} | "
+                        f"{'' if c is None else format(-c, '+.1f') + '%'} | {100 * h['feasible']['spl']:.2f}% |")
     return "\n".join(rows)
 
 
@@ -123,10 +173,16 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir")
     p.add_argument("--png")
+    p.add_argument("--val", help="the validation maps' results, beside the test maps'")
+    p.add_argument("--sweep", nargs="+", help="print riskmap2's cut per off-route weight instead")
     a = p.parse_args()
+    if a.sweep:
+        print(f"riskmap2 per off-route weight on {a.dir} (asd-paper, feasible tasks):\n")
+        print(sweep(a.dir, a.sweep))
+        return
     for search in ["asd-paper", "asd"]:
         print(f"\n--search {search} (ours beside the paper's Table I):\n")
-        print(table(a.dir, search))
+        print(table(a.dir, search, a.val))
     print("\nStraight legs on the optimal routes (feasible tasks):\n")
     print(legs(a.dir))
     if a.png:

@@ -73,9 +73,10 @@ fn state_model_matches_its_golden_file_through_the_cached_encoding() {
             [l[0], l[1], l[2]]
         })
         .collect();
+    let bounds = floats(&golden["bound"]);
     // Twice: the second call reuses the cached map encoding.
     for _ in 0..2 {
-        let (cost, logit) = model.costs(&labels).unwrap();
+        let (cost, logit) = model.costs(&labels, &bounds).unwrap();
         for (got, want) in
             cost.iter().zip(floats(&golden["cost"])).chain(logit.iter().zip(floats(&golden["feasible_logit"])))
         {

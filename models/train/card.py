@@ -22,14 +22,19 @@ R2_IO = """- Inputs: `risk` float32 [B, {cells}] (row-major, row 0 north); `star
 
 STATE_IO = """- `riskmap-state.encoder.onnx`: `risk` float32 [1, 4096] (the map padded
   with blocked cells to 64 x 64, row-major) and `goal` float32 [1, 2]
-  (x, y) -> `memory` float32 [1, 257, d]. Run once per query.
-- `riskmap-state.step.onnx`: `memory`, `risk`, `goal` and `label` float32
-  [1, L, 3] (x, y, safety) -> `cost` float32 [1, L] (moves to the goal)
-  and `feasible_logit` float32 [1, L] (> 0: a feasible route is left).
-  Run once per batch of labels (all successors of one expansion).
+  (x, y) -> `memory` float32 [1, 2, 257, 2d]: the encoding projected to
+  each of the step's 2 cross-attention blocks' keys and values. Run once
+  per query.
+- `riskmap-state.step.onnx`: `memory`, `risk`, `goal`, `label` float32
+  [1, L, 3] (x, y, safety) and `bound` float32 [1, L] (each label's
+  Lagrangian bound, which the planner computes: `state_bound` in
+  `crates/core/src/heuristic/learned.rs`) -> `cost` float32 [1, L] (moves
+  to the goal: the bound plus the model's correction) and
+  `feasible_logit` float32 [1, L] (> 0: a feasible route is left). Run
+  once per batch of labels (all successors of one expansion).
 - `riskmap-state.onnx`: both in one graph, `risk` [B, 4096], `goal`
-  [B, 2], `label` [B, 3] -> `cost`, `feasible_logit` [B] (the paper's
-  single-pass form; the planner uses the cached pair)."""
+  [B, 2], `label` [B, 3], `bound` [B] -> `cost`, `feasible_logit` [B] (the
+  paper's single-pass form; the planner uses the cached pair)."""
 
 
 def size_of(path):
@@ -59,6 +64,12 @@ def riskmap2(stem, t):
         f"  training {t.get('train_maps', 1000)} maps of the `train` split x 130 feasible tasks"
         f" ({t.get('train_entries', 130000):,} entries);",
         "  validation 100 maps of the `val` split x 20 tasks (2,000 entries); epsilon 0.9.",
+        "- **Seeds and splits:** training maps come from the dataset seeds above (`train` split; fine-tuning",
+        "  rounds from fresh seeds), the checkpoint is the last epoch's (the `val` split only reports);",
+        "  every choice of decoding (`riskmap2`'s off-route weight, 2) was made on the validation maps",
+        "  of `make eval-val` (gen-maps seeds 7016, 7024, 7032, 7116); the README's Table I comes from the",
+        "  test maps of `make eval-table` (seeds 8016, 8024, 8032, 8116), run once per model. Dataset maps",
+        "  derive their seeds from (seed, split, index) by hashing, so no two sets share a map.",
         "- **Architecture:** the paper's: start and goal embedding tables and a linear",
         "  embedding of the risk, added per token, a transformer encoder",
         f"  (d_model {t['d_model']}, 4 heads, feed-forward {t.get('ff', 128)}, {t['layers']} layers, dropout 0) and a",
@@ -107,28 +118,35 @@ def state(stem, t):
         f"  of the `train` split x 64 labels ({t.get('train_labels', 512000) // 2:,} labels per size); validation"
         " 100 maps per size",
         "  of the `val` split x 20 labels. One goal per map, safety U(0.9, 1), target the exact",
-        "  constrained cost-to-go (-1: no feasible route).",
+        "  constrained cost-to-go (-1: no feasible route), and each label's Lagrangian bound",
+        "  (the exact distance tightened by its remaining budget: `lagrange`'s, what the model corrects).",
+        f"  Seeds: maps of dataset seed {t['seed']}'s `train` split; the `val` split for the choices; the test",
+        "  split (`--split test`, same seed) measured once, after training.",
         "- **Architecture:** the cached variant. The map, cut into 4 x 4 patches, each embedded",
         "  by one linear layer plus 2-D sinusoidal positional encodings, and the goal token",
         f"  go through a transformer encoder (d_model {t['d_model']}, 4 heads, 3 layers, dropout 0)",
         "  once per query. The task token (linear embedding of the sinusoidal encoding of",
         "  the label's (x, y), its safety, the goal and the 7 x 7 risks around the label, the",
-        "  last an addition) attends to that memory through 2 cross-attention blocks; a",
-        "  linear head gives cost = Manhattan distance + 4 softplus(detour) and a feasibility",
-        f"  logit. {t['params']:,} parameters. Loss: MSE on feasible labels + BCE on feasibility.",
+        "  last an addition) and its known bound attend to that memory through 2 cross-attention",
+        "  blocks; a linear head gives cost = the Lagrangian bound + 4 softplus(correction)",
+        "  (TransPath's idea: learn what is hard, the correction to what is cheap to know) and a",
+        f"  feasibility logit. {t['params']:,} parameters. Loss: MSE on feasible labels + BCE on feasibility.",
         f"- **Training:** `{t.get('make', 'make train-state')}` ({t['epochs']} epochs): AdamW, one-cycle to lr"
         f" {t['lr']}, {t['maps_per_batch']} maps",
         f"  (all their labels) per step, seed {t['seed']}. {t['seconds']:.0f} s ({t['seconds'] / 60:.0f} min) on"
-        f" {t['threads']} CPU threads.",
-        "- **Validation** (100 unseen maps per size, 20 labels each; MSE over labels with a",
-        "  feasible route, in moves squared):",
+        f" {t['threads']} CPU threads ({t.get('hardware', 'CPU')}).",
+        "- **Error** (MSE over labels with a feasible route, in moves squared; the paper's: 1.742 at 16,",
+        "  6.234 at 64). Validation: 100 maps per size of the `val` split, 20 labels each; test: the",
+        "  `test` split, measured once after training:",
         "",
-        "  | size | labels (feasible) | MSE | Manhattan's MSE | feasibility accuracy |",
-        "  |---|---|---|---|---|",
+        "  | split | size | labels (feasible) | MSE | the bound's MSE | Manhattan's MSE | feasibility accuracy |",
+        "  |---|---|---|---|---|---|---|",
     ]
-    for s, v in sorted(last.items(), key=lambda kv: int(kv[0])):
-        lines.append(f"  | {s} | {v['labels']} ({v['feasible']}) | {v['mse']:.3f} | {v['manhattan_mse']:.3f} |"
-                     f" {100 * v['feasible_acc']:.1f}% |")
+    for split, res in (("validation", last), ("test", t.get("test") or {})):
+        for s, v in sorted(res.items(), key=lambda kv: int(kv[0])):
+            bound = f"{v['bound_mse']:.3f}" if "bound_mse" in v else ""
+            lines.append(f"  | {split} | {s} | {v['labels']} ({v['feasible']}) | {v['mse']:.3f} | {bound} |"
+                         f" {v['manhattan_mse']:.3f} | {100 * v['feasible_acc']:.1f}% |")
     lines += ["", f"- **Loss curve:** `{name}-loss.png`."]
     return "\n".join(lines)
 

@@ -1,4 +1,4 @@
-"""What the training scripts share: their common flags and the loss-curve picture."""
+"""What the training scripts share: their common flags, the loss-curve picture and the hardware line of a card."""
 
 import argparse
 import csv
@@ -46,3 +46,23 @@ def plot_loss(log_path, width, series, stem, ylabel=None, log=False):
         plt.savefig(stem + "-loss.png", dpi=80)
     except Exception as e:
         print("no loss curve:", e)
+
+
+def hardware(threads):
+    """Where a model was trained, for its card: the CPU (and threads used) or the GPU."""
+    import platform
+    try:
+        import torch
+        if torch.cuda.is_available():
+            return f"GPU: {torch.cuda.get_device_name(0)}"
+    except ImportError:
+        pass
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"CPU: {cpu}, {threads} thread(s) of {os.cpu_count()}"

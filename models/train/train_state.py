@@ -12,14 +12,21 @@ Architecture, the cached variant of the issue (see the model card):
   encodings; the goal (x, y), embedded by a linear layer over its
   sinusoidal encoding, is one more token. A transformer encoder mixes them
   into the memory [B, T, d].
-* Step, once per label: the task token is a linear embedding of the label
+* Step, once per batch of labels: the task token is a linear embedding of the label
   (the sinusoidal encoding of (x, y) and the safety), the goal and the
-  risk of the 7 x 7 cells around the label (a documented addition). It
-  attends to the cached memory through transformer decoder layers, and a
-  linear head on the task token gives the cost-to-go as the Manhattan
-  distance plus a learned non-negative detour, and a feasibility logit.
+  risk of the 7 x 7 cells around the label (a documented addition), and
+  the label's Lagrangian bound (the dataset's `bound`: the exact distance
+  tightened by the label's remaining budget, cheap and known, which the
+  planner computes the same way). It attends to the cached memory through
+  cross-attention blocks, and a linear head on the task token gives the
+  cost-to-go as that bound plus a learned non-negative correction (the
+  model learns what is hard, not what is known), and a feasibility logit.
 * Loss: MSE on the cost-to-go of feasible labels plus binary cross-entropy
   on feasibility (the dataset marks "no feasible route" with -1).
+
+The exported encoder also projects the memory to each block's keys and
+values (EncoderKV), so a step computes only its queries (StepKV: the same
+weights and arithmetic, checked against the training graph before export).
 
 The full variant (the paper's: map and task tokens in one encoder pass per
 label) costs a full pass for every label, which the search cannot afford
@@ -42,7 +49,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from common import base_parser, plot_loss
+from common import base_parser, hardware, plot_loss
 
 PATCH = 4
 WIN = 3  # the label sees cells within 3 in x and y: a 7 x 7 window
@@ -102,16 +109,19 @@ class Step(nn.Module):
         super().__init__()
         self.p, self.d = p, d
         w = 2 * WIN + 1
-        self.task = nn.Linear(2 * d + 1 + w * w, d)
+        self.task = nn.Linear(2 * d + 3 + w * w, d)
         self.blocks = nn.ModuleList([Block(d, heads, ff) for _ in range(layers)])
         self.norm = nn.LayerNorm(d)
         self.head = nn.Linear(d, 2)
+        with torch.no_grad():
+            self.head.bias[0] = -3.0  # start near the bound: 4 softplus(-3) = 0.19 moves
         dy, dx = torch.meshgrid(torch.arange(-WIN, WIN + 1), torch.arange(-WIN, WIN + 1), indexing="ij")
         self.register_buffer("win", (dy * (p + 2 * WIN) + dx).reshape(-1), persistent=False)
 
-    def forward(self, memory, risk, goal, label):
-        """memory [M, T+1, d], risk [M, P*P], goal [M, 2], label [M, L, 3] (x, y, safety)
-        -> cost [M, L], feasible logit [M, L]."""
+    def forward(self, memory, risk, goal, label, bound, attend=None):
+        """memory [M, T+1, d], risk [M, P*P], goal [M, 2], label [M, L, 3] (x, y, safety), bound [M, L]
+        -> cost [M, L], feasible logit [M, L]. `attend(i, block, h)`, when given, replaces
+        block i on the memory (the export's projected memory)."""
         p, m, n = self.p, label.shape[0], label.shape[1]
         padded = nn.functional.pad(risk.reshape(m, p, p), (WIN, WIN, WIN, WIN), value=1.0).reshape(m, 1, -1)
         x, y = label[..., 0], label[..., 1]
@@ -119,14 +129,69 @@ class Step(nn.Module):
         centre = ((y + WIN) * (p + 2 * WIN) + (x + WIN)).long()
         idx = centre.unsqueeze(-1) + self.win
         local = torch.gather(padded.expand(m, n, padded.shape[-1]), 2, idx)
-        tok = torch.cat([pos2d(x, y, self.d), pos2d(gx, gy, self.d), label[..., 2:3], local], -1)
-        h = self.task(tok)
-        for blk in self.blocks:
-            h = blk(h, memory)
-        out = self.head(self.norm(h))
         manhattan = (x - gx).abs() + (y - gy).abs()
-        cost = manhattan + nn.functional.softplus(out[..., 0]) * 4.0
+        b = bound.clamp(min=0.0)
+        known = torch.stack([b / 64.0, (b - manhattan) / 16.0], -1)
+        tok = torch.cat([pos2d(x, y, self.d), pos2d(gx, gy, self.d), label[..., 2:3], known, local], -1)
+        h = self.task(tok)
+        for i, blk in enumerate(self.blocks):
+            h = blk(h, memory) if attend is None else attend(i, blk, h)
+        out = self.head(self.norm(h))
+        cost = b + nn.functional.softplus(out[..., 0]) * 4.0
         return cost, out[..., 1]
+
+
+def split_proj(att):
+    """The query, key and value projections (weight, bias) of a MultiheadAttention."""
+    d = att.embed_dim
+    w, b = att.in_proj_weight, att.in_proj_bias
+    return [(w[k * d:(k + 1) * d], b[k * d:(k + 1) * d]) for k in range(3)]
+
+
+class EncoderKV(nn.Module):
+    """The encoder as the planner runs it: the memory already projected to
+    each block's keys and values, so a step projects only its queries."""
+
+    def __init__(self, enc, step):
+        super().__init__()
+        self.enc, self.step = enc, step
+
+    def forward(self, risk, goal):
+        """-> memory [1, blocks, T+1, 2d]: per block, its keys then its values."""
+        m = self.enc(risk, goal)
+        kv = []
+        for blk in self.step.blocks:
+            _, (wk, bk), (wv, bv) = split_proj(blk.att)
+            kv.append(torch.cat([m @ wk.T + bk, m @ wv.T + bv], -1))
+        return torch.stack(kv, 1)
+
+
+class StepKV(nn.Module):
+    """`Step` on the projected memory of `EncoderKV`: the same arithmetic as
+    nn.MultiheadAttention (checked against it before export)."""
+
+    def __init__(self, step):
+        super().__init__()
+        self.step = step
+
+    def forward(self, memory, risk, goal, label, bound):
+        st = self.step
+        heads = st.blocks[0].att.num_heads
+        d = st.d
+        dh = d // heads
+
+        def attend(blk, x, kv):
+            (wq, bq), _, _ = split_proj(blk.att)
+            m, n, t = x.shape[0], x.shape[1], kv.shape[1]
+            q = (blk.n1(x) @ wq.T + bq).reshape(m, n, heads, dh).transpose(1, 2)
+            k = kv[..., :d].reshape(m, t, heads, dh).transpose(1, 2)
+            v = kv[..., d:].reshape(m, t, heads, dh).transpose(1, 2)
+            w = torch.softmax(q @ k.transpose(-1, -2) / math.sqrt(dh), -1)
+            o = (w @ v).transpose(1, 2).reshape(m, n, d)
+            x = x + blk.att.out_proj(o)
+            return x + blk.ff(blk.n2(x))
+
+        return st.forward(None, risk, goal, label, bound, attend=lambda i, blk, h: attend(blk, h, memory[:, i]))
 
 
 class Full(nn.Module):
@@ -136,8 +201,8 @@ class Full(nn.Module):
         super().__init__()
         self.enc, self.step = enc, step
 
-    def forward(self, risk, goal, label):
-        cost, logit = self.step(self.enc(risk, goal), risk, goal, label.unsqueeze(1))
+    def forward(self, risk, goal, label, bound):
+        cost, logit = self.step(self.enc(risk, goal), risk, goal, label.unsqueeze(1), bound.unsqueeze(1))
         return cost[:, 0], logit[:, 0]
 
 
@@ -151,6 +216,7 @@ def load(path):
         label=torch.from_numpy(np.stack([d["x"], d["y"], d["safety"]], 1).astype(np.float32)),
         goal=torch.from_numpy(np.stack([d["goal_x"], d["goal_y"]], 1).astype(np.float32)),
         target=torch.from_numpy(d["target"].astype(np.float32)),
+        bound=torch.from_numpy(d["bound"].astype(np.float32)),
         pad=d["maps"].shape[1],
     )
 
@@ -167,7 +233,7 @@ def run(enc, step, data, groups, maps):
     risk = data["maps"][maps]
     idx = torch.stack([groups[m] for m in maps.tolist()])
     memory = enc(risk, data["goal"][idx[:, 0]])
-    cost, logit = step(memory, risk, data["goal"][idx[:, 0]], data["label"][idx])
+    cost, logit = step(memory, risk, data["goal"][idx[:, 0]], data["label"][idx], data["bound"][idx])
     return idx.reshape(-1), cost.reshape(-1), logit.reshape(-1)
 
 
@@ -196,10 +262,12 @@ def evaluate(enc, step, data, groups, bs=32):
         lab = data["label"][e]
         g = data["goal"][e]
         man = (lab[:, 0] - g[:, 0]).abs() + (lab[:, 1] - g[:, 1]).abs()
+        bnd = data["bound"][e].clamp(min=0.0)
         for s in sorted(set(sizes.tolist())):
             m = sz == s
             f = m & (t >= 0)
             out[int(s)] = dict(mse=((c - t)[f] ** 2).mean().item(), manhattan_mse=((man - t)[f] ** 2).mean().item(),
+                               bound_mse=((bnd - t)[f] ** 2).mean().item(),
                                feasible_acc=((lg > 0) == (t >= 0))[m].float().mean().item(),
                                labels=int(m.sum()), feasible=int(f.sum()))
     enc.train()
@@ -212,6 +280,7 @@ def main():
     p.add_argument("--maps-per-batch", type=int, default=16)
     p.add_argument("--data", help="the dataset command, for the model card")
     p.add_argument("--make", help="the make target that trains this model, for the model card")
+    p.add_argument("--test", help="the test split (.npz), measured once after training, for the model card")
     a = p.parse_args()
     torch.manual_seed(a.seed)
     torch.set_num_threads(a.threads)
@@ -266,6 +335,11 @@ def main():
         torch.save(dict(enc=enc.state_dict(), step=step.state_dict(), opt=opt.state_dict(), epoch=epoch + 1,
                         stepn=stepn, seconds=seconds, history=history), ckpt)
     a.train_maps, a.train_labels = len(train["maps"]), len(train["target"])
+    a.test_result = None
+    if a.test:
+        test = load(a.test)
+        a.test_result = evaluate(enc, step, test, map_groups(test))
+        print(f"test: {json.dumps(a.test_result)}", flush=True)
     export(enc.eval(), step.eval(), val, a, seconds, history, log_path)
 
 
@@ -274,34 +348,41 @@ def export(enc, step, val, a, seconds, history, log_path):
     risk = val["maps"][val["map_index"][i][:1]]
     goal = val["goal"][i]
     label = val["label"][i]
+    bound = val["bound"][i]
     dyn = {"batch": {0: "batch"}}
-    torch.onnx.export(enc, (risk, goal[:1]), a.out + ".encoder.onnx", input_names=["risk", "goal"],
+    enc_kv, step_kv = EncoderKV(enc, step).eval(), StepKV(step).eval()
+    torch.onnx.export(enc_kv, (risk, goal[:1]), a.out + ".encoder.onnx", input_names=["risk", "goal"],
                       output_names=["memory"], dynamic_axes={"risk": {0: "maps"}, "goal": {0: "maps"},
                                                              "memory": {0: "maps"}},
                       opset_version=17, dynamo=False)
     with torch.no_grad():
-        memory = enc(risk, goal[:1])
-        cost, logit = step(memory, risk, goal[:1], label.unsqueeze(0))
+        memory = enc_kv(risk, goal[:1])
+        cost, logit = step_kv(memory, risk, goal[:1], label.unsqueeze(0), bound.unsqueeze(0))
+        want, _ = step(enc(risk, goal[:1]), risk, goal[:1], label.unsqueeze(0), bound.unsqueeze(0))
+        assert torch.allclose(cost, want, atol=1e-4), (cost, want)
     lab = {1: "labels"}
-    torch.onnx.export(step, (memory, risk, goal[:1], label.unsqueeze(0)), a.out + ".step.onnx",
-                      input_names=["memory", "risk", "goal", "label"], output_names=["cost", "feasible_logit"],
-                      dynamic_axes={"label": lab, "cost": lab, "feasible_logit": lab},
+    torch.onnx.export(step_kv, (memory, risk, goal[:1], label.unsqueeze(0), bound.unsqueeze(0)), a.out + ".step.onnx",
+                      input_names=["memory", "risk", "goal", "label", "bound"],
+                      output_names=["cost", "feasible_logit"],
+                      dynamic_axes={"label": lab, "bound": lab, "cost": lab, "feasible_logit": lab},
                       opset_version=17, dynamo=False)
     full = Full(enc, step).eval()
-    torch.onnx.export(full, (risk.expand(3, -1), goal, label), a.out + ".onnx",
-                      input_names=["risk", "goal", "label"], output_names=["cost", "feasible_logit"],
+    torch.onnx.export(full, (risk.expand(3, -1), goal, label, bound), a.out + ".onnx",
+                      input_names=["risk", "goal", "label", "bound"], output_names=["cost", "feasible_logit"],
                       dynamic_axes={"risk": dyn["batch"], "goal": dyn["batch"], "label": dyn["batch"],
+                                    "bound": dyn["batch"],
                                     "cost": dyn["batch"], "feasible_logit": dyn["batch"]},
                       opset_version=17, dynamo=False)
     with open(a.out + ".golden.json", "w") as f:
         json.dump(dict(pad=int(val["pad"]), risk=risk[0].tolist(), goal=goal[0].tolist(), labels=label.tolist(),
-                       cost=cost[0].tolist(), feasible_logit=logit[0].tolist()), f)
+                       bound=bound.tolist(), cost=cost[0].tolist(), feasible_logit=logit[0].tolist()), f)
     plot_loss(log_path, 4, [(2, "MSE (feasible)"), (3, "feasibility BCE")], a.out, log=True)
     with open(a.out + ".train.json", "w") as f:
         json.dump(dict(pad=int(val["pad"]), epochs=a.epochs, maps_per_batch=a.maps_per_batch, lr=a.lr,
                        d_model=a.d_model, seed=a.seed, seconds=seconds, threads=a.threads,
                        params=sum(p.numel() for p in list(enc.parameters()) + list(step.parameters())),
-                       train_maps=a.train_maps, train_labels=a.train_labels,
+                       train_maps=a.train_maps, train_labels=a.train_labels, test=a.test_result,
+                       hardware=hardware(a.threads),
                        **{k: v for k, v in dict(data=a.data, make=a.make).items() if v}, history=history), f, indent=1)
     for s in (".encoder.onnx", ".step.onnx", ".onnx"):
         print(f"exported {a.out + s} ({os.path.getsize(a.out + s)} bytes)")

@@ -44,6 +44,12 @@ pub struct Cli {
     /// Intra-op threads per ONNX Runtime session.
     #[arg(long, global = true, value_name = "N", default_value_t = 1)]
     pub ort_threads: usize,
+    /// How much riskmap2 trusts its model's "off the route": a cell's value is
+    /// m + W (E - m), m its Manhattan distance to the goal, E the model's
+    /// expected class (1: the plain expected class). The default, 2, was
+    /// chosen on validation maps (make eval-val), never on Table I's test maps.
+    #[arg(long, global = true, value_name = "W")]
+    pub off_route_weight: Option<crate::heuristic::onnx::OffRouteWeight>,
     /// Directory of the ONNX models (default: $RISKPLAN_MODELS, the installed
     /// <prefix>/share/riskplan/models, then ./models of a checkout).
     #[arg(long, global = true, value_name = "DIR")]

@@ -79,6 +79,7 @@ pub fn run(cli: Cli) -> Result<u8, Failure> {
         models: cli.models.clone(),
         intra_threads: Some(cli.ort_threads),
         model: cli.model.clone(),
+        off_route_weight: cli.off_route_weight,
     };
     match cli.command {
         Command::Plan(a) => plan::run(a, runtime),

@@ -8,7 +8,8 @@
 //! - Riskmap-state: for each (map, goal) and labels (x, y, safety) with
 //!   safety drawn in [epsilon, 1], the exact constrained cost-to-go from the
 //!   label (the shortest route from the cell whose safety product is at
-//!   least epsilon / safety), or -1 when there is none.
+//!   least epsilon / safety), or -1 when there is none; and the label's
+//!   Lagrangian bound, the known part of that cost the model corrects.
 //!
 //! Maps come from seeds derived from (seed, split, index), so training,
 //! validation and test maps never share a seed. Work is spread over
@@ -18,7 +19,8 @@
 pub mod npz;
 
 use crate::grid::RiskGrid;
-use crate::heuristic::ExactDistance;
+use crate::heuristic::learned::{state_bound, state_bound_query};
+use crate::heuristic::{ExactDistance, Heuristic, LabelRef, Query};
 use crate::mapgen::{city_map, random_map, CityParams, RandomParams};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{Algorithm, SearchOptions, Solver, Threshold};
@@ -283,6 +285,10 @@ pub struct StateData {
     pub goal_y: Vec<i32>,
     /// Exact constrained cost-to-go, or -1.
     pub target: Vec<f32>,
+    /// The label's Lagrangian bound, the known part of its cost that the
+    /// model corrects ([`crate::heuristic::learned::state_bound`]), or -1
+    /// where the goal cannot be reached at all.
+    pub bound: Vec<f32>,
 }
 
 /// Generates a Riskmap-state dataset.
@@ -297,16 +303,32 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
         let mut rng = Rng::new(seed ^ 0x57A7E);
         let mut solver = Solver::new();
         let mut h = ExactDistance::default();
+        let mut bound = state_bound();
         let mut rows = Vec::new();
         if free.len() >= 2 {
             let goal = free[rng.below(free.len() as u64) as usize];
+            let q = Query {
+                grid: &g,
+                start: goal,
+                goal,
+                budget: -p.threshold.get().ln(),
+                upper: f64::INFINITY,
+                upper_risk: f64::INFINITY,
+            };
+            let q = state_bound_query(&q);
+            bound.prepare(&q).and_then(|()| bound.begin_search(&q)).expect("the bound needs no model");
+            let mut b = Vec::with_capacity(1);
             for _ in 0..p.labels_per_map {
                 let cell = free[rng.below(free.len() as u64) as usize];
                 let s = rng.uniform(p.threshold.get(), 1.0);
                 let opts = SearchOptions { threshold: p.threshold.after(s), ..SearchOptions::default() };
                 let res = solver.solve(&g, cell, goal, &mut h, Algorithm::Asd, &opts).expect("valid threshold");
                 let target = res.route.map_or(-1.0, |r| r.length() as f32);
-                rows.push((cell, s as f32, goal, target));
+                b.clear();
+                let label = LabelRef { cell, g: 0, risk: -s.ln() };
+                bound.estimate(&q, &[label], &mut b).expect("the bound needs no model");
+                let lb = if b[0].is_finite() { b[0] as f32 } else { -1.0 };
+                rows.push((cell, s as f32, goal, target, lb));
             }
         }
         (g, rows)
@@ -322,6 +344,7 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
         goal_x: Vec::new(),
         goal_y: Vec::new(),
         target: Vec::new(),
+        bound: Vec::new(),
     };
     for (mi, (g, rows)) in per_map.into_iter().enumerate() {
         let w = g.width();
@@ -331,7 +354,7 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
             }
         }
         d.map_size.push(w as i32);
-        for (cell, s, goal, target) in rows {
+        for (cell, s, goal, target, lb) in rows {
             d.map_index.push(mi as i32);
             d.x.push((cell % w) as i32);
             d.y.push((cell / w) as i32);
@@ -339,6 +362,7 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
             d.goal_x.push((goal % w) as i32);
             d.goal_y.push((goal / w) as i32);
             d.target.push(target);
+            d.bound.push(lb);
         }
     }
     d
@@ -350,7 +374,7 @@ impl StateData {
         let (pad, e, m) = (self.pad, self.x.len(), self.map_size.len());
         let i32s = |v: &Vec<i32>| le_bytes(v, i32::to_le_bytes);
         let f32s = |v: &Vec<f32>| le_bytes(v, f32::to_le_bytes);
-        let (maps, ms, mi, x, y, s, gx, gy, t) = (
+        let (maps, ms, mi, x, y, s, gx, gy, t, b) = (
             f32s(&self.maps),
             i32s(&self.map_size),
             i32s(&self.map_index),
@@ -360,6 +384,7 @@ impl StateData {
             i32s(&self.goal_x),
             i32s(&self.goal_y),
             f32s(&self.target),
+            f32s(&self.bound),
         );
         let arr = |name, dtype, shape, bytes| Array { name, dtype, shape, bytes };
         npz::write_npz(
@@ -374,6 +399,7 @@ impl StateData {
                 arr("goal_x", Dtype::I32, vec![e], &gx),
                 arr("goal_y", Dtype::I32, vec![e], &gy),
                 arr("target", Dtype::F32, vec![e], &t),
+                arr("bound", Dtype::F32, vec![e], &b),
             ],
         )
     }
@@ -416,5 +442,29 @@ mod tests {
             threshold: Threshold::default(),
         };
         assert_eq!(state(&s, 1, &|| {}), state(&s, 2, &|| {}));
+    }
+
+    #[test]
+    fn the_state_bound_never_exceeds_the_cost_it_bounds() {
+        let s = StateParams {
+            sources: vec![MapSource::Random(RandomParams { size: 16, low_max: 0.05, ..RandomParams::default() })],
+            maps_per_size: 60,
+            labels_per_map: 20,
+            seed: 5,
+            split: Split::Train,
+            threshold: Threshold::default(),
+        };
+        let d = state(&s, 2, &|| {});
+        let (mut tight, mut feasible) = (0, 0);
+        for (&t, &b) in d.target.iter().zip(&d.bound) {
+            if t >= 0.0 {
+                feasible += 1;
+                assert!((0.0..=t).contains(&b), "bound {b} above the cost {t}");
+                tight += usize::from(b == t);
+            } else {
+                assert!(b == -1.0 || b >= 0.0, "{b}");
+            }
+        }
+        assert!(feasible > 100 && tight > feasible / 2, "{tight} of {feasible} tight");
     }
 }

@@ -4,8 +4,9 @@
 //! session per model, created on first use and reused.
 //!
 //! `riskmap2`: the Riskmap2.0 model's expected class value per cell (the
-//! mean of its class distribution over the free classes), used as the A*
-//! heuristic (not admissible); `riskmap2-argmax` uses the most likely class
+//! mean of its class distribution over the free classes), its off-route
+//! part weighted by [`OffRouteWeight`], used as the A* heuristic (not
+//! admissible); `riskmap2-argmax` uses the most likely class
 //! instead, as the paper decodes. Both come from the same model; the
 //! expected value ranks cells by how sure the model is that they are on
 //! the route, where the class alone ties most of them. `focal`: optimal search
@@ -17,13 +18,16 @@
 //! `riskmap2-<size>.onnx`.
 //!
 //! `state`: Riskmap-state, the cost-to-go of each label (x, y, safety), not
-//! admissible. Its map encoder runs once per query
+//! admissible: the `lagrange` bound of the label ([`state_bound`], cheap and
+//! known) plus the model's learned non-negative correction. Its map encoder
+//! runs once per query
 //! (`riskmap-state.encoder.onnx`, the map padded with blocked cells to
-//! 64 x 64), and each batch of labels costs one small step
-//! (`riskmap-state.step.onnx`) that attends to the cached encoding.
+//! 64 x 64, projected to each block's keys and values), and each batch of
+//! labels costs one small step (`riskmap-state.step.onnx`) that attends to
+//! the cached encoding, computing only its queries.
 
 use super::lagrange::Lagrange;
-use super::onnx::RuntimeSettings;
+use super::onnx::{OffRouteWeight, RuntimeSettings};
 use super::{DistanceTable, Heuristic, HeuristicError, LabelRef, Properties, Query};
 use ort::session::{HasSelectedOutputs, OutputSelector, RunOptions, Session};
 use ort::value::TensorRef;
@@ -295,7 +299,10 @@ impl Heuristic for Riskmap2 {
         match decode {
             Decode::Expected => {
                 let values = model.expected(&risk, start, goal).map_err(in_model)?;
-                class_values(g, |i| values[i], &mut self.values);
+                let w = self.runtime.off_route_weight.unwrap_or(OffRouteWeight::DEFAULT).get();
+                let (width, gx, gy) = (g.width(), q.goal % g.width(), q.goal / g.width());
+                let manhattan = |i: usize| ((i % width).abs_diff(gx) + (i / width).abs_diff(gy)) as f64;
+                class_values(g, |i| manhattan(i) + w * (values[i] - manhattan(i)), &mut self.values);
             }
             Decode::Argmax => {
                 let classes = model.classes(&risk, start, goal).map_err(in_model)?;
@@ -511,26 +518,48 @@ impl StateModel {
     }
 
     /// Cost-to-go and feasibility logit of each label (x, y, safety), in
-    /// one batched call against the cached encoding.
-    pub fn costs(&mut self, labels: &[[f32; 3]]) -> Result<(Vec<f32>, Vec<f32>), HeuristicError> {
+    /// one batched call against the cached encoding. `bounds` holds each
+    /// label's Lagrangian bound ([`state_bound`]); the model adds its
+    /// correction to it.
+    pub fn costs(&mut self, labels: &[[f32; 3]], bounds: &[f32]) -> Result<(Vec<f32>, Vec<f32>), HeuristicError> {
         let err = |e: ort::Error| failed_state(e.to_string());
-        if self.memory_shape.len() != 3 {
+        // The encoding: per block of the step, the map's keys and values, [1, blocks, T+1, 2d].
+        let [m0, m1, m2, m3] = self.memory_shape[..] else {
             return Err(failed_state("costs asked before a map was encoded".into()));
+        };
+        if bounds.len() != labels.len() {
+            return Err(failed_state(format!("{} bounds for {} labels", bounds.len(), labels.len())));
         }
         let flat: Vec<f32> = labels.iter().flatten().copied().collect();
         let n = STATE_PAD * STATE_PAD;
-        let ms = [self.memory_shape[0], self.memory_shape[1], self.memory_shape[2]];
+        let ms = [m0, m1, m2, m3];
         let inputs = ort::inputs![
             "memory" => TensorRef::from_array_view((ms, &self.memory[..])).map_err(err)?,
             "risk" => TensorRef::from_array_view(([1usize, n], &self.risk[..])).map_err(err)?,
             "goal" => TensorRef::from_array_view(([1usize, 2], &self.goal[..])).map_err(err)?,
             "label" => TensorRef::from_array_view(([1usize, labels.len(), 3], &flat[..])).map_err(err)?,
+            "bound" => TensorRef::from_array_view(([1usize, labels.len()], bounds)).map_err(err)?,
         ];
         let out = self.step.run(inputs).map_err(err)?;
         let (_, cost) = out["cost"].try_extract_tensor::<f32>().map_err(err)?;
         let (_, logit) = out["feasible_logit"].try_extract_tensor::<f32>().map_err(err)?;
         Ok((cost.to_vec(), logit.to_vec()))
     }
+}
+
+/// The known part of a label's cost-to-go that Riskmap-state corrects:
+/// the `lagrange` bound (the exact distance tightened by the label's
+/// remaining budget, [`Lagrange`] with its fixed multipliers), the same in
+/// the dataset (`dataset state`) and the search.
+pub fn state_bound() -> Lagrange {
+    Lagrange::with_lambdas(super::lagrange::LAMBDAS.to_vec())
+}
+
+/// The query `state_bound` is prepared for: `q` without its upper bound, so
+/// that every value is the exact bound the model was trained on, never a
+/// cap (see [`Query::upper`]).
+pub fn state_bound_query<'a>(q: &Query<'a>) -> Query<'a> {
+    Query { upper: f64::INFINITY, upper_risk: f64::INFINITY, ..*q }
 }
 
 /// The Riskmap-state heuristic (the paper's: per label, not admissible).
@@ -540,6 +569,10 @@ pub struct State {
     model: Option<StateModel>,
     width: usize,
     labels: Vec<[f32; 3]>,
+    /// The known part of each label's cost ([`state_bound`]).
+    bound: Option<Lagrange>,
+    bounds: Vec<f64>,
+    bounds32: Vec<f32>,
 }
 
 impl State {
@@ -576,6 +609,10 @@ impl Heuristic for State {
         }
         let goal = g.cell(q.goal);
         self.width = g.width();
+        let bq = state_bound_query(q);
+        let bound = self.bound.get_or_insert_with(state_bound);
+        bound.prepare(&bq)?;
+        bound.begin_search(&bq)?;
         self.model.as_mut().expect("loaded above").encode(risk, [goal.x as f32, goal.y as f32])
     }
 
@@ -586,18 +623,24 @@ impl Heuristic for State {
         Ok(())
     }
 
-    fn estimate(&mut self, _q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+    fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
         let model = self.model.as_mut().ok_or_else(|| failed_state("estimate before prepare".into()))?;
         if labels.is_empty() {
             return Ok(());
         }
+        let bound = self.bound.as_mut().ok_or_else(|| failed_state("estimate before prepare".into()))?;
+        self.bounds.clear();
+        bound.estimate(&state_bound_query(q), labels, &mut self.bounds)?;
         let w = self.width;
         self.labels.clear();
         self.labels.extend(labels.iter().map(|l| [(l.cell % w) as f32, (l.cell / w) as f32, l.safety() as f32]));
+        // An unreachable goal (an infinite bound) stays infinite; the model sees 0 there.
+        self.bounds32.clear();
+        self.bounds32.extend(self.bounds.iter().map(|&b| if b.is_finite() { b as f32 } else { 0.0 }));
         // The feasibility output is not used: at 62% accuracy on 16 x 16 maps
         // it misled the search (61.4 labels against 50.4 without it).
-        let (cost, _feasible) = model.costs(&self.labels)?;
-        out.extend(cost.iter().map(|&c| f64::from(c)));
+        let (cost, _feasible) = model.costs(&self.labels, &self.bounds32)?;
+        out.extend(cost.iter().zip(&self.bounds).map(|(&c, &b)| if b.is_finite() { f64::from(c) } else { b }));
         Ok(())
     }
 }

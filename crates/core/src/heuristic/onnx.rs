@@ -38,6 +38,45 @@ pub struct RuntimeSettings {
     /// The Riskmap2.0 model for every map (`--model`), instead of the one
     /// picked from the model directory by the map's size and kind.
     pub model: Option<PathBuf>,
+    /// How much `riskmap2`'s expected off-route penalty counts
+    /// (`--off-route-weight`; default [`OffRouteWeight::DEFAULT`]).
+    pub off_route_weight: Option<OffRouteWeight>,
+}
+
+/// `riskmap2`'s value of a cell is m + w (E - m): m its Manhattan distance
+/// to the goal, E the model's expected class (m plus the off-route penalty
+/// times the probability that the cell is off the route), w this weight.
+/// 1 is the plain expected class; larger w trusts the model's "off the
+/// route" more. A finite number >= 0, checked here once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffRouteWeight(f64);
+
+impl OffRouteWeight {
+    /// The default, 2: chosen on the validation maps only (`make eval-val`,
+    /// seeds 7016, 7024, 7032, 7116), never on the test maps of Table I.
+    pub const DEFAULT: OffRouteWeight = OffRouteWeight(2.0);
+
+    /// The weight `w`, or why it cannot be one.
+    pub fn new(w: f64) -> Result<Self, String> {
+        if w.is_finite() && w >= 0.0 {
+            Ok(OffRouteWeight(w))
+        } else {
+            Err(format!("the off-route weight must be a finite number >= 0, not {w}"))
+        }
+    }
+
+    /// The weight.
+    pub fn get(self) -> f64 {
+        self.0
+    }
+}
+
+impl std::str::FromStr for OffRouteWeight {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let w: f64 = s.trim().parse().map_err(|_| format!("not a number: {s:?}"))?;
+        Self::new(w)
+    }
 }
 
 /// `<prefix>/share/riskplan` for a binary installed as `<prefix>/bin/riskplan`.
