@@ -316,3 +316,38 @@ fn each_heuristic_finds_its_models_by_its_own_settings() {
     solve(&g, s, t, found.as_mut(), Algorithm::Asd, &SearchOptions::default()).unwrap();
     assert_eq!(found.model(), Some(root().join("models/riskmap2-16.onnx")));
 }
+
+#[test]
+fn the_off_route_weight_scales_only_the_models_part() {
+    // Weight 0 leaves the Manhattan distance: riskmap2 then searches exactly
+    // as manhattan does. The default (2) and 1 use the model, and differ.
+    use riskplan::heuristic::onnx::OffRouteWeight;
+    let with = |w: f64| RuntimeSettings {
+        off_route_weight: Some(OffRouteWeight::new(w).unwrap()),
+        ..RuntimeSettings::default()
+    };
+    let p = RandomParams { size: 16, ..RandomParams::default() };
+    let (mut manhattan, mut zero, mut one, mut two) = (
+        by_name("manhattan").unwrap(),
+        by_name_with("riskmap2", &with(0.0)).unwrap(),
+        by_name_with("riskmap2", &with(1.0)).unwrap(),
+        by_name("riskmap2").unwrap(),
+    );
+    let (mut same, mut differ, mut searched) = (0, 0, 0);
+    for i in 0..20 {
+        let g: RiskGrid = random_map(&p, map_seed(91, i));
+        let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
+        let (s, t) = (free[0], free[free.len() - 1]);
+        let labels = |h: &mut dyn riskplan::heuristic::Heuristic| {
+            solve(&g, s, t, h, Algorithm::AsdPaper, &SearchOptions::default()).unwrap().stats.nodes_explored
+        };
+        let m = labels(manhattan.as_mut());
+        let z = labels(zero.as_mut());
+        assert_eq!(z, m, "map {i}: weight 0 is Manhattan");
+        same += 1;
+        let (a, b) = (labels(one.as_mut()), labels(two.as_mut()));
+        differ += usize::from(a != b);
+        searched += usize::from(m > 1);
+    }
+    assert!(same == 20 && searched > 5 && differ > 0, "{searched} searched, {differ} differ");
+}

@@ -785,7 +785,33 @@ struct FootprintCase {
     min_off_m: f64,
 }
 
+/// PX4 SIH now and then refuses AUTO.MISSION for the whole minute `fly.py`
+/// tries, with no STATUSTEXT, on a mission it verified (seen on about half
+/// the runs of one day and on none of the next ten; the landed commit
+/// before this change did the same, and so did runs under `faketime` on
+/// other dates): the case runs again once on a fresh instance when the
+/// flight itself fails that way. Every assertion still holds on the run
+/// that counts; a second failure fails the test.
 fn footprint_case(c: FootprintCase) {
+    let once = || std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| footprint_once(&c)));
+    match once() {
+        Ok(()) => {}
+        Err(e) if c.kind == Kind::Px4 && panic_text(&e).starts_with("the flight failed") => {
+            eprintln!("{}: PX4 did not fly the verified mission; once more on a fresh instance", c.name);
+            if let Err(e) = once() {
+                std::panic::resume_unwind(e);
+            }
+        }
+        Err(e) => std::panic::resume_unwind(e),
+    }
+}
+
+/// A panic's message.
+fn panic_text(e: &Box<dyn std::any::Any + Send>) -> String {
+    e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
+}
+
+fn footprint_once(c: &FootprintCase) {
     let s = RealSitl::start(c.kind, c.speedup);
     let dir = tempfile::tempdir().unwrap();
     let (map, georef) = open_map(dir.path(), "open", 40, &[]);

@@ -163,3 +163,21 @@ impl RuntimeSettings {
         PathBuf::from("models")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::OffRouteWeight;
+
+    #[test]
+    fn an_off_route_weight_is_a_finite_number_at_least_zero() {
+        for ok in ["0", "1", "2", " 2.5 ", "1e3"] {
+            let w: OffRouteWeight = ok.parse().unwrap_or_else(|e| panic!("{ok}: {e}"));
+            assert_eq!(w.get(), ok.trim().parse::<f64>().unwrap());
+        }
+        for bad in ["-1", "-0.001", "NaN", "inf", "two", ""] {
+            let e = bad.parse::<OffRouteWeight>().expect_err(bad);
+            assert!(e.contains("finite number >= 0") || e.contains("not a number"), "{bad}: {e}");
+        }
+        assert_eq!(OffRouteWeight::DEFAULT.get(), 2.0, "the weight the validation sweep chose");
+    }
+}
