@@ -141,6 +141,7 @@ maps: build
 EVAL_MAPS ?= 1000
 EVAL_TASKS ?= 10000
 EVAL_SETS := random16 random24 random32 city16
+comma := ,
 eval_seed = $(if $(filter city16,$(2)),$(1)116,$(1)0$(patsubst random%,%,$(2)))
 eval_kind = $(if $(filter city16,$(1)),city,random)
 eval_size = $(if $(filter city16,$(1)),16,$(patsubst random%,%,$(1)))
@@ -160,15 +161,13 @@ SWEEP_W ?= 1 1.5 2 3 4
 EVAL_H ?= manhattan,exact,riskmap2,riskmap2-argmax,focal,lagrange,riskmap2-oracle
 ## Riskmap-state (10-20 ms a query) runs on the sets the paper reports it for, into <set>-<search>+state.json.
 STATE_SETS ?= random16
+## One evaluation run: $(call eval_run,SPLIT,SET,HEURISTICS,FLAGS,STEM) writes out/eval/SPLIT/STEM.json and .txt.
+eval_run = $(BIN) eval --maps "$(OUT)/eval/$(1)/$(2)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic $(3) $(4) \
+  --json-out $(OUT)/eval/$(1)/$(5).json > $(OUT)/eval/$(1)/$(5).txt
 eval-val: eval-maps setup
-	@$(foreach set,$(STATE_SETS), \
-	  $(BIN) eval --maps "$(OUT)/eval/val/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic state --search asd-paper \
-	    --json-out $(OUT)/eval/val/$(set)-asd-paper+state.json > $(OUT)/eval/val/$(set)-asd-paper+state.txt &&) true
-	@$(foreach set,$(EVAL_SETS), \
-	  $(BIN) eval --maps "$(OUT)/eval/val/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic $(EVAL_H) --search asd-paper \
-	    --json-out $(OUT)/eval/val/$(set)-asd-paper.json > $(OUT)/eval/val/$(set)-asd-paper.txt && \
-	  $(foreach w,$(SWEEP_W),$(BIN) eval --maps "$(OUT)/eval/val/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic riskmap2 \
-	    --search asd-paper --off-route-weight $(w) --json-out $(OUT)/eval/val/$(set)-w$(w).json > /dev/null &&)) true
+	@$(foreach set,$(STATE_SETS),$(call eval_run,val,$(set),state,--search asd-paper,$(set)-asd-paper+state) &&) true
+	@$(foreach set,$(EVAL_SETS),$(call eval_run,val,$(set),$(EVAL_H),--search asd-paper,$(set)-asd-paper) && \
+	  $(foreach w,$(SWEEP_W),$(call eval_run,val,$(set),riskmap2,--search asd-paper --off-route-weight $(w),$(set)-w$(w)) &&)) true
 	$(if $(SWEEP_W),$(VENV)/bin/python models/eval_table.py $(OUT)/eval/val --sweep $(SWEEP_W) | tee $(OUT)/eval/val/sweep.md)
 
 ## The paper's Table I on the test maps (make eval-maps; run once per model, after every choice
@@ -178,13 +177,10 @@ eval-val: eval-maps setup
 ## out/eval/table1.png (riskmap2-oracle: Riskmap2.0 with perfect labels, what training can reach).
 eval-table: eval-maps setup
 	@$(foreach set,$(STATE_SETS),$(foreach search,asd-paper asd, \
-	  $(BIN) eval --maps "$(OUT)/eval/test/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic state --search $(search) \
-	    --json-out $(OUT)/eval/test/$(set)-$(search)+state.json > $(OUT)/eval/test/$(set)-$(search)+state.txt &&)) true
+	  $(call eval_run,test,$(set),state,--search $(search),$(set)-$(search)+state) &&)) true
 	@$(foreach set,$(EVAL_SETS),$(foreach search,asd-paper asd, \
-	  $(BIN) eval --maps "$(OUT)/eval/test/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic $(EVAL_H) --search $(search) \
-	    --json-out $(OUT)/eval/test/$(set)-$(search).json > $(OUT)/eval/test/$(set)-$(search).txt &&) \
-	  $(BIN) eval --maps "$(OUT)/eval/test/$(set)/*.json" --tasks $(EVAL_TASKS) --seed 1 --heuristic exact,focal,lagrange --no-shortcut \
-	    --json-out $(OUT)/eval/test/$(set)-asd-noshortcut.json > $(OUT)/eval/test/$(set)-asd-noshortcut.txt &&) true
+	  $(call eval_run,test,$(set),$(EVAL_H),--search $(search),$(set)-$(search)) &&) \
+	  $(call eval_run,test,$(set),exact$(comma)focal$(comma)lagrange,--no-shortcut,$(set)-asd-noshortcut) &&) true
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check matplotlib
 	$(VENV)/bin/python models/eval_table.py $(OUT)/eval/test --val $(OUT)/eval/val --png $(OUT)/eval/table1.png | tee $(OUT)/eval/table1.md
 

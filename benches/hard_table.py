@@ -43,11 +43,8 @@ def main():
         fam.mkdir(parents=True, exist_ok=True)
         args = argparse.Namespace(riskplan=a.riskplan, size=size, maps=maps, tasks=tasks, min_manhattan=mm,
                                   low_max=low, seed=seed, binding=True)
-        files = []
-        for f in sample(args, fam):
-            kept = [l for l in open(f) if l.strip() and json.loads(l).get("binding")]
-            if kept:
-                files.append(f)
+        # sample() keeps only binding tasks (binding=True); a map may have none.
+        files = [f for f in sample(args, fam) if any(l.strip() for l in open(f))]
         if a.sample_only:
             continue
         times, labels, lengths, optimal = {}, {}, {}, {}

@@ -59,6 +59,11 @@ def cut_of(h, base):
     return 100 * (1 - h["feasible"]["nodes_explored_mean"] / b) if b > 0 else None
 
 
+def fmt_cut(c):
+    """A cut as the table prints it: -44.8% for 44.8% fewer labels, blank when there is none."""
+    return "" if c is None else f"{-c:+.1f}%"
+
+
 def manhattan(rep):
     return next((h for h in rep["results"] if h["heuristic"] == "manhattan"), None) if rep else None
 
@@ -79,8 +84,7 @@ def table(d, search, val=None):
         vbase = manhattan(vrep)
         for h in rep["results"]:
             f, b = h["feasible"], h["binding"]
-            cut = cut_of(h, base) if h is not base else None
-            vs = "" if cut is None else f"{-cut:+.1f}%"
+            vs = fmt_cut(cut_of(h, base) if h is not base else None)
             # The paper's Riskmap2.0 row is beside both decodes of our model.
             key = (s, h["heuristic"].removesuffix("-argmax"))
             paper = PAPER.get(key) if search == "asd-paper" else None
@@ -98,8 +102,7 @@ def valcells(h, vrep, vbase):
     v = next((x for x in vrep["results"] if x["heuristic"] == h["heuristic"]), None) if vrep else None
     if v is None:
         return "  |  |"
-    c = cut_of(v, vbase) if v is not vbase else None
-    return f" {'' if c is None else format(-c, '+.1f') + '%'} | {100 * v['feasible']['spl']:.2f}% |"
+    return f" {fmt_cut(cut_of(v, vbase) if v is not vbase else None)} | {100 * v['feasible']['spl']:.2f}% |"
 
 
 def sweep(d, weights):
@@ -111,9 +114,8 @@ def sweep(d, weights):
             if not os.path.exists(p):
                 continue
             h = json.load(open(p))["results"][0]
-            c = cut_of(h, base)
-            rows.append(f"| {s} | {w} | {h['feasible']['nodes_explored_mean']:.2f} | "
-                        f"{'' if c is None else format(-c, '+.1f') + '%'} | {100 * h['feasible']['spl']:.2f}% |")
+            rows.append(f"| {s} | {w} | {h['feasible']['nodes_explored_mean']:.2f} | {fmt_cut(cut_of(h, base))} | "
+                        f"{100 * h['feasible']['spl']:.2f}% |")
     return "\n".join(rows)
 
 

@@ -333,7 +333,7 @@ fn the_off_route_weight_scales_only_the_models_part() {
         by_name_with("riskmap2", &with(1.0)).unwrap(),
         by_name("riskmap2").unwrap(),
     );
-    let (mut same, mut differ, mut searched) = (0, 0, 0);
+    let (mut differ, mut searched) = (0, 0);
     for i in 0..20 {
         let g: RiskGrid = random_map(&p, map_seed(91, i));
         let free: Vec<usize> = (0..g.len()).filter(|&c| !g.is_blocked(c)).collect();
@@ -344,10 +344,9 @@ fn the_off_route_weight_scales_only_the_models_part() {
         let m = labels(manhattan.as_mut());
         let z = labels(zero.as_mut());
         assert_eq!(z, m, "map {i}: weight 0 is Manhattan");
-        same += 1;
         let (a, b) = (labels(one.as_mut()), labels(two.as_mut()));
         differ += usize::from(a != b);
         searched += usize::from(m > 1);
     }
-    assert!(same == 20 && searched > 5 && differ > 0, "{searched} searched, {differ} differ");
+    assert!(searched > 5 && differ > 0, "{searched} searched, {differ} differ");
 }

@@ -5,10 +5,16 @@
 
 use crate::grid::RiskGrid;
 
+/// The class of a free cell on the route: its Manhattan distance to the
+/// goal on a map `width` cells wide (off the route it is this plus the
+/// penalty).
+pub fn on_route_class(width: usize, goal: usize, cell: usize) -> u32 {
+    ((cell % width).abs_diff(goal % width) + (cell / width).abs_diff(goal / width)) as u32
+}
+
 /// The class of every cell for one task.
 pub fn riskmap2_labels(g: &RiskGrid, goal: usize, route: &[usize], penalty: u32, blocked_class: u8) -> Vec<u8> {
     let w = g.width();
-    let (gx, gy) = (goal % w, goal / w);
     let mut on = vec![false; g.len()];
     for &c in route {
         on[c] = true;
@@ -18,8 +24,7 @@ pub fn riskmap2_labels(g: &RiskGrid, goal: usize, route: &[usize], penalty: u32,
             if g.is_blocked(i) {
                 blocked_class
             } else {
-                let d = ((i % w).abs_diff(gx) + (i / w).abs_diff(gy)) as u32;
-                (d + if on[i] { 0 } else { penalty }) as u8
+                (on_route_class(w, goal, i) + if on[i] { 0 } else { penalty }) as u8
             }
         })
         .collect()

@@ -299,10 +299,10 @@ impl Heuristic for Riskmap2 {
         match decode {
             Decode::Expected => {
                 let values = model.expected(&risk, start, goal).map_err(in_model)?;
+                // m + w (E - m), m the cell's class on the route.
                 let w = self.runtime.off_route_weight.unwrap_or(OffRouteWeight::DEFAULT).get();
-                let (width, gx, gy) = (g.width(), q.goal % g.width(), q.goal / g.width());
-                let manhattan = |i: usize| ((i % width).abs_diff(gx) + (i / width).abs_diff(gy)) as f64;
-                class_values(g, |i| manhattan(i) + w * (values[i] - manhattan(i)), &mut self.values);
+                let on = |i: usize| f64::from(super::labels::on_route_class(g.width(), q.goal, i));
+                class_values(g, |i| on(i) + w * (values[i] - on(i)), &mut self.values);
             }
             Decode::Argmax => {
                 let classes = model.classes(&risk, start, goal).map_err(in_model)?;
