@@ -16,8 +16,11 @@ far (a new goal, a changed map, mid-flight). It writes JSON: {"track":
 
 import argparse
 import json
+import lzma
 import math
 import os
+import socket
+import struct
 import sys
 import time
 
@@ -57,8 +60,75 @@ mav = m.mav
 
 
 last_beat = [0.0]
-last_result = [None]  # of the last COMMAND_ACK, for the failure message
-said = []  # STATUSTEXT from the autopilot, for the failure message
+results = {}  # the last COMMAND_ACK result of each command, for the failure message
+said = []  # STATUSTEXT and PX4 events from the autopilot, for the failure message
+health = {}  # the autopilot's last SYS_STATUS health and ESTIMATOR_STATUS flags, for the failure message
+NOTED = ["STATUSTEXT", "UNKNOWN_410", "SYS_STATUS", "ESTIMATOR_STATUS", "HOME_POSITION", "HEARTBEAT"]  # note() keeps
+
+
+def px4_events():
+    """PX4's event metadata ({(component, sub id): (message, argument types)}), from its build's
+    etc/extras/all_events.json.xz beside $PX4_SITL; {} where there is none."""
+    sitl = os.environ.get("PX4_SITL") or os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                      "../../shared/sitl/px4/px4-sitl")
+    path = os.path.join(os.path.dirname(sitl), "etc/extras/all_events.json.xz")
+    try:
+        meta = json.loads(lzma.open(path).read())
+    except (OSError, ValueError):
+        return {}
+    table = {}
+    for comp_id, comp in meta["components"].items():
+        enums = {name: e["type"] for name, e in comp.get("enums", {}).items()}
+        for group in comp["event_groups"].values():
+            for sub_id, e in group["events"].items():
+                types = [enums.get(a["type"], a["type"]) for a in e.get("arguments", [])]
+                table[(int(comp_id), int(sub_id))] = (e["message"], types)
+    return table
+
+
+EVENTS = px4_events() if args.flavour == "px4" else {}
+CTYPES = {"uint8_t": "B", "int8_t": "b", "uint16_t": "H", "int16_t": "h", "uint32_t": "I", "int32_t": "i",
+          "uint64_t": "Q", "int64_t": "q", "float": "f"}
+
+
+def event_text(msg):
+    """An EVENT (id 410, which pymavlink's dialect lacks) as PX4's text: after MAVLink 2's 10-byte
+    header, id uint32, time uint32, sequence uint16, destination component and system, log levels,
+    then 40 bytes of arguments (trailing zeros cut)."""
+    data = bytes(msg.data)  # pymavlink keeps the whole frame of a message it cannot decode
+    data = (data[10:10 + data[1]] if data[:1] == b"\xfd" else data).ljust(53, b"\0")
+    ident = struct.unpack_from("<I", data)[0]
+    message, types = EVENTS.get((ident >> 24, ident & 0xFFFFFF), ("event %d" % ident, []))
+    args_bytes, values, at = data[13:], [], 0
+    for t in types:
+        code = CTYPES.get(t, "B")
+        values.append(struct.unpack_from("<" + code, args_bytes, at)[0])
+        at += struct.calcsize(code)
+    for i, v in enumerate(values):
+        message = message.replace("{%d}" % (i + 1), str(v))
+    return message
+
+
+def note(msg):
+    """Keep what the autopilot says, how healthy it is and its mode and arming state."""
+    kind = msg.get_type()
+    if kind == "STATUSTEXT":
+        text = msg.text.strip()
+        if msg.id and msg.chunk_seq and said:  # a long text's later chunk
+            said[-1] += text
+        else:
+            said.append(text)
+    elif kind == "UNKNOWN_410":
+        said.append("event: " + event_text(msg))
+    elif kind == "SYS_STATUS":
+        health["prearm_ok"] = bool(msg.onboard_control_sensors_health & 0x10000000)
+    elif kind == "ESTIMATOR_STATUS":
+        health["ekf_flags"] = hex(msg.flags)
+    elif kind == "HOME_POSITION":
+        health["home"] = True
+    elif kind == "HEARTBEAT" and (msg.get_srcSystem(), msg.get_srcComponent()) == (ts, tc):
+        health["custom_mode"] = msg.custom_mode
+        health["armed"] = bool(msg.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
 def beat():
@@ -67,7 +137,20 @@ def beat():
         m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
 
-def command(cmd, *params, wait=True):
+def pump(seconds):
+    """Read (and note) for `seconds`: a reader that pauses on PX4's links loses what comes next."""
+    end = time.time() + seconds
+    while time.time() < end:
+        beat()
+        msg = m.recv_match(type=NOTED, blocking=True, timeout=max(0.01, min(0.2, end - time.time())))
+        if msg is not None:
+            note(msg)
+
+
+def command(cmd, *params, wait=True, reached=None):
+    """COMMAND_LONG to the autopilot until it is accepted, or `reached()` (the state it asks for,
+    seen in the heartbeat: an ACK can be lost where a state cannot) holds; False on a final
+    refusal (denied, unsupported, failed) or after ten unanswered tries."""
     params = list(params) + [0] * (7 - len(params))
     for _ in range(10):
         beat()
@@ -76,22 +159,26 @@ def command(cmd, *params, wait=True):
             return True
         deadline = time.time() + 1.0
         while time.time() < deadline:
-            ack = m.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.2)
-            if ack is not None and ack.get_type() == "STATUSTEXT":
-                said.append(ack.text)
+            ack = m.recv_match(type=["COMMAND_ACK"] + NOTED, blocking=True, timeout=0.2)
+            if ack is not None and ack.get_type() != "COMMAND_ACK":
+                note(ack)
+                if reached is not None and reached():
+                    return True
                 continue
             if ack is not None and ack.command == cmd:
-                last_result[0] = ack.result
-                if ack.result == 0:
+                results[cmd] = ack.result
+                if ack.result == mavutil.mavlink.MAV_RESULT_ACCEPTED:
                     return True
+                if ack.result != mavutil.mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                    return False
                 break
-        time.sleep(0.5)
+        pump(0.5)
     return False
 
 
 def fail(msg):
-    print("fly.py: %s (last COMMAND_ACK result: %s; the autopilot said: %s)" % (msg, last_result[0], said[-5:]),
-          file=sys.stderr)
+    print("fly.py: %s (the last COMMAND_ACK result of each command: %s; the autopilot said: %s; its health: %s)"
+          % (msg, results or "none", said[-8:], health), file=sys.stderr)
     sys.exit(1)
 
 
@@ -104,7 +191,7 @@ if args.reposition:
         beat()
         ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
         if ack is not None and ack.get_srcSystem() == 245 and ack.command == mavutil.mavlink.MAV_CMD_DO_REPOSITION:
-            last_result[0] = ack.result
+            results[ack.command] = ack.result
             if ack.result == mavutil.mavlink.MAV_RESULT_IN_PROGRESS:
                 continue
             if ack.result != 0:
@@ -119,31 +206,46 @@ for spec in args.param:
     name, value = spec.split("=")
     mav.param_set_send(ts, tc, name.encode(), float(value), mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
     time.sleep(0.05)
-for msg_id, us in ((33, 100000), (162, 200000)):  # GLOBAL_POSITION_INT 10 Hz, FENCE_STATUS 5 Hz
+try:  # PX4 streams about 2,000 messages a second on each link; the default 200 KB holds 0.1 s of them
+    m.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+except (AttributeError, OSError):
+    pass
+if args.flavour == "px4":
+    # Quiet PX4's link (ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW,
+    # ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED at about 240 Hz each): a pymavlink reader under
+    # load fell behind them and the socket dropped the COMMAND_ACKs among them for a whole minute.
+    for msg_id in (30, 31, 32, 36, 83, 85):
+        command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1, wait=False)
+    pump(0.3)
+for msg_id, us in ((33, 100000), (162, 200000)):  # GLOBAL_POSITION_INT 10 Hz, FENCE_STATUS 5 Hz (not PX4's)
     command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, us)
+
+
+def insist(what, deadline, cmd, *params, reached):
+    """`command` again every half second until it is accepted or reached, or fail at `deadline`."""
+    while not command(cmd, *params, reached=reached):
+        if time.time() > deadline:
+            fail(what + " refused")
+        pump(0.5)
+
 
 t0 = time.time()
 track, breaches, armed_seen, landed = [], 0, False, False
 flown, dropped = 0.0, []  # metres flown in the air; the track index of each drop
+deadline = time.time() + 60
+armed = lambda: health.get("armed")  # noqa: E731
 if args.flavour == "ardupilot":
     command(mavutil.mavlink.MAV_CMD_DO_FENCE_ENABLE, 1)
-    if not command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4):  # GUIDED
-        fail("GUIDED refused")
-    deadline = time.time() + 60
-    while not command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1):
-        if time.time() > deadline:
-            fail("arming refused")
+    insist("GUIDED", deadline, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4,
+           reached=lambda: health.get("custom_mode") == 4)
+    insist("arming", deadline, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, reached=armed)
     if not command(mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0):
         fail("MISSION_START refused")
 else:
-    deadline = time.time() + 60
-    # AUTO (4), MISSION (4): PX4's custom main and sub mode.
-    while not command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4):
-        if time.time() > deadline:
-            fail("AUTO.MISSION refused")
-    while not command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1):
-        if time.time() > deadline:
-            fail("arming refused")
+    # AUTO (4), MISSION (4): PX4's custom main and sub mode, bytes 2 and 3 of custom_mode.
+    insist("AUTO.MISSION", deadline, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4,
+           reached=lambda: health.get("custom_mode") == (4 << 16 | 4 << 24))
+    insist("arming", deadline, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, reached=armed)
 
 while time.time() - t0 < args.timeout:
     beat()

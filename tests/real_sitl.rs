@@ -297,7 +297,7 @@ fn distance_from_centre_line(georef: &GeoRef, route: &[Cell], p: LatLon) -> f64 
 /// the cells the independent checker found free).
 fn fly(kind: Kind, cell_m: f64, legs: &str, from: &str, to: &str) {
     // ArduCopter at 10x, PX4 at 5x (its lockstep simulation keeps up there on 2 cores).
-    let mut s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
+    let s = RealSitl::start(kind, if kind == Kind::ArduPilot { 10 } else { 5 });
     let dir = tempfile::tempdir().unwrap();
     let map_path = demo_at(cell_m, dir.path());
     let map_arg = map_path.to_str().unwrap();
@@ -315,31 +315,17 @@ fn fly(kind: Kind, cell_m: f64, legs: &str, from: &str, to: &str) {
             .collect();
     }
     let track_path = dir.path().join("track.json");
-    for attempt in 1..=2 {
-        let (code, v) = run_json(&[
-            "upload", "--link", &s.link, "--map", map_arg, "--from", from, "--to", to, "--legs", legs, "--fence",
-            "--json",
-        ]);
-        assert_eq!(code, 0, "{v}");
-        let py_link = s.link.replace("tcpout:", "tcp:");
-        let st = Command::new(python())
-            .arg(root().join("sitl/fly.py"))
-            .args(["--link", &py_link, "--flavour", kind.name(), "--out", track_path.to_str().unwrap()])
-            .status()
-            .unwrap();
-        if st.success() {
-            break;
-        }
-        let log = s.log();
-        // PX4 SIH under load sometimes never gets a heading (its EKF's, not
-        // ours): one fresh start of the autopilot, then the flight must run.
-        if attempt == 1 && kind == Kind::Px4 && log.contains("no heading reference") {
-            eprintln!("PX4 refused to arm (Preflight Fail: no heading reference); restarting it once");
-            s.restart();
-            continue;
-        }
-        panic!("the flight did not run: {}", log.lines().rev().take(20).collect::<Vec<_>>().join("\n"));
-    }
+    let (code, v) = run_json(&[
+        "upload", "--link", &s.link, "--map", map_arg, "--from", from, "--to", to, "--legs", legs, "--fence", "--json",
+    ]);
+    assert_eq!(code, 0, "{v}");
+    let py_link = s.link.replace("tcpout:", "tcp:");
+    let st = Command::new(python())
+        .arg(root().join("sitl/fly.py"))
+        .args(["--link", &py_link, "--flavour", kind.name(), "--out", track_path.to_str().unwrap()])
+        .status()
+        .unwrap();
+    assert!(st.success(), "the flight did not run: {}", s.log().lines().rev().take(20).collect::<Vec<_>>().join("\n"));
     let flight: Value = serde_json::from_str(&std::fs::read_to_string(&track_path).unwrap()).unwrap();
     assert_eq!(flight["landed"], true, "{kind:?} at {cell_m} m cells did not land and disarm");
     assert_eq!(flight["fence_breaches"], 0);
@@ -785,33 +771,7 @@ struct FootprintCase {
     min_off_m: f64,
 }
 
-/// PX4 SIH now and then refuses AUTO.MISSION for the whole minute `fly.py`
-/// tries, with no STATUSTEXT, on a mission it verified (seen on about half
-/// the runs of one day and on none of the next ten; the landed commit
-/// before this change did the same, and so did runs under `faketime` on
-/// other dates): the case runs again once on a fresh instance when the
-/// flight itself fails that way. Every assertion still holds on the run
-/// that counts; a second failure fails the test.
 fn footprint_case(c: FootprintCase) {
-    let once = || std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| footprint_once(&c)));
-    match once() {
-        Ok(()) => {}
-        Err(e) if c.kind == Kind::Px4 && panic_text(&e).starts_with("the flight failed") => {
-            eprintln!("{}: PX4 did not fly the verified mission; once more on a fresh instance", c.name);
-            if let Err(e) = once() {
-                std::panic::resume_unwind(e);
-            }
-        }
-        Err(e) => std::panic::resume_unwind(e),
-    }
-}
-
-/// A panic's message.
-fn panic_text(e: &Box<dyn std::any::Any + Send>) -> String {
-    e.downcast_ref::<String>().cloned().or_else(|| e.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_default()
-}
-
-fn footprint_once(c: &FootprintCase) {
     let s = RealSitl::start(c.kind, c.speedup);
     let dir = tempfile::tempdir().unwrap();
     let (map, georef) = open_map(dir.path(), "open", 40, &[]);

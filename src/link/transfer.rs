@@ -30,11 +30,10 @@ pub struct Endpoint {
 /// Timeouts and retries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct TransferConfig {
-    /// Waiting for the autopilot to answer a COUNT, REQUEST_LIST, an item,
-    /// CLEAR_ALL or SET_CURRENT.
+    /// Waiting for the autopilot to answer a COUNT, CLEAR_ALL or SET_CURRENT.
     pub timeout: Duration,
-    /// Waiting for an item we requested during a download, and for the
-    /// next request after an item we sent during an upload.
+    /// Waiting for the count or an item we requested during a download,
+    /// and for the next request after an item we sent during an upload.
     pub item_timeout: Duration,
     /// How many times a message is sent again before giving up.
     pub retries: u32,
@@ -389,8 +388,13 @@ impl Transfer {
                 self.send(Outgoing::Count(items.len() as u16), t)
             }
             Operation::Download => {
+                // Asked as often as an item (with the same patience in time): on a
+                // slow radio shared with telemetry a request gets into the radio's
+                // buffer by chance, and 11 tries in 16.5 s all failed now and then.
+                // The autopilot answers each with its count; on an in-order link
+                // the repeats all reach it before our first item request.
                 self.state = State::AwaitCount;
-                self.send(Outgoing::RequestList, t)
+                self.send(Outgoing::RequestList, self.cfg.item_timeout)
             }
             Operation::Clear => {
                 self.state = State::AwaitAck;

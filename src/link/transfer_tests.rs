@@ -306,12 +306,19 @@ fn download_of_an_empty_list_and_its_failures() {
     t.start();
     t.on_message(&from_ap(Incoming::Count { count: 2, mission_type: 0 }));
     assert!(matches!(finished(&t.on_message(&ack(1))), Some(Err(TransferError::Rejected { .. }))));
+    // The list is asked for as often as an item, with the count's patience in time.
     let mut t = download();
-    t.start();
-    for _ in 0..TransferConfig::default().retries {
+    assert_eq!(t.start()[1], Action::StartTimer(Duration::from_millis(250)));
+    let cfg = TransferConfig::default();
+    let tries = (cfg.timeout.as_millis() * (cfg.retries as u128 + 1) / 250) as u32;
+    assert_eq!(tries, 66);
+    for _ in 1..tries {
         assert_eq!(sent(&t.on_timeout()), vec![Outgoing::RequestList]);
     }
-    assert!(matches!(finished(&t.on_timeout()), Some(Err(TransferError::Timeout { .. }))));
+    match finished(&t.on_timeout()) {
+        Some(Err(TransferError::Timeout { attempts, timeout_ms, .. })) => assert_eq!((attempts, timeout_ms), (66, 250)),
+        other => panic!("{other:?}"),
+    }
 }
 
 #[test]
@@ -348,8 +355,10 @@ fn clear_and_set_current() {
 fn custom_timeouts_and_retries_are_used() {
     let cfg =
         TransferConfig { timeout: Duration::from_millis(300), item_timeout: Duration::from_millis(50), retries: 1 };
-    let mut t = Transfer::new(Operation::Download, MissionType::Rally, ME, AP, cfg);
+    let mut t = Transfer::new(Operation::Clear, MissionType::Rally, ME, AP, cfg);
     assert!(t.start().contains(&Action::StartTimer(Duration::from_millis(300))));
+    let mut t = Transfer::new(Operation::Download, MissionType::Rally, ME, AP, cfg);
+    assert!(t.start().contains(&Action::StartTimer(Duration::from_millis(50))));
     let a = t.on_message(&from_ap(Incoming::Count { count: 1, mission_type: 2 }));
     assert!(a.contains(&Action::StartTimer(Duration::from_millis(50))));
     // An item's 50 ms get the patience of the others in time: 2 x 300 ms, 12 attempts.
