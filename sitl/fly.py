@@ -4,10 +4,12 @@
 Used by the tests against the real SITLs (`tests/real_sitl.rs`): it takes
 the autopilot's link after riskplan uploaded a mission, asks for
 GLOBAL_POSITION_INT and FENCE_STATUS, enables the fence, arms, starts the
-mission (ArduPilot: GUIDED, arm, MAV_CMD_MISSION_START; PX4: AUTO.MISSION,
-arm) and records every position until the vehicle has landed and
-disarmed; with --drop it renames files once the vehicle has flown so
-far (a new goal, a changed map, mid-flight). It writes JSON: {"track":
+mission (ArduPilot: GUIDED, arm, MAV_CMD_MISSION_START; PX4: its six
+~240 Hz streams off on this link, AUTO.MISSION, arm; each confirmed by
+the ACK or the heartbeat, reading all the while) and records every
+position until the vehicle has landed and disarmed; with --drop it
+renames files once the vehicle has flown so far (a new goal, a changed
+map, mid-flight). It writes JSON: {"track":
 [[lat, lon, relative_alt_m], ...], "fence_breaches": N, "landed": bool,
 "seconds": wall time, "dropped_at": [track index of each drop]}.
 
@@ -221,8 +223,9 @@ for msg_id, us in ((33, 100000), (162, 200000)):  # GLOBAL_POSITION_INT 10 Hz, F
     command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, us)
 
 
-def insist(what, deadline, cmd, *params, reached):
-    """`command` again every half second until it is accepted or reached, or fail at `deadline`."""
+def insist(what, cmd, *params, reached):
+    """`command` again every half second until it is accepted or reached, or fail after a minute."""
+    deadline = time.time() + 60
     while not command(cmd, *params, reached=reached):
         if time.time() > deadline:
             fail(what + " refused")
@@ -232,20 +235,19 @@ def insist(what, deadline, cmd, *params, reached):
 t0 = time.time()
 track, breaches, armed_seen, landed = [], 0, False, False
 flown, dropped = 0.0, []  # metres flown in the air; the track index of each drop
-deadline = time.time() + 60
 armed = lambda: health.get("armed")  # noqa: E731
 if args.flavour == "ardupilot":
     command(mavutil.mavlink.MAV_CMD_DO_FENCE_ENABLE, 1)
-    insist("GUIDED", deadline, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4,
+    insist("GUIDED", mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4,
            reached=lambda: health.get("custom_mode") == 4)
-    insist("arming", deadline, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, reached=armed)
-    if not command(mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0):
-        fail("MISSION_START refused")
+    insist("arming", mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, reached=armed)
+    insist("MISSION_START", mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0,
+           reached=lambda: health.get("custom_mode") == 3)  # AUTO
 else:
     # AUTO (4), MISSION (4): PX4's custom main and sub mode, bytes 2 and 3 of custom_mode.
-    insist("AUTO.MISSION", deadline, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4,
+    insist("AUTO.MISSION", mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4,
            reached=lambda: health.get("custom_mode") == (4 << 16 | 4 << 24))
-    insist("arming", deadline, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, reached=armed)
+    insist("arming", mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, reached=armed)
 
 while time.time() - t0 < args.timeout:
     beat()

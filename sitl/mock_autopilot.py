@@ -117,6 +117,8 @@ def parse_args():
     p.add_argument("--mavlink1", action="store_true", help="speak MAVLink 1 only")
     p.add_argument("--reboot-at", type=int, help="forget everything when item k arrives during an upload")
     p.add_argument("--silent", action="store_true", help="heartbeat, but never answer the mission protocol")
+    p.add_argument("--stray-reads", type=int, default=0,
+                   help="answer the first N downloads' item 1 with another list's (x 5000 off)")
     p.add_argument("--signing-key", help="file with a 32-byte key: sign, and ignore unsigned messages")
     p.add_argument("--rerequest-ms", type=float, help="re-request interval (default: 250 PX4, 1000 ArduPilot)")
     p.add_argument("--reposition-sysid", type=int, help="send --reposition as this system (a ground station) instead of the autopilot's")
@@ -234,6 +236,7 @@ class Autopilot:
         self.signed_rejected = 0
         # Stream intervals in seconds by message id (0: off), as MAV_CMD_SET_MESSAGE_INTERVAL sets them.
         self.intervals = {33: 1.0, 242: 1.0} if args.flavour == PX4 else {}
+        self.strays_left = args.stray_reads
         self.last_sent = {}
         self.interval_requests = []
         self.save()
@@ -383,6 +386,10 @@ class Autopilot:
                 self.ack(src, mtype, mavlink.MAV_MISSION_INVALID_SEQUENCE)
                 return
             it = dict(items[m.seq])
+            if self.strays_left > 0 and m.seq == 1:
+                # A stray item 1 (a radio's late copy of another list's): x 5000 off.
+                self.strays_left -= 1
+                it["x"] += 5000
             if args.flavour == ARDUPILOT and mtype == 0 and m.seq == 0:
                 # ArduPilot reports its real home as item 0, in frame GLOBAL.
                 it.update(x=int(HOME[0] * 1e7), y=int(HOME[1] * 1e7), z=HOME[2], frame=0)

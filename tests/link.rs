@@ -596,6 +596,28 @@ fn a_lost_final_ack_is_settled_by_reading_the_list_back() {
 }
 
 #[test]
+fn a_read_back_that_differs_is_read_once_more_and_a_second_difference_is_reported() {
+    // One stray item 1 (another list's, as a radio's late copy brings it): the second read-back verifies.
+    let ap = Sitl::mock(&["--stray-reads", "1"]);
+    let items = fifty_items(3);
+    let report = upload_to(&ap, &items).unwrap_or_else(|e| panic!("the second read-back settles it: {e}"));
+    assert!(report.verified);
+    assert_eq!(stored_xs(&ap), xs(&items));
+    let ap = Sitl::mock(&["--stray-reads", "1"]);
+    let (code, v, err) = upload_demo(&ap.link, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(v["verified"], true);
+    assert!(err.contains("a second read-back matches every item sent"), "{err}");
+    // Two: the vehicle holds the new list, but it is not verified; nothing says otherwise.
+    let ap = Sitl::mock(&["--stray-reads", "2"]);
+    let (code, v, err) = upload_demo(&ap.link, &[]);
+    assert_ne!(code, 0, "{v}");
+    assert!(err.contains("differs at item 1"), "{err}");
+    assert!(err.contains("accepted"), "{err}");
+    assert_ne!(v["verified"], true, "{v}");
+}
+
+#[test]
 fn ardupilot_answering_a_duplicate_with_invalid_sequence_does_not_end_the_upload() {
     // Every request sent twice: each second copy of an item is answered INVALID_SEQUENCE, as ArduPilot does.
     let ap = Sitl::mock(&["--flavour", "ardupilot", "--dup", "1.0", "--rerequest-ms", "100"]);

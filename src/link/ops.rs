@@ -381,21 +381,40 @@ pub async fn upload_list(
     if !verify {
         return Ok((Held::New { items: items.len(), verified: false }, None));
     }
-    let back = match download(link, ap, t, cfg).await {
-        Ok(b) => b,
-        Err(e) => {
-            let detail = format!("its read-back failed ({e})");
-            return Err((e, Held::NewUnconfirmed { items: items.len(), detail }));
-        }
-    };
-    match compare(items, &back, t, ap.flavour) {
-        Ok(()) => Ok((Held::New { items: items.len(), verified: true }, None)),
-        Err(e) => {
-            let detail = match &e {
-                OpsError::Mismatch { detail, .. } => format!("its read-back differs at {detail}"),
-                other => other.to_string(),
-            };
-            Err((e, Held::NewUnconfirmed { items: items.len(), detail }))
+    // A frame of an earlier transfer (a radio's late copy of an item read
+    // back before) can stand in for the item asked for, so a read-back that
+    // differs is read once more. A stray item can only be one the autopilot
+    // sent, of a list it held; a second read-back that matches every item
+    // is as good as a first one.
+    let mut first_difference = None;
+    loop {
+        let back = match download(link, ap, t, cfg).await {
+            Ok(b) => b,
+            Err(e) => {
+                let detail = format!("its read-back failed ({e})");
+                return Err((e, Held::NewUnconfirmed { items: items.len(), detail }));
+            }
+        };
+        match compare(items, &back, t, ap.flavour) {
+            Ok(()) => {
+                let note = first_difference.map(|d| {
+                    let note = format!(
+                        "the {} read-back differed at {d}, a second read-back matches every item sent: verified",
+                        t.name()
+                    );
+                    warn!("{note}");
+                    note
+                });
+                return Ok((Held::New { items: items.len(), verified: true }, note));
+            }
+            Err(OpsError::Mismatch { detail, .. }) if first_difference.is_none() => first_difference = Some(detail),
+            Err(e) => {
+                let detail = match &e {
+                    OpsError::Mismatch { detail, .. } => format!("its read-back differs at {detail}"),
+                    other => other.to_string(),
+                };
+                return Err((e, Held::NewUnconfirmed { items: items.len(), detail }));
+            }
         }
     }
 }
