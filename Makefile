@@ -252,8 +252,9 @@ STATE_ARGS ?= --epochs 2 --threads 2
 train-state: build train-setup
 	@mkdir -p $(OUT)/data
 	$(BIN) dataset state --sizes 16,64 --maps $(STATE_MAPS) --labels-per-map 64 --seed 1 --split train --out $(OUT)/data/state2-$(STATE_MAPS)-train.npz
-	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split val --out $(OUT)/data/state2-val.npz
-	$(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split test --out $(OUT)/data/state2-test.npz
+	for split in val test; do \
+	  $(BIN) dataset state --sizes 16,64 --maps 100 --labels-per-map 20 --seed 1 --split $$split --out $(OUT)/data/state2-$$split.npz; \
+	done
 	$(TRAIN_VENV)/bin/python models/train/train_state.py --train $(OUT)/data/state2-$(STATE_MAPS)-train.npz \
 	  --val $(OUT)/data/state2-val.npz --test $(OUT)/data/state2-test.npz --out models/riskmap-state \
 	  --work $(OUT)/train-state2-$(STATE_MAPS) $(STATE_ARGS) \

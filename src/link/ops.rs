@@ -386,37 +386,37 @@ pub async fn upload_list(
     // differs is read once more. A stray item can only be one the autopilot
     // sent, of a list it held; a second read-back that matches every item
     // is as good as a first one.
-    let mut first_difference = None;
-    loop {
-        let back = match download(link, ap, t, cfg).await {
-            Ok(b) => b,
-            Err(e) => {
-                let detail = format!("its read-back failed ({e})");
-                return Err((e, Held::NewUnconfirmed { items: items.len(), detail }));
-            }
+    let unconfirmed = |e: OpsError| {
+        let detail = match &e {
+            OpsError::Mismatch { detail, .. } => format!("its read-back differs at {detail}"),
+            other => format!("its read-back failed ({other})"),
         };
-        match compare(items, &back, t, ap.flavour) {
-            Ok(()) => {
-                let note = first_difference.map(|d| {
-                    let note = format!(
-                        "the {} read-back differed at {d}, a second read-back matches every item sent: verified",
-                        t.name()
-                    );
-                    warn!("{note}");
-                    note
-                });
-                return Ok((Held::New { items: items.len(), verified: true }, note));
-            }
-            Err(OpsError::Mismatch { detail, .. }) if first_difference.is_none() => first_difference = Some(detail),
-            Err(e) => {
-                let detail = match &e {
-                    OpsError::Mismatch { detail, .. } => format!("its read-back differs at {detail}"),
-                    other => other.to_string(),
-                };
-                return Err((e, Held::NewUnconfirmed { items: items.len(), detail }));
-            }
-        }
+        Err((e, Held::NewUnconfirmed { items: items.len(), detail }))
+    };
+    let verified = Held::New { items: items.len(), verified: true };
+    let first = match read_back(link, ap, items, t, cfg).await {
+        Ok(()) => return Ok((verified, None)),
+        Err(OpsError::Mismatch { detail, .. }) => detail,
+        Err(e) => return unconfirmed(e),
+    };
+    if let Err(e) = read_back(link, ap, items, t, cfg).await {
+        return unconfirmed(e);
     }
+    let note =
+        format!("the {} read-back differed at {first}, a second read-back matches every item sent: verified", t.name());
+    warn!("{note}");
+    Ok((verified, Some(note)))
+}
+
+/// Downloads one list and compares it with what was sent.
+async fn read_back(
+    link: &Link,
+    ap: &Autopilot,
+    items: &[MissionItem],
+    t: MissionType,
+    cfg: TransferConfig,
+) -> Result<(), OpsError> {
+    compare(items, &download(link, ap, t, cfg).await?, t, ap.flavour)
 }
 
 /// Uploads the lists (fence, rally points, mission, in that order), each

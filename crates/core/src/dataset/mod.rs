@@ -20,7 +20,7 @@ pub mod npz;
 
 use crate::grid::RiskGrid;
 use crate::heuristic::learned::state_bound;
-use crate::heuristic::{ExactDistance, Heuristic, LabelRef, Query};
+use crate::heuristic::{ExactDistance, LabelRef, Query};
 use crate::mapgen::{city_map, random_map, CityParams, RandomParams};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{Algorithm, SearchOptions, Solver, Threshold};
@@ -307,7 +307,6 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
         let mut rows = Vec::new();
         if free.len() >= 2 {
             let goal = free[rng.below(free.len() as u64) as usize];
-            // No upper bound, as the search's `state_bound_query` leaves it.
             let q = Query {
                 grid: &g,
                 start: goal,
@@ -316,7 +315,7 @@ pub fn state(p: &StateParams, threads: usize, tick: &(dyn Fn() + Sync)) -> State
                 upper: f64::INFINITY,
                 upper_risk: f64::INFINITY,
             };
-            bound.prepare(&q).and_then(|()| bound.begin_search(&q)).expect("the bound needs no model");
+            bound.prepare(&q).expect("the bound needs no model");
             let mut b = Vec::with_capacity(1);
             for _ in 0..p.labels_per_map {
                 let cell = free[rng.below(free.len() as u64) as usize];

@@ -551,15 +551,31 @@ impl StateModel {
 /// the `lagrange` bound (the exact distance tightened by the label's
 /// remaining budget, [`Lagrange`] with its fixed multipliers), the same in
 /// the dataset (`dataset state`) and the search.
-pub fn state_bound() -> Lagrange {
-    Lagrange::with_lambdas(super::lagrange::LAMBDAS.to_vec())
+pub fn state_bound() -> StateBound {
+    StateBound(Lagrange::with_lambdas(super::lagrange::LAMBDAS.to_vec()))
 }
 
-/// The query `state_bound` is prepared for: `q` without its upper bound, so
-/// that every value is the exact bound the model was trained on, never a
-/// cap (see [`Query::upper`]).
-pub fn state_bound_query<'a>(q: &Query<'a>) -> Query<'a> {
-    Query { upper: f64::INFINITY, upper_risk: f64::INFINITY, ..*q }
+/// [`state_bound`]'s heuristic, always run on its query without the upper
+/// bound, so that every value is the exact bound the model was trained on,
+/// never a cap (see [`Query::upper`]).
+pub struct StateBound(Lagrange);
+
+impl StateBound {
+    fn unbounded<'a>(q: &Query<'a>) -> Query<'a> {
+        Query { upper: f64::INFINITY, upper_risk: f64::INFINITY, ..*q }
+    }
+
+    /// Prepares the bound for `q`'s map, goal and budget.
+    pub fn prepare(&mut self, q: &Query) -> Result<(), HeuristicError> {
+        let q = Self::unbounded(q);
+        self.0.prepare(&q)?;
+        self.0.begin_search(&q)
+    }
+
+    /// Appends each label's bound to `out` (infinite where the goal cannot be reached).
+    pub fn estimate(&mut self, q: &Query, labels: &[LabelRef], out: &mut Vec<f64>) -> Result<(), HeuristicError> {
+        self.0.estimate(&Self::unbounded(q), labels, out)
+    }
 }
 
 /// The Riskmap-state heuristic (the paper's: per label, not admissible).
@@ -570,7 +586,7 @@ pub struct State {
     width: usize,
     labels: Vec<[f32; 3]>,
     /// The known part of each label's cost ([`state_bound`]).
-    bound: Option<Lagrange>,
+    bound: Option<StateBound>,
     bounds: Vec<f64>,
     bounds32: Vec<f32>,
 }
@@ -609,10 +625,7 @@ impl Heuristic for State {
         }
         let goal = g.cell(q.goal);
         self.width = g.width();
-        let bq = state_bound_query(q);
-        let bound = self.bound.get_or_insert_with(state_bound);
-        bound.prepare(&bq)?;
-        bound.begin_search(&bq)?;
+        self.bound.get_or_insert_with(state_bound).prepare(q)?;
         self.model.as_mut().expect("loaded above").encode(risk, [goal.x as f32, goal.y as f32])
     }
 
@@ -630,7 +643,7 @@ impl Heuristic for State {
         }
         let bound = self.bound.as_mut().ok_or_else(|| failed_state("estimate before prepare".into()))?;
         self.bounds.clear();
-        bound.estimate(&state_bound_query(q), labels, &mut self.bounds)?;
+        bound.estimate(q, labels, &mut self.bounds)?;
         let w = self.width;
         self.labels.clear();
         self.labels.extend(labels.iter().map(|l| [(l.cell % w) as f32, (l.cell / w) as f32, l.safety() as f32]));
